@@ -1,0 +1,3 @@
+from romannet.cli import main
+
+raise SystemExit(main())

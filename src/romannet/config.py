@@ -1,0 +1,40 @@
+"""The configuration of a run: every layer's section, filled from a preset file and ``--set`` overrides.
+
+Presets live in ``romannet/presets/<name>.toml``; a path to a TOML file of the same layout works too. The
+resolved configuration is written beside every run (``config.json``) so that it can be reproduced exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from romannet import typed_config
+from romannet.errors import RomannetError
+from romannet.sim.config import WorkbenchConfig
+
+PRESETS = ("cpu", "paper")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """All sections of a run's configuration."""
+
+    preset: str = "paper"
+    sim: WorkbenchConfig = field(default_factory=WorkbenchConfig)
+
+
+def load_config(preset: str = "cpu", overrides: tuple[str, ...] | list[str] = ()) -> RunConfig:
+    """The preset ``preset`` (a name in PRESETS or a TOML path) with ``key=value`` overrides applied."""
+    if preset in PRESETS:
+        data = typed_config.load_toml(Path(str(resources.files("romannet") / "presets" / f"{preset}.toml")))
+    elif preset.endswith(".toml"):
+        data = typed_config.load_toml(Path(preset))
+    else:
+        raise RomannetError(f"unknown preset '{preset}' (expected one of {', '.join(PRESETS)} or a .toml file)")
+    data.setdefault("preset", preset)
+    config = typed_config.build(RunConfig, data)
+    for assignment in overrides:
+        config = typed_config.override(config, assignment)
+    return config

@@ -1,0 +1,321 @@
+"""Floating end effectors: a parallel-jaw gripper like the RG2 (0.085 m opening) and a suction cup.
+
+A gripper is a free body driven by a fixed constraint whose pivot is its tool point (the fingertips' or the
+cup's lowest centre); its yaw theta turns its x axis, the jaws' closing direction, to (cos theta, sin theta).
+Every motion is a bounded number of simulation steps, so nothing can hang. Between primitives the gripper is
+parked out of the camera's view, carrying whatever it holds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet
+
+from romannet.sim.config import PhysicsConfig
+from romannet.sim.scene import Scene, SceneObject
+
+#: Where the idle gripper waits: outside the camera's view frustum.
+PARK_POSITION = (1.5, 1.5, 0.5)
+_REACH_TOLERANCE = 0.003  # m
+_EXTRA_STEPS = 60  # most steps spent converging on a waypoint after the interpolated path
+_DRIVE_FORCE = 200.0  # N, the constraint that carries the gripper
+
+
+def yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
+    """Quaternion (xyzw) of a rotation by ``theta`` radians about +z."""
+    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
+
+
+class FloatingGripper:
+    """Shared motion of the floating end effectors; subclasses build the body and grip / release."""
+
+    #: Tool point in the body frame (m): the body origin is the palm centre, the tool point below it.
+    tool_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.client = scene.client
+        self.physics: PhysicsConfig = scene.physics
+        self.body = self._build()
+        self.held: SceneObject | None = None
+        self._lock: int | None = None
+        self._held_offset: tuple | None = None  # pose of the held object in the gripper's body frame
+        self._target = np.array(PARK_POSITION, float)
+        self._yaw = 0.0
+        self._drive = pybullet.createConstraint(
+            self.body, -1, -1, -1, pybullet.JOINT_FIXED, (0, 0, 0), self.tool_offset, PARK_POSITION,
+            physicsClientId=self.client,
+        )
+        self.teleport(PARK_POSITION, 0.0)
+
+    # -- to be provided by each gripper ----------------------------------------------------------------------
+
+    def _build(self) -> int:
+        raise NotImplementedError
+
+    def prepare_pick(self) -> None:
+        """Get ready to grasp (open the jaws); called while parked with nothing held."""
+
+    def grip(self) -> None:
+        """Grasp whatever is at the tool point."""
+        raise NotImplementedError
+
+    def holding(self) -> SceneObject | None:
+        """The block this gripper holds right now, judged physically."""
+        raise NotImplementedError
+
+    def open(self) -> None:
+        """Let go: open the jaws or stop the suction."""
+        raise NotImplementedError
+
+    def close_empty(self) -> None:
+        """Close the jaws for pushing, while parked (nothing to do for a suction cup)."""
+
+    # -- motion -----------------------------------------------------------------------------------------------
+
+    def tool_position(self) -> np.ndarray:
+        """Current position (3,) of the tool point in metres."""
+        position, orientation = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        return np.array(position) + rotation @ np.array(self.tool_offset)
+
+    def teleport(self, position: tuple[float, float, float] | np.ndarray, theta: float) -> None:
+        """Jump the tool point to ``position`` with yaw ``theta``, with the held block (only through free space)."""
+        orientation = yaw_quaternion(theta)
+        rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        base = np.asarray(position, float) - rotation @ np.array(self.tool_offset)
+        c = self.client
+        pybullet.resetBasePositionAndOrientation(self.body, base.tolist(), orientation, physicsClientId=c)
+        pybullet.resetBaseVelocity(self.body, (0, 0, 0), (0, 0, 0), physicsClientId=c)
+        if self.held is not None and self._held_offset is not None:
+            held_position, held_orientation = pybullet.multiplyTransforms(
+                base.tolist(), orientation, *self._held_offset
+            )
+            pybullet.resetBasePositionAndOrientation(self.held.body, held_position, held_orientation, physicsClientId=c)
+            pybullet.resetBaseVelocity(self.held.body, (0, 0, 0), (0, 0, 0), physicsClientId=c)
+        self._target, self._yaw = np.asarray(position, float), theta
+        self._drive_to(self._target)
+
+    def park(self) -> None:
+        """Move out of the camera's view (teleport), keeping the held block."""
+        self.teleport(PARK_POSITION, 0.0)
+
+    def move(
+        self, target: tuple[float, float, float] | np.ndarray, speed: float, stop_on_contact: bool = False
+    ) -> bool:
+        """Drive the tool point in a straight line to ``target`` at ``speed`` m/s.
+
+        With ``stop_on_contact`` the motion halts where the gripper (or the block it holds) first touches
+        something. Returns whether the target was reached within tolerance.
+        """
+        start = self._target.copy()
+        goal = np.asarray(target, float)
+        step_length = speed * self.physics.timestep
+        count = max(1, math.ceil(np.linalg.norm(goal - start) / step_length))
+        for k in range(1, count + 1):
+            self._target = start + (goal - start) * (k / count)
+            self._drive_to(self._target)
+            self.scene.step()
+            if stop_on_contact and self.touching():
+                self._target = self.tool_position()
+                self._drive_to(self._target)
+                return False
+        for _ in range(_EXTRA_STEPS):
+            if np.linalg.norm(self.tool_position() - goal) < _REACH_TOLERANCE:
+                return True
+            self.scene.step()
+        return bool(np.linalg.norm(self.tool_position() - goal) < _REACH_TOLERANCE)
+
+    def touching(self) -> bool:
+        """Whether the gripper, or the block it holds, touches anything else."""
+        c = self.client
+        held = self.held.body if self.held is not None else None
+        for contact in pybullet.getContactPoints(bodyA=self.body, physicsClientId=c):
+            if contact[2] != held:
+                return True
+        if held is not None:
+            return any(
+                contact[2] != self.body for contact in pybullet.getContactPoints(bodyA=held, physicsClientId=c)
+            )
+        return False
+
+    # -- holding ------------------------------------------------------------------------------------------------
+
+    def lock(self, obj: SceneObject) -> None:
+        """Fix ``obj`` to the gripper as it is now held, so carrying and parking cannot shake it loose."""
+        if self.held is obj:
+            return
+        c = self.client
+        base_position, base_orientation = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        obj_position, obj_orientation = pybullet.getBasePositionAndOrientation(obj.body, physicsClientId=c)
+        inverse = pybullet.invertTransform(base_position, base_orientation)
+        offset = pybullet.multiplyTransforms(*inverse, obj_position, obj_orientation)
+        self._lock = pybullet.createConstraint(
+            self.body, -1, obj.body, -1, pybullet.JOINT_FIXED, (0, 0, 0), offset[0], (0, 0, 0), offset[1],
+            physicsClientId=c,
+        )
+        pybullet.changeConstraint(self._lock, maxForce=100.0, physicsClientId=c)
+        self.held, self._held_offset = obj, offset
+
+    def unlock(self) -> SceneObject | None:
+        """Undo :meth:`lock`; returns the block that was held."""
+        held = self.held
+        if self._lock is not None:
+            pybullet.removeConstraint(self._lock, physicsClientId=self.client)
+        self.held, self._lock, self._held_offset = None, None, None
+        return held
+
+    def held_drop(self) -> float:
+        """How far (m) the held block reaches below the tool point (0 if it does not)."""
+        if self.held is None:
+            return 0.0
+        low, _ = self.scene.bounds(self.held)
+        return max(0.0, float(self.tool_position()[2] - low[2]))
+
+    def _drive_to(self, position: np.ndarray) -> None:
+        pybullet.changeConstraint(
+            self._drive, position.tolist(), jointChildFrameOrientation=yaw_quaternion(self._yaw),
+            maxForce=_DRIVE_FORCE, physicsClientId=self.client,
+        )
+
+
+class ParallelJawGripper(FloatingGripper):
+    """Two fingers on prismatic joints along the gripper's x axis; 0.085 m maximum opening, like the RG2."""
+
+    max_opening = 0.085
+    finger_size = (0.01, 0.02, 0.05)  # thickness (along x), width, length (m)
+    grip_force = 40.0  # N per finger
+    finger_speed = 0.5  # m/s
+    tool_offset = (0.0, 0.0, -0.06)  # fingertips: palm half height 0.01 + finger length 0.05 below the palm
+
+    def _build(self) -> int:
+        c = self.client
+        thickness, width, length = self.finger_size
+        palm_half = (self.max_opening / 2 + thickness, 0.015, 0.01)
+        finger_half = (thickness / 2, width / 2, length / 2)
+        palm_collision = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=palm_half, physicsClientId=c)
+        palm_visual = pybullet.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=palm_half, rgbaColor=(0.2, 0.2, 0.2, 1), physicsClientId=c
+        )
+        finger_collision = pybullet.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=finger_half, physicsClientId=c
+        )
+        finger_visual = pybullet.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=finger_half, rgbaColor=(0.6, 0.6, 0.6, 1), physicsClientId=c
+        )
+        finger_x = self.max_opening / 2 + thickness / 2
+        finger_z = -palm_half[2] - length / 2
+        body = pybullet.createMultiBody(
+            baseMass=0.3,
+            baseCollisionShapeIndex=palm_collision,
+            baseVisualShapeIndex=palm_visual,
+            basePosition=PARK_POSITION,
+            linkMasses=[0.05, 0.05],
+            linkCollisionShapeIndices=[finger_collision, finger_collision],
+            linkVisualShapeIndices=[finger_visual, finger_visual],
+            linkPositions=[(-finger_x, 0, finger_z), (finger_x, 0, finger_z)],
+            linkOrientations=[(0, 0, 0, 1)] * 2,
+            linkInertialFramePositions=[(0, 0, 0)] * 2,
+            linkInertialFrameOrientations=[(0, 0, 0, 1)] * 2,
+            linkParentIndices=[0, 0],
+            linkJointTypes=[pybullet.JOINT_PRISMATIC] * 2,
+            # A positive joint position moves each finger towards the other.
+            linkJointAxis=[(1, 0, 0), (-1, 0, 0)],
+            physicsClientId=c,
+        )
+        for link in (-1, 0, 1):
+            pybullet.changeDynamics(body, link, lateralFriction=1.0, spinningFriction=0.002, physicsClientId=c)
+        return body
+
+    def opening(self) -> float:
+        """Distance (m) between the inner faces of the fingers."""
+        closed = sum(pybullet.getJointState(self.body, j, physicsClientId=self.client)[0] for j in (0, 1))
+        return self.max_opening - closed
+
+    def _drive_fingers(self, joint_position: float, steps: int) -> None:
+        for joint in (0, 1):
+            pybullet.setJointMotorControl2(
+                self.body, joint, pybullet.POSITION_CONTROL, targetPosition=joint_position,
+                force=self.grip_force, maxVelocity=self.finger_speed, physicsClientId=self.client,
+            )
+        previous = self.opening()
+        for step in range(steps):
+            self.scene.step()
+            if step % 4 == 3:
+                current = self.opening()
+                if abs(current - previous) < 1e-4:
+                    return
+                previous = current
+
+    def _set_fingers(self, joint_position: float) -> None:
+        """Put both fingers at ``joint_position`` at once; only while parked with nothing in the hand."""
+        for joint in (0, 1):
+            pybullet.resetJointState(self.body, joint, joint_position, physicsClientId=self.client)
+            pybullet.setJointMotorControl2(
+                self.body, joint, pybullet.POSITION_CONTROL, targetPosition=joint_position,
+                force=self.grip_force, maxVelocity=self.finger_speed, physicsClientId=self.client,
+            )
+
+    def prepare_pick(self) -> None:
+        self._set_fingers(0.0)
+
+    def open(self) -> None:
+        self._drive_fingers(0.0, steps=30)
+
+    def grip(self) -> None:
+        self._drive_fingers(self.max_opening / 2, steps=60)
+
+    def close_empty(self) -> None:
+        self._set_fingers(self.max_opening / 2)
+
+    def holding(self) -> SceneObject | None:
+        """A block is held when both fingers touch it and they are not closed on nothing."""
+        if self.opening() < 0.002:
+            return None
+        c = self.client
+        touched = [
+            {contact[2] for contact in pybullet.getContactPoints(bodyA=self.body, linkIndexA=finger, physicsClientId=c)}
+            for finger in (0, 1)
+        ]
+        for body in sorted(touched[0] & touched[1]):
+            obj = self.scene.object_of(body)
+            if obj is not None:
+                return obj
+        return None
+
+
+class SuctionCup(FloatingGripper):
+    """A suction cup: it holds the block its tip touches (a fixed constraint), the way Ravens models suction."""
+
+    radius = 0.012
+    length = 0.06
+    tool_offset = (0.0, 0.0, -0.03)
+
+    def _build(self) -> int:
+        c = self.client
+        collision = pybullet.createCollisionShape(
+            pybullet.GEOM_CYLINDER, radius=self.radius, height=self.length, physicsClientId=c
+        )
+        visual = pybullet.createVisualShape(
+            pybullet.GEOM_CYLINDER, radius=self.radius, length=self.length, rgbaColor=(0.2, 0.2, 0.2, 1),
+            physicsClientId=c,
+        )
+        body = pybullet.createMultiBody(0.2, collision, visual, PARK_POSITION, physicsClientId=c)
+        pybullet.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=c)
+        return body
+
+    def grip(self) -> None:
+        tip_z = self.tool_position()[2]
+        for contact in pybullet.getContactPoints(bodyA=self.body, physicsClientId=self.client):
+            obj = self.scene.object_of(contact[2])
+            if obj is not None and contact[5][2] < tip_z + 0.005:  # touched with the cup's face
+                self.lock(obj)
+                return
+
+    def holding(self) -> SceneObject | None:
+        return self.held
+
+    def open(self) -> None:
+        self.unlock()

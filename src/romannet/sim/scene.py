@@ -1,0 +1,296 @@
+"""The PyBullet scene: a table, the workspace on it, and the blocks; spawning, dropping, settling, queries.
+
+Workspace frame: origin at the workspace centre on the table surface, x and y in the table plane, z up, metres.
+PyBullet runs in DIRECT mode (no display); the same seed and the same calls give the same scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pybullet
+
+from romannet.sim.config import WORKSPACE_SIZE, PhysicsConfig
+from romannet.sim.shapes import PALETTE, SHAPE_NAMES, SHAPES, Shape, flat_shaded_mesh
+
+_TABLE_HALF = 0.5  # the table is a 1 m x 1 m slab whose top is the plane z = 0
+_TABLE_COLOR = (0.30, 0.30, 0.32, 1.0)
+_WORKSPACE_COLOR = (0.55, 0.55, 0.57, 1.0)
+_DROP_HEIGHT = 0.15  # lowest point of a dropped object above the table (m)
+_DROP_MARGIN = 0.1  # dropped objects land inside the workspace shrunk by this much a side (m)
+_STACK_GAP = 0.015  # vertical tolerance (m) between a block's bottom and the top of what it rests on
+_STACK_OVERLAP = 0.01  # least xy overlap (m, both axes) of a block and what it rests on
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """A block in the scene: its PyBullet body id, shape and colour (RGB in [0, 1])."""
+
+    body: int
+    shape: Shape
+    color: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class StackHeight:
+    """Height of the tallest stack: blocks in it and the height of its top above the table (m)."""
+
+    blocks: int
+    metres: float
+
+
+class Scene:
+    """The table, the workspace and the blocks of one PyBullet physics client."""
+
+    def __init__(self, physics: PhysicsConfig) -> None:
+        self.physics = physics
+        self.client = pybullet.connect(pybullet.DIRECT)
+        self.objects: list[SceneObject] = []
+        self.removed: list[SceneObject] = []
+        self._shape_cache: dict[str, tuple[int, int]] = {}
+        self.reset()
+
+    # -- life cycle ---------------------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Empty the world and build the table again."""
+        c = self.client
+        pybullet.resetSimulation(physicsClientId=c)
+        pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
+        pybullet.setPhysicsEngineParameter(
+            fixedTimeStep=self.physics.timestep,
+            numSolverIterations=self.physics.solver_iterations,
+            deterministicOverlappingPairs=1,
+            physicsClientId=c,
+        )
+        self.objects, self.removed, self._shape_cache = [], [], {}
+        table_collision = pybullet.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=(_TABLE_HALF, _TABLE_HALF, 0.02), physicsClientId=c
+        )
+        # The table's visual top sits 0.2 mm under the workspace square so the square is what the camera sees.
+        table_visual = pybullet.createVisualShape(
+            pybullet.GEOM_BOX,
+            halfExtents=(_TABLE_HALF, _TABLE_HALF, 0.02),
+            visualFramePosition=(0, 0, -0.0002),
+            rgbaColor=_TABLE_COLOR,
+            physicsClientId=c,
+        )
+        self.table = pybullet.createMultiBody(0, table_collision, table_visual, (0, 0, -0.02), physicsClientId=c)
+        marker = pybullet.createVisualShape(
+            pybullet.GEOM_BOX,
+            halfExtents=(WORKSPACE_SIZE / 2, WORKSPACE_SIZE / 2, 0.0001),
+            rgbaColor=_WORKSPACE_COLOR,
+            physicsClientId=c,
+        )
+        pybullet.createMultiBody(0, -1, marker, (0, 0, -0.0001), physicsClientId=c)
+        pybullet.changeDynamics(self.table, -1, lateralFriction=0.5, physicsClientId=c)
+
+    def close(self) -> None:
+        """Disconnect the physics client."""
+        if pybullet.isConnected(self.client):
+            pybullet.disconnect(self.client)
+
+    # -- objects --------------------------------------------------------------------------------------------
+
+    def spawn(
+        self,
+        shape_name: str,
+        position: tuple[float, float, float],
+        rpy: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        color: tuple[float, float, float] | None = None,
+    ) -> SceneObject:
+        """Add a block; ``position`` is (x, y, height of its lowest point above the table) in metres, ``rpy``
+        radians applied to the canonical pose."""
+        shape = SHAPES[shape_name]
+        c = self.client
+        orientation = pybullet.getQuaternionFromEuler(rpy)
+        rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        lowest = float((shape.points @ rotation.T)[:, 2].min())
+        collision, visual = self._shape_ids(shape)
+        body = pybullet.createMultiBody(
+            shape.mass,
+            collision,
+            visual,
+            (position[0], position[1], position[2] - lowest),
+            orientation,
+            physicsClientId=c,
+        )
+        rgb = color if color is not None else PALETTE[len(self.objects) % len(PALETTE)]
+        pybullet.changeVisualShape(body, -1, rgbaColor=(*rgb, 1.0), physicsClientId=c)
+        pybullet.changeDynamics(
+            body, -1, lateralFriction=0.5, spinningFriction=0.003, rollingFriction=0.003, physicsClientId=c
+        )
+        obj = SceneObject(body=body, shape=shape, color=tuple(rgb))
+        self.objects.append(obj)
+        return obj
+
+    def drop_random(self, count: int, rng: np.random.Generator) -> list[SceneObject]:
+        """Drop ``count`` blocks of random shape, colour and orientation from 0.15 m at random x, y inside the
+        workspace shrunk by 0.1 m a side, one after the other, and let them settle."""
+        limit = WORKSPACE_SIZE / 2 - _DROP_MARGIN
+        dropped = []
+        for _ in range(count):
+            shape = SHAPE_NAMES[int(rng.integers(len(SHAPE_NAMES)))]
+            color = PALETTE[int(rng.integers(len(PALETTE)))]
+            x, y = rng.uniform(-limit, limit, size=2)
+            rpy = tuple(rng.uniform(0.0, 2 * np.pi, size=3))
+            dropped.append(self.spawn(shape, (float(x), float(y), _DROP_HEIGHT), rpy, color))
+            self.settle(max_steps=self.physics.max_settle_steps // 4)
+        self.settle()
+        return dropped
+
+    def remove(self, obj: SceneObject) -> None:
+        """Take a block out of the scene (a picked object in the clutter tasks)."""
+        pybullet.removeBody(obj.body, physicsClientId=self.client)
+        self.objects.remove(obj)
+        self.removed.append(obj)
+
+    def object_of(self, body: int) -> SceneObject | None:
+        """The scene object with PyBullet body id ``body``, if it is one."""
+        return next((obj for obj in self.objects if obj.body == body), None)
+
+    # -- stepping -------------------------------------------------------------------------------------------
+
+    def step(self, steps: int = 1) -> None:
+        """Advance the physics by ``steps`` fixed time steps."""
+        for _ in range(steps):
+            pybullet.stepSimulation(physicsClientId=self.client)
+
+    def settle(self, max_steps: int | None = None, ignore: tuple[int, ...] = ()) -> int:
+        """Step until every block (but those in ``ignore``) is still, at most ``max_steps``; returns steps."""
+        limit = self.physics.max_settle_steps if max_steps is None else max_steps
+        for steps in range(1, limit + 1):
+            self.step()
+            if steps % 4 == 0 and self.is_still(ignore):
+                return steps
+        return limit
+
+    def is_still(self, ignore: tuple[int, ...] = ()) -> bool:
+        """Whether every block moves slower than the configured still speeds."""
+        for obj in self.objects:
+            if obj.body in ignore:
+                continue
+            linear, angular = pybullet.getBaseVelocity(obj.body, physicsClientId=self.client)
+            if np.linalg.norm(linear) > self.physics.still_linear_speed:
+                return False
+            if np.linalg.norm(angular) > self.physics.still_angular_speed:
+                return False
+        return True
+
+    # -- queries --------------------------------------------------------------------------------------------
+
+    def pose(self, obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
+        """Position (3,) metres of the body origin (its canonical AABB centre) and quaternion (4,) xyzw."""
+        position, orientation = pybullet.getBasePositionAndOrientation(obj.body, physicsClientId=self.client)
+        return np.array(position), np.array(orientation)
+
+    def bounds(self, obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounds (lower (3,), upper (3,)) in metres from the shape's hull points (tight)."""
+        position, orientation = self.pose(obj)
+        rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        points = obj.shape.points @ rotation.T + position
+        return points.min(axis=0), points.max(axis=0)
+
+    def in_workspace(self, obj: SceneObject) -> bool:
+        """Whether the block's origin lies over the workspace square and it has not fallen off the table."""
+        position, _ = self.pose(obj)
+        half = WORKSPACE_SIZE / 2
+        return bool(abs(position[0]) <= half and abs(position[1]) <= half and position[2] > -0.05)
+
+    def objects_in_workspace(self, exclude: tuple[int, ...] = ()) -> list[SceneObject]:
+        """Blocks over the workspace, but those whose body ids are in ``exclude`` (a held block)."""
+        return [obj for obj in self.objects if obj.body not in exclude and self.in_workspace(obj)]
+
+    def stack_height(self, exclude: tuple[int, ...] = ()) -> StackHeight:
+        """The tallest stack of blocks in the workspace (a held block, in ``exclude``, does not count).
+
+        A block rests on another when its bottom is within 1.5 cm of the other's top and their footprints
+        overlap by at least 1 cm along x and y; a block on the table is a stack of 1. Blocks: the longest such
+        chain; metres: the top of the highest block ending a longest chain.
+        """
+        spans = sorted((self.bounds(obj) for obj in self.objects_in_workspace(exclude)), key=lambda b: b[0][2])
+        levels: list[int] = []
+        for index, (low, high) in enumerate(spans):
+            below = [
+                levels[k]
+                for k, (other_low, other_high) in enumerate(spans[:index])
+                if abs(low[2] - other_high[2]) < _STACK_GAP
+                and min(high[0], other_high[0]) - max(low[0], other_low[0]) > _STACK_OVERLAP
+                and min(high[1], other_high[1]) - max(low[1], other_low[1]) > _STACK_OVERLAP
+            ]
+            levels.append(1 + max(below, default=0))
+        if not levels:
+            return StackHeight(0, 0.0)
+        blocks = max(levels)
+        top = max(float(high[2]) for (_, high), level in zip(spans, levels, strict=True) if level == blocks)
+        return StackHeight(blocks, top)
+
+    def describe(self) -> list[dict[str, Any]]:
+        """Every block's shape, colour and pose (position m, quaternion xyzw, rpy radians) for scene.json."""
+        described = []
+        for obj in self.objects:
+            position, orientation = self.pose(obj)
+            described.append(
+                {
+                    "body": obj.body,
+                    "shape": obj.shape.name,
+                    "color": list(obj.color),
+                    "position": position.round(6).tolist(),
+                    "quaternion_xyzw": np.round(orientation, 6).tolist(),
+                    "rpy": np.round(pybullet.getEulerFromQuaternion(orientation), 6).tolist(),
+                    "in_workspace": self.in_workspace(obj),
+                }
+            )
+        return described
+
+    # -- internals ------------------------------------------------------------------------------------------
+
+    def _shape_ids(self, shape: Shape) -> tuple[int, int]:
+        """Collision and visual shape ids of ``shape`` in this client, created once per reset."""
+        if shape.name in self._shape_cache:
+            return self._shape_cache[shape.name]
+        c = self.client
+        if len(shape.parts) > 1:  # the arch: a compound of boxes
+            extents = [part.half_extents for part in shape.parts]
+            offsets = [part.offset for part in shape.parts]
+            count = len(shape.parts)
+            collision = pybullet.createCollisionShapeArray(
+                [pybullet.GEOM_BOX] * count, halfExtents=extents, collisionFramePositions=offsets,
+                physicsClientId=c,
+            )
+            visual = pybullet.createVisualShapeArray(
+                [pybullet.GEOM_BOX] * count, halfExtents=extents, visualFramePositions=offsets, physicsClientId=c
+            )
+        else:
+            part = shape.parts[0]
+            if part.kind == "box":
+                collision = pybullet.createCollisionShape(
+                    pybullet.GEOM_BOX, halfExtents=part.half_extents, physicsClientId=c
+                )
+                visual = pybullet.createVisualShape(
+                    pybullet.GEOM_BOX, halfExtents=part.half_extents, physicsClientId=c
+                )
+            elif part.kind == "cylinder":
+                collision = pybullet.createCollisionShape(
+                    pybullet.GEOM_CYLINDER, radius=part.radius, height=part.length, physicsClientId=c
+                )
+                visual = pybullet.createVisualShape(
+                    pybullet.GEOM_CYLINDER, radius=part.radius, length=part.length, physicsClientId=c
+                )
+            else:
+                vertices = np.array(part.vertices)
+                collision = pybullet.createCollisionShape(
+                    pybullet.GEOM_MESH, vertices=vertices.tolist(), physicsClientId=c
+                )
+                positions, normals, indices = flat_shaded_mesh(vertices)
+                visual = pybullet.createVisualShape(
+                    pybullet.GEOM_MESH,
+                    vertices=positions.tolist(),
+                    normals=normals.tolist(),
+                    indices=indices.tolist(),
+                    physicsClientId=c,
+                )
+        self._shape_cache[shape.name] = (collision, visual)
+        return collision, visual

@@ -1,0 +1,300 @@
+"""The simulated workbench: scene + camera + height maps + gripper, and the paper's three motion primitives.
+
+- ``push(x, y, theta)``: the closed gripper goes down at (x, y) until its fingertips are 1 cm above the table or
+  touch something, then moves 0.10 m along theta. Success: the height map changed (VPG's change detection:
+  more than 300 cells changed by 0.01-0.3 m at 0.002 m / cell, the same area at other resolutions).
+- ``pick(x, y, theta)``: top-down, jaws across theta; the fingertips go 0.03 m below the surface height at
+  (x, y) (no lower than 5 mm above the table, stopping early on contact), close, lift 0.15 m. Success: a block
+  is held after lifting (both fingers touch it and are not closed on nothing).
+- ``place(x, y, theta)``: the held block is carried top-down to (x, y) with the gripper at yaw theta, lowered
+  until its bottom is 1 cm above the surface height there (or it touches), and released. Success: it came to
+  rest inside the workspace; the outcome says where it stands.
+
+Poses are metres and radians in the workspace frame; theta turns the gripper's x axis (the jaws' closing
+direction, the push direction) to (cos theta, sin theta). A pixel action (rotation r of R, row i, column j)
+maps to x, y of cell [i, j], theta = r * 2 pi / R, z from the height map.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from romannet.errors import RomannetError
+from romannet.sim.arrangements import ArrangementCase
+from romannet.sim.camera import Camera, CameraImage
+from romannet.sim.config import WORKSPACE_SIZE, WorkbenchConfig
+from romannet.sim.grippers import FloatingGripper, ParallelJawGripper, SuctionCup
+from romannet.sim.heightmap import (
+    MapGrid,
+    change_threshold_cells,
+    changed_cells,
+    project_heightmap,
+)
+from romannet.sim.scene import Scene, SceneObject, StackHeight
+
+PRIMITIVES = ("push", "pick", "place")
+PUSH_LENGTH = 0.10  # m
+PUSH_HEIGHT = 0.01  # fingertips above the table while pushing (m)
+PICK_DEPTH = 0.03  # fingertips below the surface height before closing (m)
+PICK_FLOOR = 0.005  # lowest fingertip height above the table for a pick (m)
+LIFT = 0.15  # m
+PLACE_CLEARANCE = 0.01  # the held block's bottom above the surface when released (m)
+_APPROACH_MARGIN = 0.02  # m above everything under the gripper where a primitive starts
+_FOOTPRINT_RADIUS = 0.07  # m, covers the palm (0.105 m long) at any yaw
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot sees: colour map (H, W, 3) uint8, height map (H, W) float32 metres, the camera frame."""
+
+    color: np.ndarray
+    height: np.ndarray
+    camera: CameraImage
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Result of one motion primitive."""
+
+    primitive: str
+    success: bool
+    #: A short human-readable reason ("perturbed the scene", "fingers closed on nothing", ...).
+    detail: str
+    #: Height-map cells that changed (every primitive measures it; push success is decided by it).
+    changed_cells: int
+    #: The block picked (now held) or placed (now released), if any.
+    object: SceneObject | None = None
+    #: Where the placed block's origin came to rest (m).
+    object_position: tuple[float, float, float] | None = None
+
+
+class Workbench:
+    """One simulated workbench in its own PyBullet client (DIRECT mode)."""
+
+    def __init__(self, config: WorkbenchConfig | None = None, seed: int = 0) -> None:
+        self.config = config or WorkbenchConfig()
+        self.grid = MapGrid(self.config.heightmap.resolution)
+        self.camera = Camera(self.config.camera)
+        self.scene = Scene(self.config.physics)
+        self.change_threshold = change_threshold_cells(self.grid.resolution)
+        self.gripper: FloatingGripper
+        self.reset(seed)
+
+    # -- life cycle -------------------------------------------------------------------------------------------
+
+    def reset(self, seed: int) -> None:
+        """Empty the scene; ``seed`` fixes every random draw (drops, depth noise) from here on."""
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self._noise_rng = np.random.default_rng([seed, 1])
+        self.scene.reset()
+        gripper_type = ParallelJawGripper if self.config.gripper == "parallel-jaw" else SuctionCup
+        self.gripper = gripper_type(self.scene)
+        self._observation: Observation | None = None
+
+    def close(self) -> None:
+        """Release the physics client."""
+        self.scene.close()
+
+    def __enter__(self) -> Workbench:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def drop_random(self, count: int) -> list[SceneObject]:
+        """Drop ``count`` random blocks (see :meth:`Scene.drop_random`)."""
+        dropped = self.scene.drop_random(count, self.rng)
+        self._observation = None
+        return dropped
+
+    def load_case(self, case: ArrangementCase) -> list[SceneObject]:
+        """Place the objects of an arrangement case exactly, then let the scene settle."""
+        spawned = [
+            self.scene.spawn(obj.shape, obj.position, tuple(np.radians(obj.rpy_deg)), obj.color)
+            for obj in case.objects
+        ]
+        self.scene.settle()
+        self._observation = None
+        return spawned
+
+    # -- seeing -----------------------------------------------------------------------------------------------
+
+    def observe(self) -> Observation:
+        """Render the camera and build the colour and height maps (cached until the scene changes)."""
+        if self._observation is None:
+            image = self.camera.render(self.scene.client, self._noise_rng)
+            points = self.camera.points(image)
+            color, height = project_heightmap(
+                points, image.color.reshape(-1, 3), self.grid, self.config.heightmap.max_height
+            )
+            self._observation = Observation(color=color, height=height, camera=image)
+        return self._observation
+
+    def surface_height(self, x: float, y: float) -> float:
+        """Height-map value (m) at workspace point (x, y)."""
+        i, j = self.grid.cell_of(x, y)
+        i, j = min(max(i, 0), self.grid.size - 1), min(max(j, 0), self.grid.size - 1)
+        return float(self.observe().height[i, j])
+
+    def clearance_height(self, x: float, y: float, radius: float = _FOOTPRINT_RADIUS) -> float:
+        """Highest surface (m) within ``radius`` of (x, y): the gripper can start above it."""
+        height = self.observe().height
+        i, j = self.grid.cell_of(x, y)
+        cells = math.ceil(radius / self.grid.resolution)
+        rows = slice(max(i - cells, 0), max(min(i + cells + 1, self.grid.size), 0))
+        cols = slice(max(j - cells, 0), max(min(j + cells + 1, self.grid.size), 0))
+        window = height[rows, cols]
+        return float(window.max()) if window.size else 0.0
+
+    # -- primitives -----------------------------------------------------------------------------------------
+
+    def push(self, x: float, y: float, theta: float) -> Outcome:
+        """Push 0.10 m along theta from (x, y) with the gripper closed."""
+        self._check_pose("push", x, y, theta)
+        if self.gripper.held is not None:
+            raise RomannetError("push: the gripper holds a block; place it first")
+        before = self.observe().height
+        gripper = self.gripper
+        gripper.close_empty()
+        gripper.teleport((x, y, self.clearance_height(x, y) + _APPROACH_MARGIN), theta)
+        gripper.move((x, y, PUSH_HEIGHT), self.config.physics.move_speed, stop_on_contact=True)
+        start = gripper.tool_position()
+        end = start + PUSH_LENGTH * np.array([math.cos(theta), math.sin(theta), 0.0])
+        gripper.move(end, self.config.physics.push_speed)
+        changed = self._finish(before)
+        success = changed > self.change_threshold
+        detail = "perturbed the scene" if success else "no change detected"
+        return Outcome("push", success, detail, changed)
+
+    def pick(self, x: float, y: float, theta: float) -> Outcome:
+        """Top-down grasp at (x, y) with the jaws closing along theta, then lift."""
+        self._check_pose("pick", x, y, theta)
+        if self.gripper.held is not None:
+            raise RomannetError("pick: the gripper already holds a block")
+        before = self.observe().height
+        grasp_z = max(self.surface_height(x, y) - PICK_DEPTH, PICK_FLOOR)
+        gripper = self.gripper
+        gripper.prepare_pick()
+        start_z = self.clearance_height(x, y) + _APPROACH_MARGIN
+        gripper.teleport((x, y, start_z), theta)
+        gripper.move((x, y, grasp_z), self.config.physics.move_speed, stop_on_contact=True)
+        gripper.grip()
+        lifted = gripper.tool_position() + np.array([0.0, 0.0, LIFT])
+        gripper.move(lifted, self.config.physics.move_speed)
+        held = gripper.holding()
+        if held is not None:
+            gripper.lock(held)
+        changed = self._finish(before)
+        if held is None:
+            return Outcome("pick", False, "nothing held after lifting", changed)
+        return Outcome("pick", True, f"holding a {held.shape.name}", changed, object=held)
+
+    def place(self, x: float, y: float, theta: float) -> Outcome:
+        """Carry the held block top-down to (x, y) at yaw theta and release it at the surface height there."""
+        self._check_pose("place", x, y, theta)
+        if self.gripper.held is None:
+            raise RomannetError("place: the gripper holds nothing")
+        before = self.observe().height
+        gripper = self.gripper
+        drop = gripper.held_drop()
+        release_z = self.surface_height(x, y) + drop + PLACE_CLEARANCE
+        start_z = max(self.clearance_height(x, y) + drop + _APPROACH_MARGIN, release_z)
+        gripper.teleport((x, y, start_z), theta)
+        gripper.move((x, y, release_z), self.config.physics.move_speed, stop_on_contact=True)
+        released = gripper.unlock()
+        gripper.open()
+        gripper.move(gripper.tool_position() + np.array([0.0, 0.0, 0.05]), self.config.physics.move_speed)
+        changed = self._finish(before)
+        assert released is not None
+        position, _ = self.scene.pose(released)
+        where = tuple(float(v) for v in position)
+        if not self.scene.in_workspace(released):
+            return Outcome("place", False, "the block left the workspace", changed, released, where)
+        return Outcome("place", True, f"released the {released.shape.name}", changed, released, where)
+
+    def act(self, primitive: str, rotation: int, row: int, col: int, rotations: int) -> Outcome:
+        """Execute a pixel action: primitive at cell [row, col] with rotation index ``rotation`` of ``rotations``."""
+        x, y, _, theta = self.pixel_pose(rotation, row, col, rotations)
+        if primitive not in PRIMITIVES:
+            raise RomannetError(f"unknown primitive {primitive!r} (expected one of {', '.join(PRIMITIVES)})")
+        return getattr(self, primitive)(x, y, theta)
+
+    def pixel_pose(self, rotation: int, row: int, col: int, rotations: int) -> tuple[float, float, float, float]:
+        """World pose (x, y, z, theta) of a pixel action; z is the height-map value of the cell."""
+        if not 0 <= row < self.grid.size or not 0 <= col < self.grid.size:
+            raise RomannetError(f"pixel ({row}, {col}) is outside the {self.grid.size} x {self.grid.size} map")
+        if rotations < 1 or not 0 <= rotation < rotations:
+            raise RomannetError(f"rotation index {rotation} is not in 0..{rotations - 1}")
+        x, y = self.grid.cell_center(row, col)
+        return x, y, float(self.observe().height[row, col]), rotation * 2 * math.pi / rotations
+
+    # -- scene queries ------------------------------------------------------------------------------------
+
+    def held_object(self) -> SceneObject | None:
+        """The block in the gripper, if any."""
+        return self.gripper.held
+
+    def stack_height(self) -> StackHeight:
+        """The tallest stack in the workspace (the held block does not count)."""
+        return self.scene.stack_height(exclude=self._held_ids())
+
+    def objects_in_workspace(self) -> list[SceneObject]:
+        """Blocks over the workspace (the held block does not count)."""
+        return self.scene.objects_in_workspace(exclude=self._held_ids())
+
+    @property
+    def removed(self) -> list[SceneObject]:
+        """Blocks taken out of the scene, in order."""
+        return self.scene.removed
+
+    def remove(self, obj: SceneObject) -> None:
+        """Take a block out of the scene (a picked block in the clutter tasks); a held block is let go first."""
+        if self.gripper.held is obj:
+            self.gripper.unlock()
+            self.gripper.open()
+        self.scene.remove(obj)
+        self._observation = None
+
+    def describe(self) -> dict[str, Any]:
+        """The scene for scene.json: workspace bounds, map resolution and size, camera, every block's pose."""
+        half = WORKSPACE_SIZE / 2
+        held = self.gripper.held
+        return {
+            "workspace": {"x": [-half, half], "y": [-half, half], "frame": "origin at the workspace centre, z up"},
+            "heightmap": {
+                "resolution": self.grid.resolution,
+                "shape": list(self.grid.shape),
+                "convention": "cell [i, j] covers x = -0.224 + (j + 0.5) res, y = -0.224 + (i + 0.5) res",
+            },
+            "camera": {"width": self.camera.config.width, "height": self.camera.config.height,
+                       "fx": self.camera.config.fx, "fy": self.camera.config.fy,
+                       "position": list(self.camera.config.position), "target": list(self.camera.config.target)},
+            "seed": self.seed,
+            "held": held.body if held is not None else None,
+            "objects": self.scene.describe(),
+        }
+
+    # -- internals ----------------------------------------------------------------------------------------
+
+    def _held_ids(self) -> tuple[int, ...]:
+        return (self.gripper.held.body,) if self.gripper.held is not None else ()
+
+    def _finish(self, before: np.ndarray) -> int:
+        """Park the gripper, let the scene settle, look again; returns the changed height-map cells."""
+        self.gripper.park()
+        self.scene.settle(ignore=self._held_ids())
+        self._observation = None
+        return changed_cells(before, self.observe().height)
+
+    @staticmethod
+    def _check_pose(primitive: str, x: float, y: float, theta: float) -> None:
+        if not all(math.isfinite(v) for v in (x, y, theta)):
+            raise RomannetError(f"{primitive}: the pose ({x}, {y}, {theta}) is not finite")
+        half = WORKSPACE_SIZE / 2
+        if abs(x) > half or abs(y) > half:
+            raise RomannetError(f"{primitive}: ({x:.3f}, {y:.3f}) m is outside the workspace (|x|, |y| <= {half} m)")

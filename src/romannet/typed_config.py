@@ -1,0 +1,144 @@
+"""Typed configuration: dataclasses built from nested mappings (TOML presets) and ``key=value`` overrides.
+
+Every layer declares its own frozen dataclass; this module only knows how to fill one from a mapping, refuse
+unknown keys and wrong types with one line that names the key, apply dotted overrides and write it back out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from romannet.errors import RomannetError
+
+T = TypeVar("T")
+
+
+def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
+    """Build dataclass ``cls`` from ``data``; missing keys take the field defaults.
+
+    Raises RomannetError naming the dotted key (``where`` prefixes it) for an unknown key or a value of the
+    wrong type.
+    """
+    if not isinstance(data, Mapping):
+        raise RomannetError(f"config {where or '(root)'}: expected a table, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        key = _join(where, unknown[0])
+        raise RomannetError(f"unknown config key '{key}' (known here: {', '.join(sorted(fields))})")
+    values = {name: _coerce(hints[name], data[name], _join(where, name)) for name in data}
+    return cls(**values)
+
+
+def override(config: T, assignment: str) -> T:
+    """Return ``config`` with one ``dotted.key=value`` applied; the value is parsed as TOML, else a string."""
+    key, sep, text = assignment.partition("=")
+    if not sep or not key.strip():
+        raise RomannetError(f"override '{assignment}' is not of the form key=value")
+    value = _parse_value(text.strip())
+    data = as_dict(config)
+    node = data
+    parts = key.strip().split(".")
+    for depth, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if not isinstance(child, dict):
+            raise RomannetError(f"unknown config key '{'.'.join(parts[: depth + 1])}' in override '{assignment}'")
+        node = child
+    if parts[-1] not in node:
+        raise RomannetError(f"unknown config key '{key.strip()}' in override '{assignment}'")
+    node[parts[-1]] = value
+    return build(type(config), data)
+
+
+def as_dict(config: Any) -> dict[str, Any]:
+    """The dataclass as nested plain dicts/lists (tuples become lists), ready for JSON or TOML."""
+    return json.loads(json.dumps(dataclasses.asdict(config)))
+
+
+def load_toml(path: Path) -> dict[str, Any]:
+    """Read a TOML file, refusing a missing or malformed one with a one-line error."""
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise RomannetError(f"config file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise RomannetError(f"config file {path} is not valid TOML: {exc}") from None
+
+
+def save_json(config: Any, path: Path) -> None:
+    """Write the resolved configuration beside a run so that it can be reproduced exactly."""
+    path.write_text(json.dumps(as_dict(config), indent=2, sort_keys=True) + "\n")
+
+
+def _join(where: str, key: str) -> str:
+    return f"{where}.{key}" if where else key
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _coerce(hint: Any, value: Any, key: str) -> Any:
+    origin = typing.get_origin(hint)
+    if dataclasses.is_dataclass(hint):
+        return build(hint, value, key)
+    if origin in (typing.Union, types.UnionType):
+        options = typing.get_args(hint)
+        if value is None and type(None) in options:
+            return None
+        for option in options:
+            if option is type(None):
+                continue
+            try:
+                return _coerce(option, value, key)
+            except RomannetError:
+                continue
+        raise RomannetError(f"config key '{key}': {value!r} is not a {_name(hint)}")
+    if origin is typing.Literal:
+        if value not in typing.get_args(hint):
+            choices = ", ".join(repr(v) for v in typing.get_args(hint))
+            raise RomannetError(f"config key '{key}': {value!r} is not one of {choices}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, list | tuple):
+            raise RomannetError(f"config key '{key}': expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, f"{key}[{n}]") for n, v in enumerate(value))
+        if len(args) != len(value):
+            raise RomannetError(f"config key '{key}': expected {len(args)} values, got {len(value)}")
+        return tuple(_coerce(a, v, f"{key}[{n}]") for n, (a, v) in enumerate(zip(args, value, strict=True)))
+    if origin is dict:
+        key_type, value_type = typing.get_args(hint)
+        if not isinstance(value, Mapping):
+            raise RomannetError(f"config key '{key}': expected a table, got {value!r}")
+        return {_coerce(key_type, k, key): _coerce(value_type, v, f"{key}.{k}") for k, v in value.items()}
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise RomannetError(f"config key '{key}': expected a number, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise RomannetError(f"config key '{key}': expected an integer, got {value!r}")
+        return value
+    if hint in (bool, str):
+        if not isinstance(value, hint):
+            raise RomannetError(f"config key '{key}': expected {hint.__name__}, got {value!r}")
+        return value
+    raise TypeError(f"unsupported config type {hint!r} for '{key}'")
+
+
+def _name(hint: Any) -> str:
+    return getattr(hint, "__name__", str(hint))

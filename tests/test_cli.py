@@ -1,0 +1,71 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from romannet import __version__
+from romannet.cli import main
+
+
+def test_help_and_version(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert __version__ in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "render" in capsys.readouterr().out
+
+
+def test_console_entry_point_runs():
+    result = subprocess.run([sys.executable, "-m", "romannet", "--version"], capture_output=True, text=True)
+    assert result.returncode == 0 and "romannet" in result.stdout
+
+
+def test_render_random_clutter_writes_every_file(tmp_path):
+    out = tmp_path / "render"
+    assert main(["render", "--objects", "4", "--seed", "2", "--out", str(out)]) == 0
+    height = np.load(out / "heightmap.npy")
+    assert height.dtype == np.float32 and height.shape == (64, 64) and height.max() > 0.02
+    depth = np.load(out / "camera_depth.npy")
+    assert depth.shape == (240, 320) and 0.5 < depth.min() < 1.01
+    scene = json.loads((out / "scene.json").read_text())
+    assert len(scene["objects"]) == 4 and scene["heightmap"]["resolution"] == 0.007
+    assert scene["workspace"]["x"] == [-0.224, 0.224]
+    assert {"shape", "color", "position", "quaternion_xyzw"} <= set(scene["objects"][0])
+    config = json.loads((out / "config.json").read_text())
+    assert config["sim"]["camera"]["width"] == 320
+    for name in ("color.png", "camera.png"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_render_an_arrangement_case(tmp_path):
+    cases = tmp_path / "cases.json"
+    cases.write_text(json.dumps({"format": "romannet-arrangements/1", "cases": [
+        {"name": "a", "objects": [{"shape": "cube", "position": [0, 0, 0]}]},
+        {"name": "b", "objects": [{"shape": "arch", "position": [0.1, 0, 0]},
+                                  {"shape": "cube", "position": [-0.1, 0, 0]}]},
+    ]}))
+    out = tmp_path / "case"
+    assert main(["render", "--cases", str(cases), "--case", "b", "--out", str(out)]) == 0
+    scene = json.loads((out / "scene.json").read_text())
+    assert scene["case"]["name"] == "b"
+    assert [o["shape"] for o in scene["objects"]] == ["arch", "cube"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--cases", "missing.json"], "arrangement file not found"),
+        (["--set", "sim.camera.widht=3"], "unknown config key 'sim.camera.widht'"),
+        (["--set", "sim.camera.width=wide"], "sim.camera.width': expected an integer"),
+        (["--preset", "gpu"], "unknown preset 'gpu'"),
+        (["--case", "x"], "--case needs --cases"),
+    ],
+)
+def test_bad_input_is_one_clear_line(tmp_path, capsys, args, message):
+    assert main(["render", "--out", str(tmp_path / "x"), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1

@@ -167,6 +167,15 @@ class FloatingGripper:
         self.held, self._lock, self._held_offset = None, None, None
         return held
 
+    def held_offset(self) -> tuple[np.ndarray, float]:
+        """Where the held block sits in the gripper's frame: its origin's (x, y) offset (m) from the tool point
+        and its yaw (rad) relative to the gripper's."""
+        if self._held_offset is None:
+            raise ValueError("the gripper holds nothing")
+        position, orientation = self._held_offset
+        yaw = pybullet.getEulerFromQuaternion(orientation)[2]
+        return np.array(position[:2]) - np.array(self.tool_offset[:2]), float(yaw)
+
     def held_drop(self) -> float:
         """How far (m) the held block reaches below the tool point (0 if it does not)."""
         if self.held is None:

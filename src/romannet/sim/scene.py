@@ -126,13 +126,15 @@ class Scene:
         self.objects.append(obj)
         return obj
 
-    def drop_random(self, count: int, rng: np.random.Generator) -> list[SceneObject]:
-        """Drop ``count`` blocks of random shape, colour and orientation from 0.15 m at random x, y inside the
-        workspace shrunk by 0.1 m a side, one after the other, and let them settle."""
+    def drop_random(
+        self, count: int, rng: np.random.Generator, shapes: tuple[str, ...] = SHAPE_NAMES
+    ) -> list[SceneObject]:
+        """Drop ``count`` blocks of random shape (from ``shapes``), colour and orientation from 0.15 m at random
+        x, y inside the workspace shrunk by 0.1 m a side, one after the other, and let them settle."""
         limit = WORKSPACE_SIZE / 2 - _DROP_MARGIN
         dropped = []
         for _ in range(count):
-            shape = SHAPE_NAMES[int(rng.integers(len(SHAPE_NAMES)))]
+            shape = shapes[int(rng.integers(len(shapes)))]
             color = PALETTE[int(rng.integers(len(PALETTE)))]
             x, y = rng.uniform(-limit, limit, size=2)
             rpy = tuple(rng.uniform(0.0, 2 * np.pi, size=3))
@@ -210,22 +212,31 @@ class Scene:
         overlap by at least 1 cm along x and y; a block on the table is a stack of 1. Blocks: the longest such
         chain; metres: the top of the highest block ending a longest chain.
         """
-        spans = sorted((self.bounds(obj) for obj in self.objects_in_workspace(exclude)), key=lambda b: b[0][2])
+        return self.tallest_stack(exclude)[0]
+
+    def tallest_stack(self, exclude: tuple[int, ...] = ()) -> tuple[StackHeight, SceneObject | None]:
+        """:meth:`stack_height` and the block on top of that stack (None on an empty workspace)."""
+        objects = sorted(
+            ((obj, *self.bounds(obj)) for obj in self.objects_in_workspace(exclude)), key=lambda b: b[1][2]
+        )
         levels: list[int] = []
-        for index, (low, high) in enumerate(spans):
+        for index, (_, low, high) in enumerate(objects):
             below = [
                 levels[k]
-                for k, (other_low, other_high) in enumerate(spans[:index])
+                for k, (_, other_low, other_high) in enumerate(objects[:index])
                 if abs(low[2] - other_high[2]) < _STACK_GAP
                 and min(high[0], other_high[0]) - max(low[0], other_low[0]) > _STACK_OVERLAP
                 and min(high[1], other_high[1]) - max(low[1], other_low[1]) > _STACK_OVERLAP
             ]
             levels.append(1 + max(below, default=0))
         if not levels:
-            return StackHeight(0, 0.0)
+            return StackHeight(0, 0.0), None
         blocks = max(levels)
-        top = max(float(high[2]) for (_, high), level in zip(spans, levels, strict=True) if level == blocks)
-        return StackHeight(blocks, top)
+        top = max(
+            (entry for entry, level in zip(objects, levels, strict=True) if level == blocks),
+            key=lambda entry: (entry[2][2], -float(np.hypot(entry[2][0] + entry[1][0], entry[2][1] + entry[1][1]))),
+        )
+        return StackHeight(blocks, float(top[2][2])), top[0]
 
     def describe(self) -> list[dict[str, Any]]:
         """Every block's shape, colour and pose (position m, quaternion xyzw, rpy radians) for scene.json."""

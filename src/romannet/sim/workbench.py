@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pybullet
 
 from romannet.errors import RomannetError
 from romannet.sim.arrangements import ArrangementCase
@@ -35,6 +36,7 @@ from romannet.sim.heightmap import (
     project_heightmap,
 )
 from romannet.sim.scene import Scene, SceneObject, StackHeight
+from romannet.sim.shapes import SHAPE_NAMES
 
 PRIMITIVES = ("push", "pick", "place")
 PUSH_LENGTH = 0.10  # m
@@ -54,6 +56,15 @@ class Observation:
     color: np.ndarray
     height: np.ndarray
     camera: CameraImage
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A saved physics state of the workbench (see :meth:`Workbench.snapshot`)."""
+
+    state: int
+    held: SceneObject | None
+    observation: Observation | None
 
 
 @dataclass(frozen=True)
@@ -106,9 +117,9 @@ class Workbench:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def drop_random(self, count: int) -> list[SceneObject]:
-        """Drop ``count`` random blocks (see :meth:`Scene.drop_random`)."""
-        dropped = self.scene.drop_random(count, self.rng)
+    def drop_random(self, count: int, shapes: tuple[str, ...] = SHAPE_NAMES) -> list[SceneObject]:
+        """Drop ``count`` random blocks of ``shapes`` (see :meth:`Scene.drop_random`)."""
+        dropped = self.scene.drop_random(count, self.rng, shapes)
         self._observation = None
         return dropped
 
@@ -233,6 +244,26 @@ class Workbench:
         x, y = self.grid.cell_center(row, col)
         return x, y, float(self.observe().height[row, col]), rotation * 2 * math.pi / rotations
 
+    # -- looking ahead ------------------------------------------------------------------------------------
+
+    def snapshot(self) -> Snapshot:
+        """Save the physics state, so that an action can be tried and undone (the oracles look ahead)."""
+        self.gripper.park()
+        state = pybullet.saveState(physicsClientId=self.scene.client)
+        return Snapshot(state, self.gripper.held, self._observation)
+
+    def restore(self, snapshot: Snapshot, discard: bool = True) -> None:
+        """Return to ``snapshot`` (blocks must not have been removed since); ``discard`` frees it."""
+        if self.gripper.held is not None:
+            self.gripper.unlock()
+        pybullet.restoreState(snapshot.state, physicsClientId=self.scene.client)
+        if snapshot.held is not None:
+            self.gripper.lock(snapshot.held)
+        self.gripper.park()
+        self._observation = snapshot.observation
+        if discard:
+            pybullet.removeState(snapshot.state, physicsClientId=self.scene.client)
+
     # -- scene queries ------------------------------------------------------------------------------------
 
     def held_object(self) -> SceneObject | None:
@@ -242,6 +273,10 @@ class Workbench:
     def stack_height(self) -> StackHeight:
         """The tallest stack in the workspace (the held block does not count)."""
         return self.scene.stack_height(exclude=self._held_ids())
+
+    def stack_top(self) -> SceneObject | None:
+        """The block on top of the tallest stack (the highest such block, then the one nearest the centre)."""
+        return self.scene.tallest_stack(exclude=self._held_ids())[1]
 
     def objects_in_workspace(self) -> list[SceneObject]:
         """Blocks over the workspace (the held block does not count)."""

@@ -1,0 +1,33 @@
+"""The networks: GR-ConvNet and PAC-RoManNet (three GR-ConvNets over rotated heightmaps)."""
+
+from romannet.models.grconvnet import GRConvNet, ResidualBlock, grconvnet_parameter_count
+from romannet.models.pac_romannet import (
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    PRIMITIVES,
+    Action,
+    PACRoManNet,
+    greedy_action,
+    rotate_maps,
+    rotation_angles,
+    rotation_padding,
+    top_k_actions,
+    unrotate_maps,
+)
+
+__all__ = [
+    "IMAGENET_MEAN",
+    "IMAGENET_STD",
+    "PRIMITIVES",
+    "Action",
+    "GRConvNet",
+    "PACRoManNet",
+    "ResidualBlock",
+    "grconvnet_parameter_count",
+    "greedy_action",
+    "rotate_maps",
+    "rotation_angles",
+    "rotation_padding",
+    "top_k_actions",
+    "unrotate_maps",
+]

@@ -1,0 +1,399 @@
+"""PAC-RoManNet: three GR-ConvNets (push, pick, place) scoring every pixel and every gripper rotation.
+
+Frames and units (shared with the simulator in ``romannet.sim``):
+
+* A map cell ``[i, j]`` (row ``i``, column ``j``) covers the workspace point
+  ``x = -0.224 + (j + 0.5) * res``, ``y = -0.224 + (i + 0.5) * res`` (metres): columns run along +x, rows
+  along +y.
+* Rotation index ``r`` of ``R`` is the gripper yaw ``theta_r = r * 2 pi / R`` radians, counter-clockwise from
+  +x towards +y. The gripper's x axis (the direction the jaws close along; the push direction) is
+  ``(cos theta, sin theta)`` in ``(x, y)``, i.e. ``(d_col, d_row) = (cos theta, sin theta)`` in a map.
+* For rotation ``r`` the input maps are rotated so that direction ``theta_r`` lands on +column (the
+  "canonical view", in which the gripper always acts along +x), the network runs on that view, and its output
+  is rotated back to the map frame. A Q map ``q[r, i, j]`` therefore scores the action at cell ``[i, j]`` with
+  yaw ``theta_r``.
+
+Inputs of every network (per observation): the colour map (3 channels), the height map (1 channel) and, unless
+``use_prev_q=False`` (the RoManNet ablation), the previous action's Q map (1 channel).
+
+Choices the paper leaves open, made here:
+
+* Input normalisation: colour ``uint8`` is divided by 255 (a float colour map is taken to be in [0, 1]
+  already), then normalised with the ImageNet mean (0.485, 0.456, 0.406) and std (0.229, 0.224, 0.225);
+  height (metres) as ``(h - 0.01) / 0.03`` (RoManNet's depth normalisation). The previous Q map enters
+  unscaled and detached (no gradient flows into the previous step). The three are stacked as channels
+  ``[R, G, B, height, prev_q]``.
+* Padding: the raw maps (colour 0 = black, height 0 m = table level, previous Q 0) are zero-padded to a
+  square of side ``S = rotation_padding(H, W)``, the map's diagonal rounded up to a multiple of 4
+  (224 x 224 -> 320, as in RoManNet), so no rotation cuts a corner; the outputs are cropped back to H x W.
+  Normalisation is applied after padding and rotating, so the padded and rotated-in regions read as an empty
+  black table everywhere.
+* Interpolation: ``torch.nn.functional.affine_grid`` / ``grid_sample`` with ``align_corners=False``, bilinear
+  for the inputs and bilinear for the outputs (so gradients reach all four neighbouring canonical pixels),
+  zeros outside. Rotations by multiples of 90 degrees are exact; others blur by one bilinear pass each way,
+  and the map's outermost ring of cells blends with the padding.
+* Batching: all R rotations (times the B observations) go through a network as one batch; the rotated input
+  stack is computed once and shared by the networks that run. Only the requested networks run.
+* Dropout sits on the head input of each GR-ConvNet (p = ``dropout``), active in training mode only.
+* Batch norm: call ``model.eval()`` (and ``torch.no_grad()``) when choosing actions, so that BN uses its
+  running statistics rather than statistics across the batch of rotations; the learning step decides its own
+  mode for ``forward_rotation``.
+* Memory format: ``channels_last=True`` (default) runs the convolutions in NHWC order. Measured on 2 CPU
+  threads, one network, 18 rotations: 64 x 64 at ch=16 0.093 s -> 0.072 s, 224 x 224 at ch=32 (320 x 320
+  padded) 6.6 s -> 4.2 s; a one-sample training step at 224 0.65 s -> 0.57 s. The parameters stay
+  contiguous (safetensors-friendly) and the outputs equal the NCHW path within float round-off (~1e-6).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Mapping, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from romannet.models.grconvnet import GRConvNet
+
+__all__ = [
+    "IMAGENET_MEAN",
+    "IMAGENET_STD",
+    "PRIMITIVES",
+    "Action",
+    "PACRoManNet",
+    "greedy_action",
+    "rotate_maps",
+    "rotation_angles",
+    "rotation_padding",
+    "top_k_actions",
+    "unrotate_maps",
+]
+
+PRIMITIVES: tuple[str, ...] = ("push", "pick", "place")
+IMAGENET_MEAN: tuple[float, float, float] = (0.485, 0.456, 0.406)
+IMAGENET_STD: tuple[float, float, float] = (0.229, 0.224, 0.225)
+HEIGHT_OFFSET = 0.01  # metres
+HEIGHT_SCALE = 0.03  # metres
+
+# (primitive, rotation index r, row i, column j, Q value)
+Action = tuple[str, int, int, int, float]
+
+
+def rotation_angles(rotations: int) -> Tensor:
+    """Gripper yaws ``theta_r = r * 2 pi / R`` in radians, float64 tensor of shape (R,)."""
+    if rotations < 1:
+        raise ValueError(f"rotations must be >= 1, got {rotations}")
+    return torch.arange(rotations, dtype=torch.float64) * (2.0 * math.pi / rotations)
+
+
+def rotation_padding(height: int, width: int) -> int:
+    """Side S of the square a (height x width) map is zero-padded to before rotating.
+
+    The diagonal ``ceil(sqrt(H^2 + W^2))`` rounded up to a multiple of 4 (the GR-ConvNet stride): a square map
+    of side n gets at least ``ceil(n * sqrt(2))``; 224 -> 320.
+    """
+    diag = math.ceil(math.sqrt(height * height + width * width) - 1e-9)
+    return 4 * math.ceil(diag / 4)
+
+
+def _rotation_grid(angles: Tensor, size: tuple[int, int, int, int], inverse: bool) -> Tensor:
+    """Sampling grid for ``grid_sample`` that rotates each (H, W) image about its centre by its angle.
+
+    The forward grid samples the input at ``R(theta) p`` for output pixel offset ``p`` (pixels, relative to
+    the centre, in (column, row) order), so content at direction theta lands on +column; ``inverse`` uses
+    ``R(-theta)``. Normalised coordinates scale columns by 2/W and rows by 2/H, hence the aspect factors.
+    """
+    n, _, h, w = size
+    a = angles.to(torch.float64).reshape(-1)
+    if a.numel() == 1 and n > 1:
+        a = a.expand(n)
+    if a.numel() != n:
+        raise ValueError(f"need one angle per batch element: {a.numel()} angles for a batch of {n}")
+    c, s = torch.cos(a), torch.sin(a)
+    if inverse:
+        s = -s
+    theta = torch.zeros(n, 2, 3, dtype=torch.float64)
+    theta[:, 0, 0] = c
+    theta[:, 0, 1] = -s * (h / w)
+    theta[:, 1, 0] = s * (w / h)
+    theta[:, 1, 1] = c
+    return theta
+
+
+def _sample(x: Tensor, angles: Tensor, inverse: bool, mode: str) -> Tensor:
+    if x.dim() != 4:
+        raise ValueError(f"expected (N, C, H, W), got {tuple(x.shape)}")
+    if not torch.is_tensor(angles):
+        angles = torch.as_tensor(angles, dtype=torch.float64)
+    theta = _rotation_grid(angles.detach().cpu(), tuple(x.shape), inverse)
+    grid = F.affine_grid(theta.to(device=x.device, dtype=x.dtype), list(x.shape), align_corners=False)
+    return F.grid_sample(x, grid, mode=mode, padding_mode="zeros", align_corners=False)
+
+
+def rotate_maps(x: Tensor, angles: Tensor | Sequence[float] | float, mode: str = "bilinear") -> Tensor:
+    """Rotate maps into the canonical view: content at direction ``angles[n]`` from the centre lands on +x.
+
+    Args:
+        x: (N, C, H, W) float maps in the map frame (columns +x, rows +y).
+        angles: (N,) radians, one per batch element (a single angle is broadcast).
+        mode: ``grid_sample`` interpolation, ``"bilinear"`` or ``"nearest"``.
+
+    Returns:
+        (N, C, H, W): ``out[p] = x[R(theta) p]`` about the image centre, zeros where the source falls outside.
+        No padding is added: pad first (see ``rotation_padding``) to keep the corners.
+    """
+    return _sample(x, torch.as_tensor(angles, dtype=torch.float64), inverse=False, mode=mode)
+
+
+def unrotate_maps(y: Tensor, angles: Tensor | Sequence[float] | float, mode: str = "bilinear") -> Tensor:
+    """Inverse of ``rotate_maps``: bring canonical-view maps (N, C, H, W) back to the map frame.
+
+    ``out[q] = y[R(-theta) q]``; zeros where the source falls outside.
+    """
+    return _sample(y, torch.as_tensor(angles, dtype=torch.float64), inverse=True, mode=mode)
+
+
+class PACRoManNet(nn.Module):
+    """The push / pick / place Q networks with rotation handling.
+
+    Args:
+        channels: GR-ConvNet width ``ch`` (32 in the paper).
+        rotations: number of gripper yaws R (18 in the paper: 0, 20, ..., 340 degrees).
+        use_prev_q: feed the previous action's Q map as a 5th input channel (PAC-RoManNet); ``False`` gives
+            RoManNet's 4-channel input and ignores ``prev_q``.
+        primitives: which networks to build, a subset of ``("push", "pick", "place")`` in any order.
+        dropout: dropout probability on the GR-ConvNet heads.
+        channels_last: NHWC convolutions (faster on CPU, same results within round-off).
+
+    Attributes:
+        nets: ``nn.ModuleDict`` primitive -> ``GRConvNet(in_channels, channels, heads=1)``.
+        in_channels: 5 or 4.
+    """
+
+    def __init__(
+        self,
+        channels: int = 32,
+        rotations: int = 18,
+        use_prev_q: bool = True,
+        primitives: tuple[str, ...] = PRIMITIVES,
+        dropout: float = 0.1,
+        *,
+        channels_last: bool = True,
+    ) -> None:
+        super().__init__()
+        primitives = tuple(primitives)
+        unknown = [p for p in primitives if p not in PRIMITIVES]
+        if unknown or not primitives or len(set(primitives)) != len(primitives):
+            raise ValueError(f"primitives must be distinct names from {PRIMITIVES}, got {primitives}")
+        if rotations < 1:
+            raise ValueError(f"rotations must be >= 1, got {rotations}")
+        self.channels = channels
+        self.rotations = rotations
+        self.use_prev_q = use_prev_q
+        self.primitives = primitives
+        self.in_channels = 5 if use_prev_q else 4
+        self.nets = nn.ModuleDict()
+        for p in primitives:
+            self.nets[p] = GRConvNet(self.in_channels, channels, 1, dropout, channels_last=channels_last)
+        self.register_buffer("_mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("_std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    # ----------------------------------------------------------------------------------------------------
+    @property
+    def angles(self) -> Tensor:
+        """(R,) float64 radians, ``theta_r = r * 2 pi / R``."""
+        return rotation_angles(self.rotations)
+
+    def _device_dtype(self) -> tuple[torch.device, torch.dtype]:
+        # the normalisation buffer follows .to(device / dtype) like the parameters
+        return self._mean.device, self._mean.dtype
+
+    def _raw_stack(self, color: Tensor, height: Tensor, prev_q: Tensor | None) -> Tensor:
+        """(B, H, W, 3) colour, (B, H, W) height [m], (B, H, W) previous Q -> (B, C, H, W) raw float stack.
+
+        Colour is scaled to [0, 1] (uint8 / 255); nothing else is normalised yet (that happens after padding
+        and rotating, see ``_normalise``).
+        """
+        device, dtype = self._device_dtype()
+        color = torch.as_tensor(color, device=device)
+        height = torch.as_tensor(height, device=device)
+        if color.dim() != 4 or color.shape[-1] != 3:
+            raise ValueError(f"color must be (B, H, W, 3), got {tuple(color.shape)}")
+        b, h, w, _ = color.shape
+        if tuple(height.shape) != (b, h, w):
+            raise ValueError(f"height must be (B, H, W) = {(b, h, w)}, got {tuple(height.shape)}")
+        rgb = color.to(dtype) / 255.0 if color.dtype == torch.uint8 else color.to(dtype)
+        channels = [rgb.permute(0, 3, 1, 2), height.to(dtype).unsqueeze(1)]
+        if self.use_prev_q:
+            if prev_q is None:
+                q = torch.zeros(b, 1, h, w, device=device, dtype=dtype)
+            else:
+                q = torch.as_tensor(prev_q, device=device).detach().to(dtype)
+                if tuple(q.shape) != (b, h, w):
+                    raise ValueError(f"prev_q must be (B, H, W) = {(b, h, w)}, got {tuple(q.shape)}")
+                q = q.unsqueeze(1)
+            channels.append(q)
+        return torch.cat(channels, dim=1)
+
+    def _normalise(self, x: Tensor) -> Tensor:
+        """Raw stack (N, C, S, S) -> network input: ImageNet colour, (h - 0.01) / 0.03 height, Q unchanged."""
+        rgb = (x[:, :3] - self._mean) / self._std
+        hgt = (x[:, 3:4] - HEIGHT_OFFSET) / HEIGHT_SCALE
+        return torch.cat([rgb, hgt, x[:, 4:]], dim=1)
+
+    def _canonical_inputs(self, raw: Tensor, angles: Tensor) -> tuple[Tensor, tuple[int, int]]:
+        """Pad (B, C, H, W) to S x S, rotate each observation by every angle -> (B * A, C, S, S) normalised.
+
+        Batch order is observation-major: index ``b * A + a``. Also returns the (top, left) padding offsets.
+        """
+        b, c, h, w = raw.shape
+        s = rotation_padding(h, w)
+        top, left = (s - h) // 2, (s - w) // 2
+        padded = F.pad(raw, (left, s - w - left, top, s - h - top))
+        a = angles.numel()
+        rep = padded.unsqueeze(1).expand(b, a, c, s, s).reshape(b * a, c, s, s)
+        rotated = rotate_maps(rep, angles.repeat(b), mode="bilinear")
+        return self._normalise(rotated), (top, left)
+
+    def _run(
+        self,
+        primitive: str,
+        x: Tensor,
+        angles: Tensor,
+        offsets: tuple[int, int],
+        hw: tuple[int, int],
+        batch: int,
+    ) -> Tensor:
+        """Net on the canonical stack, rotate back, crop: -> (B, A, H, W)."""
+        out = self.nets[primitive](x)  # (B * A, 1, S, S)
+        back = unrotate_maps(out, angles.repeat(batch), mode="bilinear")
+        top, left = offsets
+        h, w = hw
+        return back[:, 0, top : top + h, left : left + w].reshape(batch, angles.numel(), h, w)
+
+    def _check_primitive(self, primitive: str) -> None:
+        if primitive not in self.nets:
+            raise ValueError(f"no {primitive!r} network in this model (built: {self.primitives})")
+
+    # ----------------------------------------------------------------------------------------------------
+    def forward(
+        self,
+        color: Tensor,
+        height: Tensor,
+        prev_q: Tensor | None = None,
+        primitives: Sequence[str] | None = None,
+    ) -> dict[str, Tensor]:
+        """Q maps of every rotation for the requested primitives.
+
+        Args:
+            color: (B, H, W, 3) uint8 (0-255) or float (0-1) colour map.
+            height: (B, H, W) float height above the table, metres.
+            prev_q: (B, H, W) float map-frame Q map of the previously executed action (e.g. ``q[prim][r]`` of
+                the last step), or None for zeros (start of a trial). Ignored when ``use_prev_q=False``.
+            primitives: which networks to run (default: all built ones), in the order of the returned dict.
+
+        Returns:
+            ``{primitive: (B, R, H, W) float}``; ``[b, r, i, j]`` scores acting at cell ``[i, j]`` with yaw
+            ``theta_r``. Gradients flow unless called under ``torch.no_grad()``.
+        """
+        names = self.primitives if primitives is None else tuple(primitives)
+        if isinstance(primitives, str):
+            names = (primitives,)
+        for p in names:
+            self._check_primitive(p)
+        raw = self._raw_stack(color, height, prev_q)
+        b, _, h, w = raw.shape
+        angles = self.angles
+        x, offsets = self._canonical_inputs(raw, angles)
+        return {p: self._run(p, x, angles, offsets, (h, w), b) for p in names}
+
+    def forward_rotation(
+        self,
+        color: Tensor,
+        height: Tensor,
+        prev_q: Tensor | None,
+        primitive: str,
+        rotation: int,
+    ) -> Tensor:
+        """Q map of one rotation of one network, with gradients (the learning step trains on that one only).
+
+        Same inputs as ``forward``; ``rotation`` is the index r in [0, R). Returns (B, H, W) float, equal to
+        ``forward(...)[primitive][:, rotation]`` (in eval mode, up to float round-off).
+        """
+        self._check_primitive(primitive)
+        if not 0 <= int(rotation) < self.rotations:
+            raise ValueError(f"rotation must be in [0, {self.rotations}), got {rotation}")
+        raw = self._raw_stack(color, height, prev_q)
+        b, _, h, w = raw.shape
+        angles = self.angles[int(rotation) : int(rotation) + 1]
+        x, offsets = self._canonical_inputs(raw, angles)
+        return self._run(primitive, x, angles, offsets, (h, w), b)[:, 0]
+
+
+# --------------------------------------------------------------------------------------------------------
+def _flatten_maps(
+    q_maps: Mapping[str, Tensor],
+) -> tuple[list[str], list[tuple[int, int, int]], list[int], Tensor]:
+    if not q_maps:
+        raise ValueError("q_maps is empty")
+    names, shapes, offsets, flats = [], [], [], []
+    total = 0
+    for name, q in q_maps.items():
+        q = torch.as_tensor(q)
+        if q.dim() != 3:
+            raise ValueError(f"Q maps must be (R, H, W); {name!r} is {tuple(q.shape)}")
+        names.append(name)
+        shapes.append(tuple(q.shape))
+        offsets.append(total)
+        total += q.numel()
+        flats.append(q.detach().reshape(-1))
+    device = flats[0].device
+    flat = torch.cat([f.to(device) for f in flats])  # promotes to the widest dtype given
+    if torch.isnan(flat).any():
+        raise ValueError("Q maps contain NaN")
+    return names, shapes, offsets, flat
+
+
+def _decode(names, shapes, offsets, index: int, value: float) -> Action:
+    k = bisect.bisect_right(offsets, index) - 1
+    local = index - offsets[k]
+    _, h, w = shapes[k]
+    r, rest = divmod(local, h * w)
+    i, j = divmod(rest, w)
+    return names[k], int(r), int(i), int(j), float(value)
+
+
+def greedy_action(q_maps: Mapping[str, Tensor]) -> Action:
+    """The best action over all given Q maps.
+
+    Args:
+        q_maps: ``{primitive: (R, H, W)}`` (e.g. ``{p: q[p][0] for p in q}`` from ``PACRoManNet.forward``).
+
+    Returns:
+        ``(primitive, r, i, j, q)``: rotation index, row, column and the Q value. Ties go to the primitive
+        that comes first in ``q_maps``' order, then to the lowest flat index ``r * H * W + i * W + j``.
+    """
+    names, shapes, offsets, flat = _flatten_maps(q_maps)
+    index = int(torch.argmax(flat))  # torch.argmax returns the first maximal index
+    return _decode(names, shapes, offsets, index, float(flat[index]))
+
+
+def top_k_actions(q_maps: Mapping[str, Tensor], k: int) -> list[Action]:
+    """The k best actions over all given Q maps, best first (for exploration among the top k).
+
+    Same tuple layout and tie order as ``greedy_action`` (equal values: earlier primitive, then lower flat
+    index); the set is exact at the k-th value too. A ``k`` above the number of candidates returns them all.
+    """
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    names, shapes, offsets, flat = _flatten_maps(q_maps)
+    k = min(int(k), flat.numel())
+    kth = torch.topk(flat, k, sorted=True).values[-1]
+    above = torch.nonzero(flat > kth).reshape(-1)  # ascending indices, fewer than k
+    equal = torch.nonzero(flat == kth).reshape(-1)[: k - above.numel()]
+    idx = torch.cat([above, equal])
+    order = torch.sort(flat[idx], descending=True, stable=True).indices
+    idx = idx[order]
+    values = flat[idx]
+    return [_decode(names, shapes, offsets, int(ix), float(v)) for ix, v in zip(idx, values, strict=True)]

@@ -1,0 +1,28 @@
+"""The paper's simulated tasks, one per file, sharing :mod:`romannet.tasks.base`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from romannet.errors import RomannetError
+from romannet.tasks.base import Judgement, Task, WorldAction
+from romannet.tasks.block_stacking import BlockStacking
+from romannet.tasks.challenging_arrangements import ChallengingArrangements
+from romannet.tasks.clutter_removal import ClutterRemoval
+
+TASKS: dict[str, type[Task]] = {
+    task.name: task for task in (ClutterRemoval, ChallengingArrangements, BlockStacking)
+}
+
+
+def make_task(name: str, **options: Any) -> Task:
+    """The task called ``name`` with its options (objects=, cases=, goal_height=); None options are dropped."""
+    if name not in TASKS:
+        raise RomannetError(f"unknown task '{name}' (expected one of {', '.join(TASKS)})")
+    try:
+        return TASKS[name](**{k: v for k, v in options.items() if v is not None})
+    except (TypeError, ValueError) as exc:
+        raise RomannetError(f"task '{name}': {exc}") from None
+
+
+__all__ = ["TASKS", "Judgement", "Task", "WorldAction", "make_task"]

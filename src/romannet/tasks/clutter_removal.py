@@ -1,0 +1,107 @@
+"""Dense clutter removal: N blocks of the 8 shapes dropped at random; every picked block leaves the scene; done
+when the workspace is empty. Push and pick.
+
+X: the primitive succeeded (push perturbed the scene, pick raised a block). P: the fraction of the trial's
+blocks picked. Blocks pushed out of the workspace leave the scene too, without counting as progress.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from romannet.sim.scene import SceneObject
+from romannet.sim.workbench import Outcome, Workbench
+from romannet.tasks.base import (
+    Judgement,
+    Snap,
+    Task,
+    WorldAction,
+    footprint,
+    grasp_candidates,
+    push_candidates,
+    try_action,
+)
+
+
+class ClutterRemoval(Task):
+    """Clear a heap of random blocks (the paper trains with 10 and tests with 30)."""
+
+    name = "clutter-removal"
+    primitives = ("push", "pick")
+
+    def __init__(self, objects: int = 10) -> None:
+        if objects < 1:
+            raise ValueError(f"clutter removal needs at least 1 object, got {objects}")
+        self.objects = objects
+        self._initial = 0
+        self._picked = 0
+
+    def reset(self, bench: Workbench, case: str | None = None) -> str:
+        bench.drop_random(self.objects)
+        return self._start(bench, f"clutter-{self.objects}")
+
+    def _start(self, bench: Workbench, case: str) -> str:
+        self._discard_outside(bench)
+        self._initial = len(bench.objects_in_workspace())
+        self._picked = 0
+        return case
+
+    @property
+    def ideal_actions(self) -> int:
+        return self._initial
+
+    def progress(self, bench: Workbench) -> float:
+        return self._picked / self._initial if self._initial else 1.0
+
+    def judge(self, bench: Workbench, outcome: Outcome) -> Judgement:
+        if outcome.primitive == "pick" and outcome.success and outcome.object is not None:
+            bench.remove(outcome.object)
+            self._picked += 1
+        self._discard_outside(bench)
+        return Judgement(outcome.success, self.progress(bench), done=not bench.objects_in_workspace())
+
+    def oracle(self, bench: Workbench, snap: Snap) -> WorldAction:
+        """Pick the highest block that a looked-ahead grasp lifts; when none can be lifted, push a crowded
+        block away from its nearest neighbour, choosing a push after which some block can be picked."""
+        objects = bench.objects_in_workspace()
+        by_height = sorted(objects, key=lambda obj: -float(bench.scene.bounds(obj)[1][2]))
+        for obj in by_height:
+            for action in grasp_candidates(bench, obj, snap):
+                if try_action(bench, action).success:
+                    return action
+        pushes = [p for obj in _most_crowded_first(bench, objects) for p in push_candidates(bench, obj, objects, snap)]
+        for action in pushes:
+            if _push_frees_a_grasp(bench, action, snap):
+                return action
+        return pushes[0] if pushes else snap(WorldAction("push", 0.0, 0.0, 0.0))
+
+    @staticmethod
+    def _discard_outside(bench: Workbench) -> None:
+        for obj in list(bench.scene.objects):
+            if not bench.scene.in_workspace(obj) and obj is not bench.held_object():
+                bench.scene.remove(obj)
+                bench.removed.remove(obj)
+
+
+def _most_crowded_first(bench: Workbench, objects: list[SceneObject]) -> list[SceneObject]:
+    centres = {obj.body: footprint(bench, obj).mean(axis=0) for obj in objects}
+
+    def nearest(obj: SceneObject) -> float:
+        others = [float(np.linalg.norm(centres[obj.body] - centres[o.body])) for o in objects if o is not obj]
+        return min(others, default=np.inf)
+
+    return sorted(objects, key=nearest)
+
+
+def _push_frees_a_grasp(bench: Workbench, push: WorldAction, snap: Snap) -> bool:
+    """Whether ``push`` perturbs the scene and afterwards some block can be lifted (two steps of look-ahead)."""
+    snapshot = bench.snapshot()
+    try:
+        if not bench.push(push.x, push.y, push.theta).success:
+            return False
+        for obj in bench.objects_in_workspace():
+            if any(try_action(bench, grasp).success for grasp in grasp_candidates(bench, obj, snap)):
+                return True
+        return False
+    finally:
+        bench.restore(snapshot)

@@ -42,7 +42,114 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", type=Path, required=True, help="output folder")
     _add_config_options(render)
     render.set_defaults(handler=_render)
+
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="score a policy on a task with the paper's metrics",
+        description="Run --runs trials per case (the arrangements: every case of the file, one after the other), "
+        "print the metrics table and write metrics.json, trials.jsonl and config.json to --out.",
+    )
+    _add_task_options(evaluate)
+    evaluate.add_argument("--policy", required=True, help="random or oracle")
+    evaluate.add_argument("--runs", type=int, default=30, help="trials per case (default 30, as the paper)")
+    evaluate.add_argument("--case", help="only this case of the arrangement file")
+    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k")
+    evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY)")
+    evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
+    _add_config_options(evaluate)
+    evaluate.set_defaults(handler=_evaluate)
     return parser
+
+
+def _add_task_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, help="clutter-removal, challenging-arrangements or block-stacking")
+    parser.add_argument("--objects", type=int, help="clutter removal: blocks dropped (default 10)")
+    parser.add_argument("--goal-height", type=int, help="block stacking: goal stack height, 2 to 5 (default 4)")
+    parser.add_argument("--cases", type=Path, help="challenging arrangements: an arrangement file (default: the 11)")
+
+
+def _make_env(args: argparse.Namespace, config):
+    from romannet.envs import ManipulationEnv
+    from romannet.tasks import make_task
+
+    options = {"clutter-removal": {"objects": args.objects}, "block-stacking": {"goal_height": args.goal_height},
+               "challenging-arrangements": {"cases": args.cases}}.get(args.task, {})
+    given = {"--objects": args.objects, "--goal-height": args.goal_height, "--cases": args.cases}
+    for flag, value in given.items():
+        if value is not None and flag.lstrip("-").replace("-", "_") not in options:
+            raise RomannetError(f"{flag} does not apply to task '{args.task}'")
+    task = make_task(args.task, **options)
+    return ManipulationEnv(task, sim=config.sim, rotations=config.env.rotations)
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from romannet.config import load_config
+    from romannet.envs.policies import make_scripted_policy
+    from romannet.evaluation.harness import evaluate, trial_plan
+    from romannet.evaluation.metrics import format_table, summarise
+    from romannet.typed_config import save_json
+
+    if args.runs < 1:
+        raise RomannetError(f"--runs must be >= 1, got {args.runs}")
+    config = load_config(args.preset, args.overrides)
+    env = _make_env(args, config)
+    policy = make_scripted_policy(args.policy, env)
+    if args.case is not None and args.task != "challenging-arrangements":
+        raise RomannetError("--case applies to challenging-arrangements only")
+    if args.task == "challenging-arrangements":
+        from romannet.sim.arrangements import find_case
+
+        cases = [find_case(env.task.cases, args.case).name] if args.case else [c.name for c in env.task.cases]
+    else:
+        cases = [None]
+    out = args.out or Path("out") / "evaluate" / f"{args.task}-{args.policy}"
+    out.mkdir(parents=True, exist_ok=True)
+    trials_path = out / "trials.jsonl"
+    trials_path.unlink(missing_ok=True)
+    save_json(config, out / "config.json")
+    plan = trial_plan(cases, args.runs, args.seed)
+    with _progress(len(plan), f"{args.task} / {args.policy}", quiet=args.json) as advance:
+        records = evaluate(env, policy, args.policy, plan, trials_path, on_trial=lambda _: advance())
+    env.close()
+    summary = summarise(records, env.task.name, args.policy)
+    (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_table(summary))
+        print(f"written to {out}")
+
+
+class _progress:
+    """A progress bar with rate and ETA on stderr (silent with ``quiet``); yields an ``advance()``."""
+
+    def __init__(self, total: int, title: str, quiet: bool) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.progress = Progress(
+            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]}"), TimeRemainingColumn(),
+            console=Console(stderr=True), disable=quiet, transient=False,
+        )
+        self.total, self.title = total, title
+
+    def __enter__(self):
+        import time
+
+        self.progress.start()
+        task = self.progress.add_task(self.title, total=self.total, rate="")
+        started = time.perf_counter()
+
+        def advance() -> None:
+            self.progress.advance(task)
+            done = self.progress.tasks[0].completed
+            self.progress.update(task, rate=f"{done / (time.perf_counter() - started) * 60:.1f} trials/min")
+
+        return advance
+
+    def __exit__(self, *exc: object) -> None:
+        self.progress.stop()
 
 
 def _render(args: argparse.Namespace) -> None:

@@ -11,6 +11,7 @@ from importlib import resources
 from pathlib import Path
 
 from romannet import typed_config
+from romannet.envs.config import EnvConfig
 from romannet.errors import RomannetError
 from romannet.sim.config import WorkbenchConfig
 
@@ -23,6 +24,7 @@ class RunConfig:
 
     preset: str = "paper"
     sim: WorkbenchConfig = field(default_factory=WorkbenchConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
 
 
 def load_config(preset: str = "cpu", overrides: tuple[str, ...] | list[str] = ()) -> RunConfig:

@@ -1,0 +1,149 @@
+"""The simulated tasks as Gymnasium environments.
+
+- Observation: ``{"color": (H, W, 3) uint8, "height": (H, W) float32 metres, "holding": 0 | 1}``.
+- Action: ``(primitive, rotation, row, column)`` as integers, primitive indexing ("push", "pick", "place"):
+  the primitive at the centre of map cell [row, column] with theta = rotation * 2 pi / R.
+  A primitive the state or the task does not allow (a place with nothing held, a push in block stacking while
+  holding...) is not executed and counts as a failed action.
+- Reward: X, the sub-task indicator (the paper's baseline reward; the learner builds its TPG reward from ``info``).
+- ``terminated`` when the goal is reached; ``truncated`` after 10 consecutive failed actions (the paper's cutoff)
+  or at the task's step cap. ``info`` carries X, P, the outcome and the counters the metrics need.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from romannet.sim.config import WorkbenchConfig
+from romannet.sim.workbench import PRIMITIVES, Outcome, Workbench
+from romannet.tasks import Task, WorldAction, make_task
+from romannet.tasks.base import CONSECUTIVE_FAILURES_CUTOFF
+
+
+class ManipulationEnv(gym.Env):
+    """One task on one simulated workbench."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}  # noqa: RUF012 (Gymnasium's convention)
+
+    def __init__(
+        self,
+        task: str | Task = "clutter-removal",
+        sim: WorkbenchConfig | None = None,
+        rotations: int = 18,
+        render_mode: str | None = None,
+        **task_options: Any,
+    ) -> None:
+        self.task = task if isinstance(task, Task) else make_task(task, **task_options)
+        self.bench = Workbench(sim)
+        self.rotations = rotations
+        self.render_mode = render_mode
+        size = self.bench.grid.size
+        max_height = self.bench.config.heightmap.max_height
+        self.observation_space = spaces.Dict(
+            {
+                "color": spaces.Box(0, 255, (size, size, 3), np.uint8),
+                "height": spaces.Box(0.0, max_height, (size, size), np.float32),
+                "holding": spaces.Discrete(2),
+            }
+        )
+        self.action_space = spaces.MultiDiscrete([len(PRIMITIVES), rotations, size, size])
+        self.case = ""
+        self._counters: dict[str, int] = {}
+
+    # -- Gymnasium --------------------------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """A new trial; ``options={"case": name}`` picks an arrangement case. The seed fixes the whole trial."""
+        super().reset(seed=seed)
+        trial_seed = seed if seed is not None else int(self.np_random.integers(2**31))
+        self.bench.reset(trial_seed)
+        self.case = self.task.reset(self.bench, (options or {}).get("case"))
+        self._counters = {"steps": 0, "consecutive_failures": 0, "picks": 0, "successful_picks": 0}
+        info = {"case": self.case, "seed": trial_seed, "ideal_actions": self.task.ideal_actions,
+                "progress": self.task.progress(self.bench), "allowed_primitives": self.allowed_primitives()}
+        return self._observation(), info
+
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        primitive_index, rotation, row, col = (int(v) for v in np.asarray(action).reshape(4))
+        primitive = PRIMITIVES[primitive_index]
+        x, y, _, theta = self.bench.pixel_pose(rotation, row, col, self.rotations)
+        counters = self._counters
+        if primitive in self.allowed_primitives():
+            outcome = self.bench.act(primitive, rotation, row, col, self.rotations)
+            judgement = self.task.judge(self.bench, outcome)
+            success, progress, done, detail = (judgement.sub_task_success, judgement.progress, judgement.done,
+                                               outcome.detail)
+        else:
+            outcome = None
+            success, progress, done = False, self.task.progress(self.bench), False
+            detail = f"{primitive} is not allowed now"
+        counters["steps"] += 1
+        counters["consecutive_failures"] = 0 if success else counters["consecutive_failures"] + 1
+        if primitive == "pick":
+            counters["picks"] += 1
+            counters["successful_picks"] += int(success)
+        cutoff = not done and counters["consecutive_failures"] >= CONSECUTIVE_FAILURES_CUTOFF
+        step_cap = not done and counters["steps"] >= self.task.step_cap()
+        info = {
+            "sub_task_success": success,
+            "progress": progress,
+            "primitive": primitive,
+            "pose": (x, y, theta),
+            "outcome": detail,
+            "executed": outcome is not None,
+            "changed_cells": outcome.changed_cells if isinstance(outcome, Outcome) else 0,
+            "done": done,
+            "cutoff": cutoff,
+            "step_cap": step_cap,
+            "case": self.case,
+            "ideal_actions": self.task.ideal_actions,
+            "allowed_primitives": self.allowed_primitives(),
+            **counters,
+        }
+        return self._observation(), float(success), done, cutoff or step_cap, info
+
+    def render(self) -> np.ndarray | None:
+        """The camera's colour image (rgb_array)."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self.bench.observe().camera.color
+
+    def close(self) -> None:
+        self.bench.close()
+
+    # -- for policies ------------------------------------------------------------------------------------------
+
+    def allowed_primitives(self) -> tuple[str, ...]:
+        """The primitives the current state allows."""
+        return self.task.allowed_primitives(self.bench)
+
+    def snap(self, action: WorldAction) -> WorldAction:
+        """The world action of the pixel action nearest to ``action``."""
+        return self.pixel_to_world(self.world_to_pixel(action))
+
+    def world_to_pixel(self, action: WorldAction) -> np.ndarray:
+        """The nearest pixel action (primitive, rotation, row, col) to a world action."""
+        grid = self.bench.grid
+        row, col = grid.cell_of(action.x, action.y)
+        row, col = min(max(row, 0), grid.size - 1), min(max(col, 0), grid.size - 1)
+        rotation = round(action.theta / (2 * math.pi / self.rotations)) % self.rotations
+        return np.array([PRIMITIVES.index(action.primitive), rotation, row, col], dtype=np.int64)
+
+    def pixel_to_world(self, action: np.ndarray) -> WorldAction:
+        """The world pose of a pixel action."""
+        primitive, rotation, row, col = (int(v) for v in action)
+        x, y = self.bench.grid.cell_center(row, col)
+        return WorldAction(PRIMITIVES[primitive], x, y, rotation * 2 * math.pi / self.rotations)
+
+    def _observation(self) -> dict[str, Any]:
+        observation = self.bench.observe()
+        # Copies: the workbench caches its observation, and users keep what they are given.
+        return {"color": observation.color.copy(), "height": observation.height.copy(),
+                "holding": int(self.bench.held_object() is not None)}

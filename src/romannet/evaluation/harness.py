@@ -1,0 +1,69 @@
+"""The evaluation harness: run trials of a policy on an environment, case by case, and record every action.
+
+Each trial is seeded by its index (``seed + index`` over all trials of the evaluation), never by anything else,
+so the same seeds give the same trials in any order or process.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from romannet.envs.manipulation import ManipulationEnv
+from romannet.envs.policies import Policy
+from romannet.evaluation.metrics import ActionRecord, TrialRecord, write_trials
+
+
+def run_trial(
+    env: ManipulationEnv, policy: Policy, case: str | None, run: int, seed: int, policy_name: str
+) -> TrialRecord:
+    """One trial from reset to its end (goal, cutoff or step cap)."""
+    start = time.perf_counter()
+    observation, info = env.reset(seed=seed, options={"case": case})
+    policy.reset(seed)
+    actions: list[ActionRecord] = []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = policy.act(observation, info)
+        observation, _, terminated, truncated, info = env.step(action)
+        x, y, theta = info["pose"]
+        _, rotation, row, col = (int(v) for v in action)
+        actions.append(
+            ActionRecord(
+                primitive=info["primitive"], rotation=rotation, row=row, col=col, x=x, y=y, theta=theta,
+                success=bool(info["sub_task_success"]), progress=float(info["progress"]),
+                explored=bool(policy.explored),
+            )
+        )
+    return TrialRecord(
+        task=env.task.name, case=env.case, run=run, seed=seed, policy=policy_name,
+        ideal_actions=max(1, env.task.ideal_actions), done=bool(terminated),
+        cutoff=bool(info.get("cutoff", False)), step_cap=bool(info.get("step_cap", False)),
+        actions=actions, wall_time_s=time.perf_counter() - start,
+    )
+
+
+def trial_plan(cases: list[str | None], runs: int, seed: int) -> list[tuple[str | None, int, int]]:
+    """(case, run, seed) of every trial: cases one after the other, ``runs`` each, seeds by trial index."""
+    return [(case, run, seed + index) for index, (case, run) in enumerate((c, r) for c in cases for r in range(runs))]
+
+
+def evaluate(
+    env: ManipulationEnv,
+    policy: Policy,
+    policy_name: str,
+    plan: Iterable[tuple[str | None, int, int]],
+    trials_path: Path | None = None,
+    on_trial: Callable[[TrialRecord], None] | None = None,
+) -> list[TrialRecord]:
+    """Run every trial of ``plan``; each record is appended to ``trials_path`` as soon as it ends."""
+    records = []
+    for case, run, seed in plan:
+        record = run_trial(env, policy, case, run, seed, policy_name)
+        if trials_path is not None:
+            write_trials(trials_path, [record])
+        if on_trial is not None:
+            on_trial(record)
+        records.append(record)
+    return records

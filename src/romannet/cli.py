@@ -58,7 +58,40 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
     _add_config_options(evaluate)
     evaluate.set_defaults(handler=_evaluate)
+
+    show = commands.add_parser(
+        "show",
+        help="watch one episode of a policy as a GIF or MP4",
+        description="Run one trial and write it as the camera sees it beside the height map, each action drawn.",
+    )
+    _add_task_options(show)
+    show.add_argument("--policy", required=True, help="random or oracle")
+    show.add_argument("--case", help="challenging arrangements: the case (default: the first)")
+    show.add_argument("--seed", type=int, default=0, help="the trial's seed (default 0)")
+    show.add_argument("--fps", type=float, default=1.5, help="frames per second (default 1.5)")
+    show.add_argument("--out", type=Path, required=True, help="episode.gif or episode.mp4")
+    _add_config_options(show)
+    show.set_defaults(handler=_show)
     return parser
+
+
+def _show(args: argparse.Namespace) -> None:
+    from romannet.config import load_config
+    from romannet.envs.policies import make_scripted_policy
+    from romannet.evaluation.episodes import record_episode, write_video
+
+    if args.out.suffix.lower() not in (".gif", ".mp4"):
+        raise RomannetError(f"{args.out}: the episode must be written as .gif or .mp4")
+    config = load_config(args.preset, args.overrides)
+    env = _make_env(args, config)
+    policy = make_scripted_policy(args.policy, env)
+    case = args.case
+    if args.task == "challenging-arrangements" and case is None:
+        case = env.task.cases[0].name
+    frames = record_episode(env, policy, args.seed, case)
+    env.close()
+    write_video(frames, args.out, args.fps)
+    print(f"{len(frames) - 2} actions, written to {args.out}")
 
 
 def _add_task_options(parser: argparse.ArgumentParser) -> None:

@@ -1,0 +1,55 @@
+import json
+
+import imageio.v3 as iio
+import pytest
+
+from romannet.cli import main
+from romannet.evaluation.metrics import read_trials
+
+
+def test_evaluate_writes_metrics_trials_and_prints_a_table(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", "oracle", "--runs", "2",
+                 "--seed", "5", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "stack-2" in printed and "cases fully completed: 1/1" in printed
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics) == {"task", "policy", "runs", "completion_rate", "pick_success_rate", "action_efficiency",
+                            "cases_fully_completed", "cases"}
+    assert metrics["runs"] == 2 and metrics["completion_rate"] == 1.0 and metrics["action_efficiency"] == 1.0
+    trials = read_trials(out / "trials.jsonl")
+    assert [t.seed for t in trials] == [5, 6], "each trial is seeded by its index"
+    assert all(t.ideal_actions == 2 and t.done for t in trials)
+
+
+def test_evaluate_json_prints_only_the_json(tmp_path, capsys):
+    assert main(["evaluate", "--task", "clutter-removal", "--objects", "2", "--policy", "random", "--runs", "1",
+                 "--out", str(tmp_path / "ev"), "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["cases"][0]["case"] == "clutter-2" and metrics["cases"][0]["runs"] == 1
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--task", "clutter-removal", "--policy", "expert"], "unknown policy 'expert'"),
+        (["--task", "stacking", "--policy", "oracle"], "unknown task 'stacking'"),
+        (["--task", "clutter-removal", "--goal-height", "3", "--policy", "oracle"], "--goal-height does not apply"),
+        (["--task", "block-stacking", "--goal-height", "9", "--policy", "oracle"], "goal height must be between"),
+        (["--task", "clutter-removal", "--policy", "oracle", "--runs", "0"], "--runs must be >= 1"),
+    ],
+)
+def test_evaluate_refuses_bad_input_in_one_line(tmp_path, capsys, args, message):
+    assert main(["evaluate", *args, "--out", str(tmp_path / "ev")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_show_writes_an_episode_gif(tmp_path):
+    out = tmp_path / "episode.gif"
+    args = ["show", "--task", "block-stacking", "--goal-height", "2", "--policy", "oracle", "--out", str(out)]
+    assert main(args) == 0
+    frames = iio.imread(out)
+    assert frames.shape[0] == 4, "start, two actions, end"
+    assert frames.shape[-1] == 3
+    assert main(["show", "--task", "block-stacking", "--policy", "oracle", "--out", str(tmp_path / "e.avi")]) == 2

@@ -34,8 +34,8 @@ from typing import Any
 import numpy as np
 
 from romannet.errors import RomannetError
+from romannet.sim import PRIMITIVES
 
-PRIMITIVES: tuple[str, ...] = ("push", "pick", "place")
 SUMMARY_KEYS: tuple[str, ...] = (
     "task",
     "policy",

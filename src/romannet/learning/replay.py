@@ -30,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-PRIMITIVES: tuple[str, ...] = ("push", "pick", "place")
+from romannet.sim import PRIMITIVES
+
 _PAYLOAD_PREFIX = "payload."
 
 

@@ -55,6 +55,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from romannet.models.grconvnet import GRConvNet
+from romannet.sim import PRIMITIVES
 
 __all__ = [
     "IMAGENET_MEAN",
@@ -70,7 +71,6 @@ __all__ = [
     "unrotate_maps",
 ]
 
-PRIMITIVES: tuple[str, ...] = ("push", "pick", "place")
 IMAGENET_MEAN: tuple[float, float, float] = (0.485, 0.456, 0.406)
 IMAGENET_STD: tuple[float, float, float] = (0.229, 0.224, 0.225)
 HEIGHT_OFFSET = 0.01  # metres

@@ -25,6 +25,7 @@ import numpy as np
 import pybullet
 
 from romannet.errors import RomannetError
+from romannet.sim import PRIMITIVES
 from romannet.sim.arrangements import ArrangementCase
 from romannet.sim.camera import Camera, CameraImage
 from romannet.sim.config import WORKSPACE_SIZE, WorkbenchConfig
@@ -38,7 +39,6 @@ from romannet.sim.heightmap import (
 from romannet.sim.scene import Scene, SceneObject, StackHeight
 from romannet.sim.shapes import SHAPE_NAMES
 
-PRIMITIVES = ("push", "pick", "place")
 PUSH_LENGTH = 0.10  # m
 PUSH_HEIGHT = 0.01  # fingertips above the table while pushing (m)
 PICK_DEPTH = 0.03  # fingertips below the surface height before closing (m)

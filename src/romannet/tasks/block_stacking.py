@@ -16,6 +16,8 @@ from romannet.sim.scene import SceneObject
 from romannet.sim.workbench import Outcome, Workbench
 from romannet.tasks.base import Judgement, Snap, Task, WorldAction, grasp_candidates, push_candidates
 
+#: The paper's goal heights are 2 to 5; a taller stack would leave the camera's view near the workspace's edge.
+MAX_GOAL_HEIGHT = 5
 _RESTACK_TRIES = 10  # re-drops allowed when cubes land on each other at the start
 
 
@@ -26,8 +28,9 @@ class BlockStacking(Task):
     primitives = ("push", "pick", "place")
 
     def __init__(self, goal_height: int = 4, cubes: int = 10) -> None:
-        if not 2 <= goal_height <= cubes:
-            raise ValueError(f"goal height must be between 2 and the number of cubes ({cubes}), got {goal_height}")
+        highest = min(MAX_GOAL_HEIGHT, cubes)
+        if not 2 <= goal_height <= highest:
+            raise ValueError(f"goal height must be between 2 and {highest} ({cubes} cubes), got {goal_height}")
         self.goal_height = goal_height
         self.cubes = cubes
         self._height = 0

@@ -54,8 +54,10 @@ class PhysicsConfig:
     still_angular_speed: float = 0.05
     #: Most steps spent settling after a drop or a primitive (then the scene is used as it is).
     max_settle_steps: int = 480
-    #: Gripper speeds (m/s) for moving in free space and for pushing.
+    #: Gripper speeds (m/s): in free space, going down until contact (slow enough that a touch is caught
+    #: within 1 mm at 240 Hz), and pushing.
     move_speed: float = 1.0
+    approach_speed: float = 0.25
     push_speed: float = 0.25
 
 

@@ -21,6 +21,9 @@ PARK_POSITION = (1.5, 1.5, 0.5)
 _REACH_TOLERANCE = 0.003  # m
 _EXTRA_STEPS = 60  # most steps spent converging on a waypoint after the interpolated path
 _DRIVE_FORCE = 200.0  # N, the constraint that carries the gripper
+_BACK_OFF = 0.002  # m the gripper rises after a touch
+_BACK_OFF_STEPS = 4  # steps to settle there
+_SUCTION_REACH = 0.004  # m: the suction cup seals on a surface this close
 
 
 def yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
@@ -108,7 +111,8 @@ class FloatingGripper:
         """Drive the tool point in a straight line to ``target`` at ``speed`` m/s.
 
         With ``stop_on_contact`` the motion halts where the gripper (or the block it holds) first touches
-        something. Returns whether the target was reached within tolerance.
+        something, backing off 2 mm so that it rests on what it met instead of pressing into it (a finger
+        landing on a block stays on its top). Returns whether the target was reached.
         """
         start = self._target.copy()
         goal = np.asarray(target, float)
@@ -119,8 +123,9 @@ class FloatingGripper:
             self._drive_to(self._target)
             self.scene.step()
             if stop_on_contact and self.touching():
-                self._target = self.tool_position()
+                self._target = self.tool_position() + np.array([0.0, 0.0, _BACK_OFF])
                 self._drive_to(self._target)
+                self.scene.step(_BACK_OFF_STEPS)
                 return False
         for _ in range(_EXTRA_STEPS):
             if np.linalg.norm(self.tool_position() - goal) < _REACH_TOLERANCE:
@@ -316,12 +321,14 @@ class SuctionCup(FloatingGripper):
         return body
 
     def grip(self) -> None:
+        """Hold the block just under the cup's face (within the 2 mm the descent backs off after a touch)."""
         tip_z = self.tool_position()[2]
-        for contact in pybullet.getContactPoints(bodyA=self.body, physicsClientId=self.client):
-            obj = self.scene.object_of(contact[2])
-            if obj is not None and contact[5][2] < tip_z + 0.005:  # touched with the cup's face
-                self.lock(obj)
-                return
+        c = self.client
+        for obj in self.scene.objects:
+            for point in pybullet.getClosestPoints(self.body, obj.body, _SUCTION_REACH, physicsClientId=c):
+                if point[5][2] < tip_z + 0.005:  # on the cup's face, not its side
+                    self.lock(obj)
+                    return
 
     def holding(self) -> SceneObject | None:
         return self.held

@@ -173,7 +173,7 @@ class Workbench:
         gripper = self.gripper
         gripper.close_empty()
         gripper.teleport((x, y, self.clearance_height(x, y) + _APPROACH_MARGIN), theta)
-        gripper.move((x, y, PUSH_HEIGHT), self.config.physics.move_speed, stop_on_contact=True)
+        gripper.move((x, y, PUSH_HEIGHT), self.config.physics.approach_speed, stop_on_contact=True)
         start = gripper.tool_position()
         end = start + PUSH_LENGTH * np.array([math.cos(theta), math.sin(theta), 0.0])
         gripper.move(end, self.config.physics.push_speed)
@@ -193,7 +193,7 @@ class Workbench:
         gripper.prepare_pick()
         start_z = self.clearance_height(x, y) + _APPROACH_MARGIN
         gripper.teleport((x, y, start_z), theta)
-        gripper.move((x, y, grasp_z), self.config.physics.move_speed, stop_on_contact=True)
+        gripper.move((x, y, grasp_z), self.config.physics.approach_speed, stop_on_contact=True)
         gripper.grip()
         lifted = gripper.tool_position() + np.array([0.0, 0.0, LIFT])
         gripper.move(lifted, self.config.physics.move_speed)
@@ -216,7 +216,7 @@ class Workbench:
         release_z = self.surface_height(x, y) + drop + PLACE_CLEARANCE
         start_z = max(self.clearance_height(x, y) + drop + _APPROACH_MARGIN, release_z)
         gripper.teleport((x, y, start_z), theta)
-        gripper.move((x, y, release_z), self.config.physics.move_speed, stop_on_contact=True)
+        gripper.move((x, y, release_z), self.config.physics.approach_speed, stop_on_contact=True)
         released = gripper.unlock()
         gripper.open()
         gripper.move(gripper.tool_position() + np.array([0.0, 0.0, 0.05]), self.config.physics.move_speed)

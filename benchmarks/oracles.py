@@ -1,6 +1,6 @@
 """The oracles' scores on every simulated task: the proof that each task is solvable in our physics.
 
-    python benchmarks/oracles.py [--runs 30] [--only NAME ...]
+    python benchmarks/oracles.py [--runs 30] [--only NAME ...] [--record NAME]
 
 Runs ``romannet evaluate --policy oracle`` (CPU preset) for clutter removal with 10 and 30 objects, the 11
 challenging arrangements and block stacking to heights 2-5; writes benchmarks/results/oracles.json and each
@@ -30,8 +30,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=30)
     parser.add_argument("--only", nargs="*", choices=sorted(CASES), help="run only these (default: all)")
+    parser.add_argument("--record", default="oracles", help="results file name (default oracles)")
     args = parser.parse_args()
-    previous = RESULTS / "oracles.json"
+    previous = RESULTS / f"{args.record}.json"
     results = json.loads(previous.read_text())["results"] if previous.exists() else {}
     for name in args.only or CASES:
         out = Path("out/benchmarks/oracles") / name
@@ -45,7 +46,7 @@ def main() -> None:
         if name == "arrangements":
             results[name]["cases"] = metrics["cases"]
         print(name, json.dumps(results[name]), file=sys.stderr)
-        write("oracles", results)
+        write(args.record, results)
 
 
 if __name__ == "__main__":

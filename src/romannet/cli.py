@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -50,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
         "print the metrics table and write metrics.json, trials.jsonl and config.json to --out.",
     )
     _add_task_options(evaluate)
-    evaluate.add_argument("--policy", required=True, help="random or oracle")
+    evaluate.add_argument("--policy", required=True, help="random, oracle, or a training run's folder (greedy)")
     evaluate.add_argument("--runs", type=int, default=30, help="trials per case (default 30, as the paper)")
     evaluate.add_argument("--case", help="only this case of the arrangement file")
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k")
@@ -65,26 +66,116 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one trial and write it as the camera sees it beside the height map, each action drawn.",
     )
     _add_task_options(show)
-    show.add_argument("--policy", required=True, help="random or oracle")
+    show.add_argument("--policy", required=True, help="random, oracle, or a training run's folder (greedy)")
     show.add_argument("--case", help="challenging arrangements: the case (default: the first)")
     show.add_argument("--seed", type=int, default=0, help="the trial's seed (default 0)")
     show.add_argument("--fps", type=float, default=1.5, help="frames per second (default 1.5)")
     show.add_argument("--out", type=Path, required=True, help="episode.gif or episode.mp4")
     _add_config_options(show)
     show.set_defaults(handler=_show)
+
+    train = commands.add_parser(
+        "train",
+        help="train PAC-RoManNet (or an ablation) by trial and error",
+        description="Train on a task; writes config.json, log.jsonl, TensorBoard scalars and checkpoints to --out. "
+        "Ctrl-C saves a checkpoint and stops; --resume continues exactly where the run stopped.",
+    )
+    _add_task_options(train)
+    train.add_argument("--method", choices=["baseline", "tpg", "pac-romannet"],
+                       help="baseline: reward X + decaying epsilon-greedy; tpg: TPG reward + epsilon-greedy; "
+                       "pac-romannet: TPG + LAE (default)")
+    train.add_argument("--no-prev-q", action="store_true", help="RoManNet: no previous-action Q input")
+    train.add_argument("--iterations", type=int, help="total training iterations (default: the preset's)")
+    train.add_argument("--seed", type=int, help="random seed (default 0)")
+    train.add_argument("--out", type=Path, help="run folder (default runs/TASK-METHOD-seedS)")
+    train.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    _add_config_options(train)
+    train.set_defaults(handler=_train)
     return parser
 
 
+def _train(args: argparse.Namespace) -> None:
+    from romannet.learning.checkpoint import has_checkpoint
+    from romannet.learning.trainer import Trainer
+    from romannet.typed_config import save_json
+
+    extra = [f"learning.method={json.dumps(args.method)}"] if args.method else []
+    extra += ["model.use_prev_q=false"] if args.no_prev_q else []
+    extra += [f"learning.iterations={args.iterations}"] if args.iterations is not None else []
+    extra += [f"learning.seed={args.seed}"] if args.seed is not None else []
+    if args.resume:
+        if args.out is None or not has_checkpoint(args.out):
+            raise RomannetError(f"--resume: no checkpoint in {args.out} to resume from")
+        from romannet.config import load_config
+
+        config = load_config(str(args.out / "config.json"), [*extra, *args.overrides])
+    else:
+        config = _resolve_config(args)
+        from romannet.typed_config import override
+
+        for assignment in extra:
+            config = override(config, assignment)
+    learning = config.learning
+    if learning.iterations < 1:
+        raise RomannetError(f"--iterations must be >= 1, got {learning.iterations}")
+    out = args.out or Path("runs") / f"{config.task.name}-{learning.method}-seed{learning.seed}"
+    if not args.resume and has_checkpoint(out):
+        raise RomannetError(f"{out} already holds a training run: pass --resume, or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    save_json(config, out / "config.json")
+    env = _make_env(config)
+    trainer = Trainer(env, config.model, learning, out)
+    if args.resume:
+        trainer.resume()
+    _run_training(trainer, learning.iterations, out)
+    env.close()
+    state = "stopped (Ctrl-C); resume with --resume" if trainer.interrupted else "finished"
+    print(f"{state} at iteration {trainer.iteration} of {learning.iterations}; run in {out}")
+
+
+def _run_training(trainer, iterations: int, out: Path) -> None:
+    """Train with a progress bar (rate, ETA, recent success rates, epsilon) and TensorBoard scalars."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(out / "tensorboard"))
+    progress = Progress(TextColumn("training"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+                        TimeRemainingColumn(), TextColumn("{task.fields[stats]}"), console=Console(stderr=True))
+    started, first = time.perf_counter(), trainer.iteration
+    with progress:
+        bar = progress.add_task("train", total=iterations, completed=trainer.iteration, rate="", stats="")
+
+        def on_iteration(row: dict) -> None:
+            step = row["iteration"]
+            for key in ("reward", "epsilon", "P"):
+                writer.add_scalar(f"train/{key}", float(row[key]), step)
+            writer.add_scalar(f"success/{row['primitive']}", float(row["X"]), step)
+            if row["loss"] is not None:
+                writer.add_scalar("train/loss", row["loss"], step)
+            rates = []
+            for primitive in trainer.env.task.primitives:
+                rate = trainer.recent_success(primitive)
+                if rate is not None:
+                    rates.append(f"{primitive} {rate:.0%}")
+            speed = (step + 1 - first) / max(time.perf_counter() - started, 1e-9)
+            progress.update(bar, completed=step + 1, rate=f"{speed:.2f} it/s",
+                            stats=f"{' '.join(rates)}  eps {row['epsilon']:.2f}")
+
+        try:
+            trainer.run(iterations, on_iteration)
+        finally:
+            writer.close()
+
+
 def _show(args: argparse.Namespace) -> None:
-    from romannet.config import load_config
-    from romannet.envs.policies import make_scripted_policy
     from romannet.evaluation.episodes import record_episode, write_video
 
     if args.out.suffix.lower() not in (".gif", ".mp4"):
         raise RomannetError(f"{args.out}: the episode must be written as .gif or .mp4")
-    config = load_config(args.preset, args.overrides)
-    env = _make_env(args, config)
-    policy = make_scripted_policy(args.policy, env)
+    config = _resolve_config(args, _policy_base(args.policy))
+    env = _make_env(config)
+    policy = _make_policy(args.policy, env)
     case = args.case
     if args.task == "challenging-arrangements" and case is None:
         case = env.task.cases[0].name
@@ -101,32 +192,64 @@ def _add_task_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cases", type=Path, help="challenging arrangements: an arrangement file (default: the 11)")
 
 
-def _make_env(args: argparse.Namespace, config):
+def _task_overrides(args: argparse.Namespace) -> list[str]:
+    """The task flags as configuration overrides; a flag that does not apply to the task is refused."""
+    overrides = [f"task.name={json.dumps(args.task)}"]
+    applies = {"--objects": "clutter-removal", "--goal-height": "block-stacking", "--cases": "challenging-arrangements"}
+    values = {"--objects": args.objects, "--goal-height": args.goal_height, "--cases": args.cases}
+    keys = {"--objects": "objects", "--goal-height": "goal_height", "--cases": "cases"}
+    for flag, value in values.items():
+        if value is None:
+            continue
+        if applies[flag] != args.task:
+            raise RomannetError(f"{flag} does not apply to task '{args.task}'")
+        overrides.append(f"task.{keys[flag]}={json.dumps(str(value) if flag == '--cases' else value)}")
+    return overrides
+
+
+def _resolve_config(args: argparse.Namespace, base: str | None = None):
+    """The preset (or a run's saved config) with the task flags and --set overrides applied."""
+    from romannet.config import load_config
+
+    return load_config(base or args.preset, [*_task_overrides(args), *args.overrides])
+
+
+def _make_env(config):
     from romannet.envs import ManipulationEnv
     from romannet.tasks import make_task
 
-    options = {"clutter-removal": {"objects": args.objects}, "block-stacking": {"goal_height": args.goal_height},
-               "challenging-arrangements": {"cases": args.cases}}.get(args.task, {})
-    given = {"--objects": args.objects, "--goal-height": args.goal_height, "--cases": args.cases}
-    for flag, value in given.items():
-        if value is not None and flag.lstrip("-").replace("-", "_") not in options:
-            raise RomannetError(f"{flag} does not apply to task '{args.task}'")
-    task = make_task(args.task, **options)
+    task = make_task(config.task.name, **config.task.options())
     return ManipulationEnv(task, sim=config.sim, rotations=config.env.rotations)
 
 
-def _evaluate(args: argparse.Namespace) -> None:
-    from romannet.config import load_config
+def _make_policy(name: str, env):
+    """A scripted policy by name, or the greedy policy of a training run's folder."""
+    if Path(name).is_dir():
+        from romannet.learning.policy import GreedyPolicy
+
+        return GreedyPolicy.from_run(Path(name), env)
     from romannet.envs.policies import make_scripted_policy
+
+    return make_scripted_policy(name, env)
+
+
+def _policy_base(policy: str) -> str | None:
+    """A run folder's saved config.json, which the evaluation of its policy must use."""
+    path = Path(policy) / "config.json"
+    return str(path) if Path(policy).is_dir() else None
+
+
+def _evaluate(args: argparse.Namespace) -> None:
     from romannet.evaluation.harness import evaluate, trial_plan
     from romannet.evaluation.metrics import format_table, summarise
     from romannet.typed_config import save_json
 
     if args.runs < 1:
         raise RomannetError(f"--runs must be >= 1, got {args.runs}")
-    config = load_config(args.preset, args.overrides)
-    env = _make_env(args, config)
-    policy = make_scripted_policy(args.policy, env)
+    config = _resolve_config(args, _policy_base(args.policy))
+    env = _make_env(config)
+    policy = _make_policy(args.policy, env)
+    policy_name = Path(args.policy).name if Path(args.policy).is_dir() else args.policy
     if args.case is not None and args.task != "challenging-arrangements":
         raise RomannetError("--case applies to challenging-arrangements only")
     if args.task == "challenging-arrangements":
@@ -135,16 +258,16 @@ def _evaluate(args: argparse.Namespace) -> None:
         cases = [find_case(env.task.cases, args.case).name] if args.case else [c.name for c in env.task.cases]
     else:
         cases = [None]
-    out = args.out or Path("out") / "evaluate" / f"{args.task}-{args.policy}"
+    out = args.out or Path("out") / "evaluate" / f"{args.task}-{policy_name}"
     out.mkdir(parents=True, exist_ok=True)
     trials_path = out / "trials.jsonl"
     trials_path.unlink(missing_ok=True)
     save_json(config, out / "config.json")
     plan = trial_plan(cases, args.runs, args.seed)
-    with _progress(len(plan), f"{args.task} / {args.policy}", quiet=args.json) as advance:
-        records = evaluate(env, policy, args.policy, plan, trials_path, on_trial=lambda _: advance())
+    with _progress(len(plan), f"{args.task} / {policy_name}", quiet=args.json) as advance:
+        records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance())
     env.close()
-    summary = summarise(records, env.task.name, args.policy)
+    summary = summarise(records, env.task.name, policy_name)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -35,7 +35,10 @@ def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
         key = _join(where, unknown[0])
         raise RomannetError(f"unknown config key '{key}' (known here: {', '.join(sorted(fields))})")
     values = {name: _coerce(hints[name], data[name], _join(where, name)) for name in data}
-    return cls(**values)
+    try:
+        return cls(**values)
+    except ValueError as exc:  # a section's own check of its values
+        raise RomannetError(f"config {where or '(root)'}: {exc}") from None
 
 
 def override(config: T, assignment: str) -> T:

@@ -1,0 +1,321 @@
+"""Learning PAC-RoManNet by trial and error (the paper's section III), one iteration at a time.
+
+Each iteration, top to bottom:
+
+1. observe s_t and decide: run only the networks the state allows, all rotations in one batch, fed the colour
+   and height maps and the previous action's Q map (zeros at the start of a trial);
+2. learn on the previous transition: its expected-reward label (eq. 2) bootstraps with s_t's greedy Q value
+   (eta = 1 only where the reward was positive); the label is spread by the TPG Gaussian (eq. 4-6) over the
+   executed rotation's map and the robust loss is taken over that labelled region; then LAE (eq. 7-8) updates
+   the exploration probability from the loss, and one transition drawn by stochastic rank-based prioritized
+   replay is trained on again;
+3. act: greedy, or with probability epsilon a uniform choice among the top-k action candidates (eq. 9);
+4. reward: the TPG task-progress reward R_tp = W(Phi) X P (eq. 3), or X for the baseline method.
+
+A trial that ends (goal, cutoff, step cap) has its last transition learned at once with no future term, then a
+new trial starts with seed ``seed * 1_000_003 + trial``. Checkpoints hold the weights, optimiser, replay, the
+exploration and random-generator states and the current trial's seed and actions; resuming replays those
+actions in the deterministic simulator, so a resumed run continues exactly as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from romannet.envs.manipulation import ManipulationEnv
+from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
+from romannet.learning.config import LearningConfig, ModelConfig
+from romannet.learning.exploration import DecayingEpsilonGreedy, LossAdjustedExploration, choose_action
+from romannet.learning.replay import RankBasedReplay
+from romannet.learning.rewards import anisotropic_gaussian, expected_reward, task_progress_reward, tpg_reward_map
+from romannet.learning.robust_loss import masked_mean_robust_loss
+from romannet.models import PACRoManNet, greedy_action, top_k_actions
+from romannet.sim import PRIMITIVES
+
+LOG_NAME = "log.jsonl"
+
+
+@dataclass
+class Pending:
+    """The last executed transition, waiting for the next state's Q value to be labelled (eq. 2)."""
+
+    iteration: int
+    color: np.ndarray  # (H, W, 3) uint8
+    height: np.ndarray  # (H, W) float32 metres
+    prev_q: np.ndarray  # (H, W) float32: the Q map that was the input for this decision
+    primitive: str
+    rotation: int
+    row: int
+    col: int
+    reward: float
+    success: bool
+    prediction: float  # Q at the executed pixel when it was chosen
+
+
+def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
+    """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
+    return PACRoManNet(channels=model.channels, rotations=env.rotations, use_prev_q=model.use_prev_q,
+                       primitives=env.task.primitives, dropout=model.dropout)
+
+
+def decide(model: PACRoManNet, observation: dict[str, Any], prev_q: np.ndarray | None,
+           primitives: tuple[str, ...]) -> dict[str, torch.Tensor]:
+    """Q maps {primitive: (R, H, W)} of the allowed networks for one observation (eval mode, no gradients)."""
+    model.eval()
+    with torch.no_grad():
+        q_maps = model(observation["color"][None], observation["height"][None],
+                       None if prev_q is None else prev_q[None], primitives)
+    return {primitive: maps[0] for primitive, maps in q_maps.items()}
+
+
+class Trainer:
+    """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``."""
+
+    def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path) -> None:
+        self.env, self.config, self.run_dir = env, learning, run_dir
+        torch.manual_seed(learning.seed)
+        self.model = build_model(model, env)
+        self.optimizer = torch.optim.SGD(self.model.parameters(), lr=learning.learning_rate,
+                                         momentum=learning.momentum, weight_decay=learning.weight_decay)
+        self.replay = RankBasedReplay(learning.replay_capacity)
+        if learning.method == "pac-romannet":
+            self.exploration: LossAdjustedExploration | DecayingEpsilonGreedy = LossAdjustedExploration(
+                epsilon=learning.initial_epsilon, beta=learning.lae_beta, sigma=learning.lae_sigma,
+                alpha=learning.lae_alpha, window=learning.lae_window)
+        else:
+            self.exploration = DecayingEpsilonGreedy(start=learning.initial_epsilon, decay=learning.epsilon_decay,
+                                                     floor=learning.epsilon_floor)
+        self.rng = np.random.default_rng([learning.seed, 1])
+        self.sigmas_px = learning.tpg.sigmas_px(env.bench.grid.resolution)
+        self.iteration = 0
+        self.trial = 0
+        self.trial_actions: list[list[int]] = []
+        self.pending: Pending | None = None
+        self.prev_q: np.ndarray | None = None
+        self.recent: dict[str, deque[bool]] = {p: deque(maxlen=learning.recent_window) for p in PRIMITIVES}
+        self.observation: dict[str, Any] = {}
+        self._stop_requested = False
+
+    # -- the paper's algorithm ---------------------------------------------------------------------------
+
+    def step(self) -> dict[str, Any]:
+        """One training iteration: decide, learn on the previous transition, act. Returns its log row."""
+        observation, allowed = self.observation, self.env.allowed_primitives()
+        q_maps = decide(self.model, observation, self.prev_q, allowed)
+        greedy = greedy_action(q_maps)
+        learned = self.learn_pending(next_max_q=greedy[4])  # eq. 2 bootstraps with s_t's greedy Q
+        candidates = top_k_actions(q_maps, self.config.top_k)
+        epsilon = self.exploration.epsilon
+        (primitive, rotation, row, col, q_value), explored = choose_action(candidates, greedy, epsilon, self.rng)
+        action = np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)
+        next_observation, _, terminated, truncated, info = self.env.step(action)
+        success, progress = bool(info["sub_task_success"]), float(info["progress"])
+        reward = self.reward(primitive, success, progress)
+        self.pending = Pending(self.iteration, observation["color"], observation["height"], self._prev_q_input(),
+                               primitive, rotation, row, col, reward, success, float(q_value))
+        self.prev_q = q_maps[primitive][rotation].numpy().astype(np.float32)  # the previous-action Q input
+        self.trial_actions.append(action.tolist())
+        self.recent[primitive].append(success)
+        x, y, theta = info["pose"]
+        row_log = {
+            "iteration": self.iteration, "trial": self.trial, "primitive": primitive, "rotation": rotation,
+            "row": row, "col": col, "x": x, "y": y, "theta": theta, "X": success, "P": progress,
+            "reward": reward, "prediction": float(q_value), "epsilon": epsilon, "explored": explored,
+            "label": None, "loss": None, "done": bool(terminated), "trial_end": bool(terminated or truncated),
+        }
+        if learned is not None:
+            row_log.update(label=learned["label"], loss=learned["loss"])
+        self.iteration += 1
+        if terminated or truncated:
+            self.learn_pending(next_max_q=0.0)  # no future reward across the end of a trial
+            self.start_trial(self.trial + 1)
+        else:
+            self.observation = next_observation
+        return row_log
+
+    def reward(self, primitive: str, success: bool, progress: float) -> float:
+        """R_tp = W(Phi) X P (eq. 3) for TPG methods; X for the baseline."""
+        if self.config.method == "baseline":
+            return float(success)
+        return task_progress_reward(self.config.tpg.weight(primitive), success, progress)  # eq. 3
+
+    def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
+        """Label the pending transition (eq. 2), train on it, update exploration (LAE, eq. 8), replay one."""
+        pending, self.pending = self.pending, None
+        if pending is None:
+            return None
+        label = max(0.0, expected_reward(pending.reward, float(next_max_q), self.config.gamma))  # eq. 2
+        loss, _ = self.learn(pending.color, pending.height, pending.prev_q, pending.primitive, pending.rotation,
+                             pending.row, pending.col, label)
+        self.exploration.update(loss)  # LAE eq. 7-8 (the epsilon-greedy baselines only count the step)
+        payload = {"color": pending.color, "height": pending.height, "prev_q": pending.prev_q,
+                   "action": np.array([pending.rotation, pending.row, pending.col], dtype=np.int64)}
+        self.replay.add(pending.iteration, pending.primitive, pending.success, label, pending.prediction, payload)
+        for _ in range(self.config.replays_per_iteration):  # stochastic rank-based prioritized replay
+            index = self.replay.sample(pending.primitive, pending.success, self.rng,
+                                       exclude_iteration=pending.iteration)
+            if index is None:
+                break
+            past = self.replay.get(index)
+            rotation, row, col = (int(v) for v in past.payload["action"])
+            _, prediction = self.learn(past.payload["color"], past.payload["height"], past.payload["prev_q"],
+                                       past.primitive, rotation, row, col, past.label)
+            self.replay.update_prediction(index, prediction)
+        return {"label": label, "loss": loss}
+
+    def learn(self, color: np.ndarray, height: np.ndarray, prev_q: np.ndarray, primitive: str, rotation: int,
+              row: int, col: int, label: float) -> tuple[float, float]:
+        """One SGD step on the executed rotation's map; returns (loss, prediction at the executed pixel)."""
+        self.model.train()
+        prediction = self.model.forward_rotation(color[None], height[None], prev_q[None], primitive, rotation)[0]
+        label_map, mask = self.label_region(label, rotation, row, col)
+        loss = masked_mean_robust_loss(prediction, torch.from_numpy(label_map), torch.from_numpy(mask),
+                                       self.config.loss_alpha, self.config.loss_scale)
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        return float(loss.detach()), float(prediction[row, col].detach())
+
+    def label_region(self, label: float, rotation: int, row: int, col: int) -> tuple[np.ndarray, np.ndarray]:
+        """The label map and the labelled region (H, W) of one executed action.
+
+        TPG methods: R_tpg = max(spike, spike * G) (eq. 4-6) with the label as the spike, G's x axis along the
+        gripper at the executed rotation; the region is where G is within ``label_sigmas`` standard deviations.
+        The baseline: the executed pixel only (VPG).
+        """
+        shape = self.env.bench.grid.shape
+        if self.config.method == "baseline":
+            mask = np.zeros(shape, dtype=bool)
+            mask[row, col] = True
+            return np.where(mask, np.float32(label), np.float32(0.0)), mask
+        theta = rotation * 2 * math.pi / self.env.rotations
+        sigma_x, sigma_y = self.sigmas_px
+        tpg = self.config.tpg
+        label_map = tpg_reward_map(label, shape, (row, col), theta, sigma_x, sigma_y, tpg.normalisation)
+        region = anisotropic_gaussian(shape, (row, col), theta, sigma_x, sigma_y, "peak")
+        mask = region >= math.exp(-(self.config.label_sigmas**2) / 2)
+        return label_map.astype(np.float32), mask
+
+    # -- trials, running, checkpoints -------------------------------------------------------------------
+
+    def trial_seed(self, trial: int) -> int:
+        return self.config.seed * 1_000_003 + trial
+
+    def start_trial(self, trial: int) -> None:
+        """Reset the environment for trial number ``trial``; the previous-action Q input starts at zeros."""
+        self.trial = trial
+        self.observation, _ = self.env.reset(seed=self.trial_seed(trial))
+        self.trial_actions = []
+        self.prev_q = None
+
+    def _prev_q_input(self) -> np.ndarray:
+        if self.prev_q is None:
+            return np.zeros(self.env.bench.grid.shape, dtype=np.float32)
+        return self.prev_q
+
+    def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
+        """Train until ``iterations`` in total, checkpointing every ``checkpoint_every`` and on Ctrl-C."""
+        if not self.observation:
+            self.start_trial(self.trial)
+        previous_handler = signal.signal(signal.SIGINT, self._request_stop)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        log = (self.run_dir / LOG_NAME).open("a")
+        try:
+            while self.iteration < iterations and not self._stop_requested:
+                row = self.step()
+                log.write(json.dumps(row) + "\n")
+                if on_iteration is not None:
+                    on_iteration(row)
+                if self.iteration % self.config.checkpoint_every == 0:
+                    log.flush()
+                    self.save()
+            log.flush()
+            self.save()
+        finally:
+            log.close()
+            signal.signal(signal.SIGINT, previous_handler)
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether the last run stopped on Ctrl-C."""
+        return self._stop_requested
+
+    def _request_stop(self, signum: int, frame: Any) -> None:
+        if self._stop_requested:  # a second Ctrl-C stops at once
+            raise KeyboardInterrupt
+        self._stop_requested = True
+
+    def recent_success(self, primitive: str) -> float | None:
+        """Success rate of the last ``recent_window`` actions of ``primitive`` (None before the first)."""
+        outcomes = self.recent[primitive]
+        return sum(outcomes) / len(outcomes) if outcomes else None
+
+    def save(self) -> Path:
+        """Write a checkpoint of everything needed to continue exactly."""
+        arrays = {f"replay.{k}": v for k, v in self.replay.state_dict().items()}
+        if self.prev_q is not None:
+            arrays["prev_q"] = self.prev_q
+        state: dict[str, Any] = {
+            "iteration": self.iteration,
+            "trial": self.trial,
+            "trial_actions": self.trial_actions,
+            "exploration": self.exploration.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "recent": {p: [bool(v) for v in d] for p, d in self.recent.items()},
+            "pending": None,
+        }
+        if self.pending is not None:
+            pending = self.pending
+            for name in ("color", "height", "prev_q"):
+                arrays[f"pending.{name}"] = getattr(pending, name)
+            state["pending"] = {k: getattr(pending, k) for k in (
+                "iteration", "primitive", "rotation", "row", "col", "reward", "success", "prediction")}
+        checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
+                                optimizer=self.optimizer.state_dict(), arrays=arrays, state=state,
+                                torch_rng=torch.get_rng_state())
+        return save_checkpoint(self.run_dir, checkpoint)
+
+    def resume(self) -> None:
+        """Continue from the latest checkpoint in ``run_dir``: replay the current trial's actions."""
+        checkpoint = load_checkpoint(self.run_dir, expected_model=self.model.state_dict())
+        self.model.load_state_dict(checkpoint.model)
+        self.optimizer.load_state_dict(checkpoint.optimizer)
+        self.replay.load_state_dict({k.removeprefix("replay."): v for k, v in checkpoint.arrays.items()
+                                     if k.startswith("replay.")})
+        state = checkpoint.state
+        self.exploration.load_state_dict(state["exploration"])
+        self.rng.bit_generator.state = state["rng"]
+        for primitive, outcomes in state["recent"].items():
+            self.recent[primitive].extend(outcomes)
+        self.start_trial(int(state["trial"]))
+        for action in state["trial_actions"]:  # the simulator is deterministic: this rebuilds the scene
+            self.observation, *_ = self.env.step(np.array(action, dtype=np.int64))
+        self.trial_actions = [list(a) for a in state["trial_actions"]]
+        self.prev_q = checkpoint.arrays.get("prev_q")
+        if state["pending"] is not None:
+            arrays = checkpoint.arrays
+            self.pending = Pending(color=arrays["pending.color"], height=arrays["pending.height"],
+                                   prev_q=arrays["pending.prev_q"], **state["pending"])
+        self.iteration = int(state["iteration"])
+        torch.set_rng_state(checkpoint.torch_rng)
+        _truncate_log(self.run_dir / LOG_NAME, self.iteration)
+
+
+def _truncate_log(path: Path, iterations: int) -> None:
+    """Keep the log rows of the iterations before ``iterations`` (a crash may have logged past the checkpoint)."""
+    if not path.exists():
+        return
+    rows = [line for line in path.read_text().splitlines() if line.strip()]
+    kept = [line for line in rows if json.loads(line)["iteration"] < iterations]
+    path.write_text("".join(line + "\n" for line in kept))
+

@@ -1,0 +1,100 @@
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from romannet.config import load_config
+from romannet.envs import ManipulationEnv
+from romannet.learning.config import LearningConfig, ModelConfig
+from romannet.learning.trainer import LOG_NAME, Trainer
+from romannet.tasks import make_task
+
+SMALL_MODEL = ModelConfig(channels=4, dropout=0.1)
+
+
+def make_trainer(tmp_path, method="pac-romannet", use_prev_q=True, **learning):
+    sim = load_config("cpu").sim
+    env = ManipulationEnv(make_task("block-stacking", goal_height=2), sim=sim, rotations=4)
+    config = LearningConfig(method=method, checkpoint_every=1000, replay_capacity=50, **learning)
+    return Trainer(env, dataclasses.replace(SMALL_MODEL, use_prev_q=use_prev_q), config, tmp_path)
+
+
+def test_rewards_follow_the_method(tmp_path):
+    trainer = make_trainer(tmp_path)
+    assert trainer.reward("push", True, 0.5) == pytest.approx(0.5 * 0.5), "W(push) X P"
+    assert trainer.reward("place", True, 1.0) == pytest.approx(1.0)
+    assert trainer.reward("pick", False, 1.0) == 0.0
+    baseline = make_trainer(tmp_path / "b", method="baseline")
+    assert baseline.reward("push", True, 0.0) == 1.0, "the baseline's reward is X alone"
+
+
+def test_label_region_tpg_spreads_along_the_gripper_and_baseline_is_one_pixel(tmp_path):
+    trainer = make_trainer(tmp_path)
+    label_map, mask = trainer.label_region(0.8, rotation=0, row=30, col=30)  # theta 0: gripper x along +columns
+    assert label_map[30, 30] == pytest.approx(0.8)
+    sigma_x, sigma_y = trainer.sigmas_px
+    assert sigma_x == pytest.approx(2 * sigma_y)
+    assert label_map[30, 31] == pytest.approx(0.8 * math.exp(-0.5 / sigma_x**2), rel=1e-4)
+    assert label_map[31, 30] == pytest.approx(0.8 * math.exp(-0.5 / sigma_y**2), rel=1e-4)
+    cols = np.flatnonzero(mask[30])
+    rows = np.flatnonzero(mask[:, 30])
+    assert len(cols) > len(rows), "the labelled region is longer along the gripper's x axis"
+    _, turned = trainer.label_region(0.8, rotation=1, row=30, col=30)  # theta 90 deg (4 rotations)
+    assert len(np.flatnonzero(turned[:, 30])) == len(cols)
+    baseline = make_trainer(tmp_path / "b", method="baseline")
+    label_map, mask = baseline.label_region(1.0, rotation=0, row=3, col=4)
+    assert mask.sum() == 1 and mask[3, 4] and label_map[3, 4] == 1.0
+
+
+def test_previous_action_q_input_starts_at_zero_and_follows_the_executed_map(tmp_path):
+    trainer = make_trainer(tmp_path)
+    trainer.start_trial(0)
+    assert trainer.prev_q is None
+    row = trainer.step()
+    assert trainer.pending is not None and not trainer.pending.prev_q.any(), "zeros at the start of a trial"
+    assert trainer.prev_q is not None and trainer.prev_q.shape == (64, 64)
+    assert row["prediction"] == pytest.approx(float(trainer.prev_q[row["row"], row["col"]]), abs=1e-5)
+
+
+def test_only_the_allowed_networks_run(tmp_path, monkeypatch):
+    trainer = make_trainer(tmp_path)
+    trainer.start_trial(0)
+    calls = []
+    for name, net in trainer.model.nets.items():
+        net.register_forward_hook(lambda *_, name=name: calls.append(name))
+    trainer.step()
+    assert calls == ["push", "pick"], "nothing is placed while the gripper is empty"
+
+
+def test_resume_continues_exactly_like_an_uninterrupted_run(tmp_path):
+    straight = make_trainer(tmp_path / "straight")
+    straight.run(8)
+    first = make_trainer(tmp_path / "resumed")
+    first.run(4)
+    second = make_trainer(tmp_path / "resumed")
+    second.resume()
+    assert second.iteration == 4
+    second.run(8)
+    for key, value in straight.model.state_dict().items():
+        assert torch.equal(value, second.model.state_dict()[key]), key
+    rows_a = (tmp_path / "straight" / LOG_NAME).read_text().splitlines()
+    rows_b = (tmp_path / "resumed" / LOG_NAME).read_text().splitlines()
+    assert len(rows_a) == len(rows_b) == 8
+    assert [json.loads(r) for r in rows_a] == [json.loads(r) for r in rows_b]
+
+
+def test_the_loss_falls_on_a_short_run(tmp_path):
+    trainer = make_trainer(tmp_path, method="baseline", learning_rate=1e-3)
+    trainer.run(30)
+    losses = [json.loads(r)["loss"] for r in (tmp_path / LOG_NAME).read_text().splitlines()]
+    losses = [loss for loss in losses if loss is not None]
+    assert np.mean(losses[-10:]) < np.mean(losses[:10])
+
+
+def test_no_prev_q_builds_four_channel_networks(tmp_path):
+    trainer = make_trainer(tmp_path, use_prev_q=False)
+    assert trainer.model.in_channels == 4
+    trainer.run(2)

@@ -1,5 +1,6 @@
-"""Watching a policy: an episode as the camera sees it beside the height map, each action drawn on the map, written
-as a GIF or an MP4 (MP4 needs the ``video`` extra, imageio-ffmpeg)."""
+"""Watching a policy: an episode as the camera sees it beside the height map, each action drawn on the map (with
+a learned policy, over the Q map of the executed primitive and rotation), written as a GIF or an MP4 (MP4 needs
+the ``video`` extra, imageio-ffmpeg)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from PIL import Image, ImageDraw
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
+from romannet.sim import PRIMITIVES
 
 _PANEL = 320  # pixels a side of the height-map panel
 _COLORS = {"push": (255, 200, 0), "pick": (0, 220, 120), "place": (80, 160, 255)}
@@ -24,6 +26,17 @@ def height_panel(height: np.ndarray) -> Image.Image:
     the top) so that it matches the camera's view from above."""
     grey = (np.clip(np.flipud(height) / _MAX_VISIBLE_HEIGHT, 0.0, 1.0) * 255).astype(np.uint8)
     return Image.fromarray(grey).convert("RGB").resize((_PANEL, _PANEL), Image.NEAREST)
+
+
+def overlay_q(panel: Image.Image, q_map: np.ndarray) -> Image.Image:
+    """Blend a Q map (H, W) onto a height-map panel as a heat map (red = high), flipped like the panel."""
+    low, high = float(q_map.min()), float(q_map.max())
+    scaled = (np.flipud(q_map) - low) / (high - low) if high > low else np.zeros_like(q_map)
+    heat = np.zeros((*q_map.shape, 3), dtype=np.uint8)
+    heat[..., 0] = (scaled * 255).astype(np.uint8)
+    heat[..., 2] = ((1 - scaled) * 120).astype(np.uint8)
+    heat_image = Image.fromarray(heat).resize(panel.size, Image.NEAREST)
+    return Image.blend(panel, heat_image, 0.45)
 
 
 def draw_action(panel: Image.Image, map_size: int, row: int, col: int, theta: float, primitive: str,
@@ -67,6 +80,10 @@ def record_episode(env: ManipulationEnv, policy: Policy, seed: int, case: str | 
     while not (terminated or truncated):
         action = policy.act(observation, info)
         camera, panel = env.bench.observe().camera.color, height_panel(observation["height"])
+        q_maps = getattr(policy, "last_q", None)  # a learned policy shows the Q maps it decided from
+        if q_maps:
+            chosen = q_maps[PRIMITIVES[int(action[0])]][int(action[1])]
+            panel = overlay_q(panel, np.asarray(chosen))
         observation, _, terminated, truncated, info = env.step(action)
         step += 1
         _, rotation, row, col = (int(v) for v in action)

@@ -51,11 +51,14 @@ class LearningConfig:
     lae_window: int = 10
     epsilon_decay: float = 0.99994
     epsilon_floor: float = 0.1
-    #: The action candidates an exploring step draws from: the top k of the Q maps.
+    #: The action candidates an exploring step draws from: the top k of each allowed network's Q maps.
     top_k: int = 10
     #: Stochastic rank-based prioritized replay: transitions kept, and replayed per iteration.
     replay_capacity: int = 2000
     replays_per_iteration: int = 1
     checkpoint_every: int = 100
+    #: Batch norm at decisions: "batch" uses the statistics of the observation at hand, as the learning step
+    #: does (VPG-style); "running" uses the running statistics (PyTorch's eval mode).
+    decision_norm: Literal["batch", "running"] = "batch"
     #: Iterations over which the progress bar's success rates are taken.
     recent_window: int = 50

@@ -13,7 +13,7 @@ import torch
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import load_checkpoint
-from romannet.learning.config import ModelConfig
+from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.learning.trainer import build_model, decide
 from romannet.models import greedy_action
 from romannet.sim import PRIMITIVES
@@ -25,8 +25,10 @@ class GreedyPolicy:
 
     explored = False
 
-    def __init__(self, env: ManipulationEnv, model: ModelConfig, weights: dict[str, torch.Tensor]) -> None:
+    def __init__(self, env: ManipulationEnv, model: ModelConfig, weights: dict[str, torch.Tensor],
+                 decision_norm: str = "batch") -> None:
         self.env = env
+        self.decision_norm = decision_norm
         self.model = build_model(model, env)
         self.weights = weights
         self.prev_q: np.ndarray | None = None
@@ -39,10 +41,12 @@ class GreedyPolicy:
         if not config_path.exists():
             raise RomannetError(f"{run_dir} is not a training run (no config.json)")
         try:
-            model = build(ModelConfig, json.loads(config_path.read_text()).get("model", {}), "model")
+            saved = json.loads(config_path.read_text())
         except json.JSONDecodeError as exc:
             raise RomannetError(f"{config_path} is not valid JSON: {exc}") from None
-        policy = cls(env, model, {})
+        model = build(ModelConfig, saved.get("model", {}), "model")
+        learning = build(LearningConfig, saved.get("learning", {}), "learning")
+        policy = cls(env, model, {}, learning.decision_norm)
         policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
         return policy
 
@@ -52,7 +56,7 @@ class GreedyPolicy:
         self.prev_q = None
 
     def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        self.last_q = decide(self.model, observation, self.prev_q, self.env.allowed_primitives())
+        self.last_q = decide(self.model, observation, self.prev_q, self.env.allowed_primitives(), self.decision_norm)
         primitive, rotation, row, col, _ = greedy_action(self.last_q)
         self.prev_q = self.last_q[primitive][rotation].numpy().astype(np.float32)
         return np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)

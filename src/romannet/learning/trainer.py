@@ -9,7 +9,9 @@ Each iteration, top to bottom:
    executed rotation's map and the robust loss is taken over that labelled region; then LAE (eq. 7-8) updates
    the exploration probability from the loss, and one transition drawn by stochastic rank-based prioritized
    replay is trained on again;
-3. act: greedy, or with probability epsilon a uniform choice among the top-k action candidates (eq. 9);
+3. act: greedy, or with probability epsilon a uniform choice among the action candidates (eq. 9): the top k of
+   each allowed network's Q maps (the paper leaves open how candidates spread over primitives; per network, an
+   exploring step tries every primitive, which a single top k dominated by one network would not);
 4. reward: the TPG task-progress reward R_tp = W(Phi) X P (eq. 3), or X for the baseline method.
 
 A trial that ends (goal, cutoff, step cap) has its last transition learned at once with no future term, then a
@@ -68,13 +70,25 @@ def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
                        primitives=env.task.primitives, dropout=model.dropout)
 
 
+def decision_mode(model: PACRoManNet, norm: str) -> None:
+    """Dropout off; batch norm with the statistics of the observation at hand (``norm="batch"``, as the
+    one-observation learning step normalises, and as VPG's nets run in training mode throughout) or with the
+    running statistics (``"running"``, PyTorch's eval mode), which lag behind the weights early in a run."""
+    model.train(norm == "batch")
+    for module in model.modules():
+        if isinstance(module, torch.nn.Dropout):
+            module.eval()
+
+
 def decide(model: PACRoManNet, observation: dict[str, Any], prev_q: np.ndarray | None,
-           primitives: tuple[str, ...]) -> dict[str, torch.Tensor]:
-    """Q maps {primitive: (R, H, W)} of the allowed networks for one observation (eval mode, no gradients)."""
-    model.eval()
+           primitives: tuple[str, ...], norm: str = "batch") -> dict[str, torch.Tensor]:
+    """Q maps {primitive: (R, H, W)} of the allowed networks for one observation (no gradients)."""
+    mode = model.training
+    decision_mode(model, norm)
     with torch.no_grad():
         q_maps = model(observation["color"][None], observation["height"][None],
                        None if prev_q is None else prev_q[None], primitives)
+    model.train(mode)
     return {primitive: maps[0] for primitive, maps in q_maps.items()}
 
 
@@ -111,10 +125,12 @@ class Trainer:
     def step(self) -> dict[str, Any]:
         """One training iteration: decide, learn on the previous transition, act. Returns its log row."""
         observation, allowed = self.observation, self.env.allowed_primitives()
-        q_maps = decide(self.model, observation, self.prev_q, allowed)
+        q_maps = decide(self.model, observation, self.prev_q, allowed, self.config.decision_norm)
         greedy = greedy_action(q_maps)
         learned = self.learn_pending(next_max_q=greedy[4])  # eq. 2 bootstraps with s_t's greedy Q
-        candidates = top_k_actions(q_maps, self.config.top_k)
+        # The action candidates: the top k of each allowed network's Q maps, so exploring tries every primitive.
+        candidates = [action for primitive, maps in q_maps.items()
+                      for action in top_k_actions({primitive: maps}, self.config.top_k)]
         epsilon = self.exploration.epsilon
         (primitive, rotation, row, col, q_value), explored = choose_action(candidates, greedy, epsilon, self.rng)
         action = np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)

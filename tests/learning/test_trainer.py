@@ -98,3 +98,21 @@ def test_no_prev_q_builds_four_channel_networks(tmp_path):
     trainer = make_trainer(tmp_path, use_prev_q=False)
     assert trainer.model.in_channels == 4
     trainer.run(2)
+
+
+def test_ctrl_c_saves_a_checkpoint_and_stops(tmp_path):
+    import os
+    import signal
+
+    from romannet.learning.checkpoint import load_checkpoint
+
+    trainer = make_trainer(tmp_path)
+
+    def interrupt(row):
+        if row["iteration"] == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    trainer.run(10, interrupt)
+    assert trainer.interrupted and trainer.iteration == 2
+    assert load_checkpoint(tmp_path).iteration == 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

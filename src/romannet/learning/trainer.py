@@ -15,9 +15,10 @@ Each iteration, top to bottom:
 4. reward: the TPG task-progress reward R_tp = W(Phi) X P (eq. 3), or X for the baseline method.
 
 A trial that ends (goal, cutoff, step cap) has its last transition learned at once with no future term, then a
-new trial starts with seed ``seed * 1_000_003 + trial``. Checkpoints hold the weights, optimiser, replay, the
-exploration and random-generator states and the current trial's seed and actions; resuming replays those
-actions in the deterministic simulator, so a resumed run continues exactly as an uninterrupted one.
+new trial starts with seed ``1_000_000_000 + seed * 1_000_003 + trial``, apart from the evaluation's seeds.
+Checkpoints hold the weights, optimiser, replay, the exploration and random-generator states and the current
+trial's seed and actions; resuming replays those actions in the deterministic simulator, so a resumed run
+continues exactly as an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ from romannet.models import PACRoManNet, greedy_action, top_k_actions
 from romannet.sim import PRIMITIVES
 
 LOG_NAME = "log.jsonl"
+#: Training scenes come from seeds at and above this; evaluation uses seeds 0, 1, 2, ... (``--seed`` + k).
+TRAINING_SEED_BASE = 1_000_000_000
 
 
 @dataclass
@@ -225,7 +228,8 @@ class Trainer:
     # -- trials, running, checkpoints -------------------------------------------------------------------
 
     def trial_seed(self, trial: int) -> int:
-        return self.config.seed * 1_000_003 + trial
+        """Training trials draw their scenes from seeds of their own, never those of evaluation (0, 1, ...)."""
+        return TRAINING_SEED_BASE + self.config.seed * 1_000_003 + trial
 
     def start_trial(self, trial: int) -> None:
         """Reset the environment for trial number ``trial``; the previous-action Q input starts at zeros."""

@@ -8,9 +8,9 @@ from romannet.envs.policies import OraclePolicy, RandomPolicy, make_scripted_pol
 from romannet.errors import RomannetError
 
 
-@pytest.mark.parametrize("task", ["clutter-removal", "block-stacking"])
+@pytest.mark.parametrize("task", ["clutter-removal", "challenging-arrangements", "block-stacking"])
 def test_passes_the_gymnasium_checker(cpu_sim, task):
-    options = {"objects": 4} if task == "clutter-removal" else {"goal_height": 2}
+    options = {"clutter-removal": {"objects": 4}, "block-stacking": {"goal_height": 2}}.get(task, {})
     env = ManipulationEnv(task, sim=cpu_sim, rotations=8, **options)
     check_env(env, skip_render_check=True)
     env.close()

@@ -86,13 +86,16 @@ def test_allowed_primitives_follow_the_state(bench):
 
 
 def _solve(task, bench, case=None):
+    """Run the oracle to the goal; the primitives it used, or None if it did not get there."""
     task.reset(bench, case)
+    used = []
     for _ in range(task.step_cap()):
         action = task.oracle(bench, identity)
+        used.append(action.primitive)
         judgement = task.judge(bench, getattr(bench, action.primitive)(action.x, action.y, action.theta))
         if judgement.done:
-            return True
-    return False
+            return used
+    return None
 
 
 def test_the_oracle_clears_small_clutter(bench):
@@ -101,3 +104,8 @@ def test_the_oracle_clears_small_clutter(bench):
 
 def test_the_oracle_stacks_three(bench):
     assert _solve(make_task("block-stacking", goal_height=3), bench)
+
+
+def test_the_oracle_clears_a_packed_arrangement_by_pushing_first(bench):
+    used = _solve(make_task("challenging-arrangements"), bench, case="00-two-arches-cylinder")
+    assert used is not None and "push" in used and used.count("pick") == 4

@@ -107,6 +107,7 @@ def test_ctrl_c_saves_a_checkpoint_and_stops(tmp_path):
     from romannet.learning.checkpoint import load_checkpoint
 
     trainer = make_trainer(tmp_path)
+    before = signal.getsignal(signal.SIGINT)
 
     def interrupt(row):
         if row["iteration"] == 1:
@@ -115,4 +116,4 @@ def test_ctrl_c_saves_a_checkpoint_and_stops(tmp_path):
     trainer.run(10, interrupt)
     assert trainer.interrupted and trainer.iteration == 2
     assert load_checkpoint(tmp_path).iteration == 2
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) == before, "the caller's handler is back"

@@ -143,11 +143,13 @@ class Scene:
         self.settle()
         return dropped
 
-    def remove(self, obj: SceneObject) -> None:
-        """Take a block out of the scene (a picked object in the clutter tasks)."""
+    def remove(self, obj: SceneObject, record: bool = True) -> None:
+        """Take a block out of the scene (a picked object in the clutter tasks); ``record`` lists it in
+        ``removed``, as a block that left through the task rather than fell out of it."""
         pybullet.removeBody(obj.body, physicsClientId=self.client)
         self.objects.remove(obj)
-        self.removed.append(obj)
+        if record:
+            self.removed.append(obj)
 
     def object_of(self, body: int) -> SceneObject | None:
         """The scene object with PyBullet body id ``body``, if it is one."""

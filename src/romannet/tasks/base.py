@@ -9,7 +9,7 @@ in [0, 1] (progress towards the overall goal); each task defines both.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,16 +100,6 @@ def try_action(bench: Workbench, action: WorldAction) -> Outcome:
         return getattr(bench, action.primitive)(action.x, action.y, action.theta)
     finally:
         bench.restore(snapshot)
-
-
-def first_that_works(
-    bench: Workbench, actions: Iterable[WorldAction], works: Callable[[Outcome], bool]
-) -> WorldAction | None:
-    """The first of ``actions`` whose looked-ahead outcome satisfies ``works(outcome)``."""
-    for action in actions:
-        if works(try_action(bench, action)):
-            return action
-    return None
 
 
 def wrap_angle(theta: float) -> float:

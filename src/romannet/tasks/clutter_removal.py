@@ -79,8 +79,7 @@ class ClutterRemoval(Task):
     def _discard_outside(bench: Workbench) -> None:
         for obj in list(bench.scene.objects):
             if not bench.scene.in_workspace(obj) and obj is not bench.held_object():
-                bench.scene.remove(obj)
-                bench.removed.remove(obj)
+                bench.scene.remove(obj, record=False)
 
 
 def _most_crowded_first(bench: Workbench, objects: list[SceneObject]) -> list[SceneObject]:

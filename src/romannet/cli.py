@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k")
     evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY)")
     evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
+    evaluate.add_argument("--workers", type=int, default=1,
+                          help="trials in parallel Ray workers, each with its own simulator (default 1: no Ray)")
+    evaluate.add_argument("--ray-address", help="join this Ray cluster (host:port) instead of starting a local one")
     _add_config_options(evaluate)
     evaluate.set_defaults(handler=_evaluate)
 
@@ -174,8 +177,10 @@ def _show(args: argparse.Namespace) -> None:
     if args.out.suffix.lower() not in (".gif", ".mp4"):
         raise RomannetError(f"{args.out}: the episode must be written as .gif or .mp4")
     config = _resolve_config(args, _policy_base(args.policy))
+    from romannet.evaluation.factory import make_policy
+
     env = _make_env(config)
-    policy = _make_policy(args.policy, env)
+    policy = make_policy(args.policy, env)
     case = args.case
     if args.task == "challenging-arrangements" and case is None:
         case = env.task.cases[0].name
@@ -215,22 +220,9 @@ def _resolve_config(args: argparse.Namespace, base: str | None = None):
 
 
 def _make_env(config):
-    from romannet.envs import ManipulationEnv
-    from romannet.tasks import make_task
+    from romannet.evaluation.factory import make_env
 
-    task = make_task(config.task.name, **config.task.options())
-    return ManipulationEnv(task, sim=config.sim, rotations=config.env.rotations)
-
-
-def _make_policy(name: str, env):
-    """A scripted policy by name, or the greedy policy of a training run's folder."""
-    if Path(name).is_dir():
-        from romannet.learning.policy import GreedyPolicy
-
-        return GreedyPolicy.from_run(Path(name), env)
-    from romannet.envs.policies import make_scripted_policy
-
-    return make_scripted_policy(name, env)
+    return make_env(config.task, config.sim, config.env)
 
 
 def _policy_base(policy: str) -> str | None:
@@ -246,10 +238,20 @@ def _evaluate(args: argparse.Namespace) -> None:
 
     if args.runs < 1:
         raise RomannetError(f"--runs must be >= 1, got {args.runs}")
+    if args.workers < 1:
+        raise RomannetError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers > 1 or args.ray_address:
+        from romannet.evaluation.parallel import check_reachable, require_ray
+
+        require_ray(args.workers)
+        if args.ray_address:
+            check_reachable(args.ray_address)
     config = _resolve_config(args, _policy_base(args.policy))
+    from romannet.evaluation.factory import make_policy, policy_label
+
     env = _make_env(config)
-    policy = _make_policy(args.policy, env)
-    policy_name = Path(args.policy).name if Path(args.policy).is_dir() else args.policy
+    policy = make_policy(args.policy, env)
+    policy_name = policy_label(args.policy)
     if args.case is not None and args.task != "challenging-arrangements":
         raise RomannetError("--case applies to challenging-arrangements only")
     if args.task == "challenging-arrangements":
@@ -265,7 +267,13 @@ def _evaluate(args: argparse.Namespace) -> None:
     save_json(config, out / "config.json")
     plan = trial_plan(cases, args.runs, args.seed)
     with _progress(len(plan), f"{args.task} / {policy_name}", quiet=args.json) as advance:
-        records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance())
+        if args.workers > 1 or args.ray_address:
+            from romannet.evaluation.parallel import evaluate_parallel
+
+            records = evaluate_parallel(config.task, config.sim, config.env, args.policy, plan, args.workers,
+                                        args.ray_address, trials_path, on_trial=lambda _: advance())
+        else:
+            records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance())
     env.close()
     summary = summarise(records, env.task.name, policy_name)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -3,7 +3,8 @@ training iteration (decide, learn, act), at the CPU and paper presets.
 
     python benchmarks/learner.py [--repeats 5] [--paper-repeats 2]
 
-Target (issue: the learner): at most 0.3 s a whole iteration at the CPU preset on 2 cores.
+Target (issue: the learner): at most 0.3 s a whole iteration at the CPU preset on 2 cores, judged on the mean
+over --consecutive iterations in a row (trial resets included), not on the median of single steps.
 Writes benchmarks/results/learner.json.
 """
 
@@ -25,7 +26,7 @@ from romannet.learning.trainer import Trainer, decide
 from romannet.tasks import make_task
 
 
-def time_preset(preset: str, repeats: int) -> dict[str, float]:
+def time_preset(preset: str, repeats: int, consecutive: int) -> dict[str, float]:
     config = load_config(preset, ["task.name='block-stacking'", "task.goal_height=4"])
     env = ManipulationEnv(make_task("block-stacking", goal_height=4), sim=config.sim, rotations=config.env.rotations)
     with tempfile.TemporaryDirectory() as run_dir:
@@ -45,6 +46,11 @@ def time_preset(preset: str, repeats: int) -> dict[str, float]:
             start = time.perf_counter()
             trainer.step()
             iterations.append(time.perf_counter() - start)
+        # A run's cost: consecutive iterations with everything they bring (trial resets, checkpoints excepted).
+        start = time.perf_counter()
+        for _ in range(consecutive):
+            trainer.step()
+        run_mean = (time.perf_counter() - start) / consecutive if consecutive else float("nan")
     env.close()
     return {
         "map": f"{env.bench.grid.size} x {env.bench.grid.size}",
@@ -53,6 +59,8 @@ def time_preset(preset: str, repeats: int) -> dict[str, float]:
         "decision_push_and_pick_s": statistics.median(decisions),
         "learning_step_s": statistics.median(learns),
         "iteration_s": statistics.median(iterations),
+        "consecutive_iterations": consecutive,
+        "mean_iteration_over_consecutive_s": run_mean,
     }
 
 
@@ -60,11 +68,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--paper-repeats", type=int, default=2)
+    parser.add_argument("--consecutive", type=int, default=100, help="CPU-preset iterations timed in a row")
     args = parser.parse_args()
     torch.set_num_threads(2)
-    results = {"cpu": time_preset("cpu", args.repeats), "paper": time_preset("paper", args.paper_repeats)}
+    results = {"cpu": time_preset("cpu", args.repeats, args.consecutive),
+               "paper": time_preset("paper", args.paper_repeats, 0)}
     results["target_cpu_iteration_s"] = 0.3
-    results["cpu_meets_target"] = results["cpu"]["iteration_s"] <= 0.3
+    results["cpu_meets_target"] = results["cpu"]["mean_iteration_over_consecutive_s"] <= 0.3
     for name in ("cpu", "paper"):
         print(name, results[name])
     print("written", write("learner", results))

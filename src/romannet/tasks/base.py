@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import pybullet
@@ -88,18 +89,24 @@ class Task:
 
 
 Snap = Callable[[WorldAction], WorldAction]
+T = TypeVar("T")
 
 #: Widest grasp (m) the oracles try: the jaws open 0.085 m and need a little room on each side.
 _GRASPABLE_WIDTH = 0.078
 
 
-def try_action(bench: Workbench, action: WorldAction) -> Outcome:
-    """Execute ``action`` and undo it: what would happen, for an oracle that looks ahead."""
+def look_ahead(bench: Workbench, action: WorldAction, judge: Callable[[Outcome], T]) -> T:
+    """Execute ``action``, judge its outcome with the scene as the action left it, and undo it all."""
     snapshot = bench.snapshot()
     try:
-        return getattr(bench, action.primitive)(action.x, action.y, action.theta)
+        return judge(getattr(bench, action.primitive)(action.x, action.y, action.theta))
     finally:
         bench.restore(snapshot)
+
+
+def try_action(bench: Workbench, action: WorldAction) -> Outcome:
+    """What would happen: the outcome of ``action``, undone."""
+    return look_ahead(bench, action, lambda outcome: outcome)
 
 
 def wrap_angle(theta: float) -> float:

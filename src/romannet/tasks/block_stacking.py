@@ -14,7 +14,15 @@ import pybullet
 
 from romannet.sim.scene import SceneObject
 from romannet.sim.workbench import Outcome, Workbench
-from romannet.tasks.base import Judgement, Snap, Task, WorldAction, grasp_candidates, push_candidates
+from romannet.tasks.base import (
+    Judgement,
+    Snap,
+    Task,
+    WorldAction,
+    grasp_candidates,
+    look_ahead,
+    push_candidates,
+)
 
 #: The paper's goal heights are 2 to 5; a taller stack would leave the camera's view near the workspace's edge.
 MAX_GOAL_HEIGHT = 5
@@ -67,7 +75,7 @@ class BlockStacking(Task):
         if bench.held_object() is not None:
             places = self._place_candidates(bench, snap)
             for action in places:
-                if _raises_the_stack(bench, action, height):
+                if look_ahead(bench, action, lambda _: bench.stack_height().blocks > height):
                     return action
             return places[0]
         top = bench.stack_top()
@@ -78,13 +86,7 @@ class BlockStacking(Task):
         cubes.sort(key=lambda obj: float(np.linalg.norm(bench.scene.pose(obj)[0][:2] - centre)))
         for obj in cubes:
             for action in grasp_candidates(bench, obj, snap):
-                snapshot = bench.snapshot()
-                try:
-                    outcome = bench.pick(action.x, action.y, action.theta)
-                    keeps_stack = bench.stack_height().blocks >= height
-                finally:
-                    bench.restore(snapshot)
-                if outcome.success and keeps_stack:
+                if look_ahead(bench, action, lambda o: o.success and bench.stack_height().blocks >= height):
                     return action
         objects = bench.objects_in_workspace()
         pushes = [p for obj in objects for p in push_candidates(bench, obj, objects, snap)]
@@ -109,16 +111,6 @@ class BlockStacking(Task):
             if action not in ordered:
                 ordered.append(action)
         return ordered[:6]
-
-
-def _raises_the_stack(bench: Workbench, action: WorldAction, height: int) -> bool:
-    """Whether the looked-ahead place leaves a stack taller than ``height``."""
-    snapshot = bench.snapshot()
-    try:
-        bench.place(action.x, action.y, action.theta)
-        return bench.stack_height().blocks > height
-    finally:
-        bench.restore(snapshot)
 
 
 def _yaw(bench: Workbench, obj: SceneObject) -> float:

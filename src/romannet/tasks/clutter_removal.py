@@ -18,6 +18,7 @@ from romannet.tasks.base import (
     WorldAction,
     footprint,
     grasp_candidates,
+    look_ahead,
     push_candidates,
     try_action,
 )
@@ -94,13 +95,12 @@ def _most_crowded_first(bench: Workbench, objects: list[SceneObject]) -> list[Sc
 
 def _push_frees_a_grasp(bench: Workbench, push: WorldAction, snap: Snap) -> bool:
     """Whether ``push`` perturbs the scene and afterwards some block can be lifted (two steps of look-ahead)."""
-    snapshot = bench.snapshot()
-    try:
-        if not bench.push(push.x, push.y, push.theta).success:
-            return False
-        for obj in bench.objects_in_workspace():
-            if any(try_action(bench, grasp).success for grasp in grasp_candidates(bench, obj, snap)):
-                return True
-        return False
-    finally:
-        bench.restore(snapshot)
+
+    def frees_a_grasp(outcome: Outcome) -> bool:
+        return outcome.success and any(
+            try_action(bench, grasp).success
+            for obj in bench.objects_in_workspace()
+            for grasp in grasp_candidates(bench, obj, snap)
+        )
+
+    return look_ahead(bench, push, frees_a_grasp)

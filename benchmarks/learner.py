@@ -1,7 +1,7 @@
 """Time the learner: one decision (all rotations of the allowed networks), one learning step and one whole
 training iteration (decide, learn, act), at the CPU and paper presets.
 
-    python benchmarks/learner.py [--repeats 5] [--paper-repeats 2]
+    python benchmarks/learner.py [--repeats 5] [--paper-repeats 2] [--consecutive 100] [--trained RUN_DIR]
 
 Target (issue: the learner): at most 0.3 s a whole iteration at the CPU preset on 2 cores, judged on the mean
 over --consecutive iterations in a row (trial resets included), not on the median of single steps.
@@ -22,15 +22,20 @@ import torch
 from record import write
 from romannet.config import load_config
 from romannet.envs import ManipulationEnv
+from romannet.learning.checkpoint import load_checkpoint
 from romannet.learning.trainer import Trainer, decide
 from romannet.tasks import make_task
 
 
-def time_preset(preset: str, repeats: int, consecutive: int) -> dict[str, float]:
+def time_preset(preset: str, repeats: int, consecutive: int, trained: Path | None = None) -> dict[str, float]:
+    """``trained``: a run directory whose latest weights the timed learner starts from (a trained agent ends
+    trials in a few actions, so trial resets weigh more in its iterations than in an untrained one's)."""
     config = load_config(preset, ["task.name='block-stacking'", "task.goal_height=4"])
     env = ManipulationEnv(make_task("block-stacking", goal_height=4), sim=config.sim, rotations=config.env.rotations)
     with tempfile.TemporaryDirectory() as run_dir:
         trainer = Trainer(env, config.model, config.learning, Path(run_dir))
+        if trained is not None:
+            trainer.model.load_state_dict(load_checkpoint(trained).model)
         trainer.start_trial(0)
         allowed = env.allowed_primitives()
         decisions, learns, iterations = [], [], []
@@ -69,14 +74,21 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--paper-repeats", type=int, default=2)
     parser.add_argument("--consecutive", type=int, default=100, help="CPU-preset iterations timed in a row")
+    parser.add_argument("--trained", type=Path, help="CPU-preset run directory: also time its trained agent")
     args = parser.parse_args()
     torch.set_num_threads(2)
-    results = {"cpu": time_preset("cpu", args.repeats, args.consecutive),
-               "paper": time_preset("paper", args.paper_repeats, 0)}
+    results = {"cpu": time_preset("cpu", args.repeats, args.consecutive)}
+    runs = ["cpu"]
+    if args.trained is not None:
+        results["cpu_trained"] = time_preset("cpu", args.repeats, args.consecutive, args.trained)
+        results["cpu_trained"]["weights"] = str(args.trained)
+        runs.append("cpu_trained")
+    if args.paper_repeats:
+        results["paper"] = time_preset("paper", args.paper_repeats, 0)
     results["target_cpu_iteration_s"] = 0.3
-    results["cpu_meets_target"] = results["cpu"]["mean_iteration_over_consecutive_s"] <= 0.3
-    for name in ("cpu", "paper"):
-        print(name, results[name])
+    results["cpu_meets_target"] = all(results[r]["mean_iteration_over_consecutive_s"] <= 0.3 for r in runs)
+    for name, figures in results.items():
+        print(name, figures)
     print("written", write("learner", results))
 
 

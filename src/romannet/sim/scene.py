@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pybullet
 
+from romannet.errors import RomannetError
 from romannet.sim.config import WORKSPACE_SIZE, PhysicsConfig
 from romannet.sim.shapes import PALETTE, SHAPE_NAMES, SHAPES, Shape, flat_shaded_mesh
 
@@ -20,6 +21,8 @@ _TABLE_COLOR = (0.30, 0.30, 0.32, 1.0)
 _WORKSPACE_COLOR = (0.55, 0.55, 0.57, 1.0)
 _DROP_HEIGHT = 0.15  # lowest point of a dropped object above the table (m)
 _DROP_MARGIN = 0.1  # dropped objects land inside the workspace shrunk by this much a side (m)
+_SCATTER_MARGIN = 0.05  # scattered blocks have their centres inside the workspace shrunk by this much a side (m)
+_SCATTER_TRIES = 1000  # random positions tried per block before the scatter is called impossible
 _STACK_GAP = 0.015  # vertical tolerance (m) between a block's bottom and the top of what it rests on
 _STACK_OVERLAP = 0.01  # least xy overlap (m, both axes) of a block and what it rests on
 
@@ -142,6 +145,32 @@ class Scene:
             self.settle(max_steps=self.physics.max_settle_steps // 4)
         self.settle()
         return dropped
+
+    def scatter(self, count: int, rng: np.random.Generator, shape_name: str) -> list[SceneObject]:
+        """Place ``count`` blocks of ``shape_name`` upright on the table at random x, y (centres inside the
+        workspace shrunk by 0.05 m a side) and random yaw, no two closer than their footprint's diagonal, so
+        they rest apart from the start and need no settling (the block-stacking start: cubes placed at random).
+
+        Raises RomannetError when ``count`` blocks do not fit.
+        """
+        shape = SHAPES[shape_name]
+        spacing = float(np.hypot(*shape.size[:2]))
+        limit = WORKSPACE_SIZE / 2 - _SCATTER_MARGIN
+        centres: list[np.ndarray] = []
+        placed = []
+        for _ in range(count):
+            for _ in range(_SCATTER_TRIES):
+                centre = rng.uniform(-limit, limit, size=2)
+                if all(np.linalg.norm(centre - other) >= spacing for other in centres):
+                    break
+            else:
+                raise RomannetError(f"scatter: {count} blocks of {shape_name} do not fit apart in the workspace")
+            centres.append(centre)
+            yaw = float(rng.uniform(0.0, 2 * np.pi))
+            color = PALETTE[int(rng.integers(len(PALETTE)))]
+            placed.append(self.spawn(shape_name, (float(centre[0]), float(centre[1]), 0.0), (0.0, 0.0, yaw), color))
+        self.settle()
+        return placed
 
     def remove(self, obj: SceneObject, record: bool = True) -> None:
         """Take a block out of the scene (a picked object in the clutter tasks); ``record`` lists it in

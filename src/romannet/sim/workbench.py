@@ -123,6 +123,12 @@ class Workbench:
         self._observation = None
         return dropped
 
+    def scatter(self, count: int, shape_name: str) -> list[SceneObject]:
+        """Place ``count`` blocks of ``shape_name`` apart at random (see :meth:`Scene.scatter`)."""
+        placed = self.scene.scatter(count, self.rng, shape_name)
+        self._observation = None
+        return placed
+
     def load_case(self, case: ArrangementCase) -> list[SceneObject]:
         """Place the objects of an arrangement case exactly, then let the scene settle."""
         spawned = [

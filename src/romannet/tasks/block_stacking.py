@@ -1,5 +1,5 @@
-"""Block stacking: 10 cubes of 5 cm at random; done when a stack of the goal height (2 to 5) stands. Push, pick
-and place.
+"""Block stacking: 10 cubes of 5 cm placed apart at random positions and yaws; done when a stack of the goal
+height (2 to 5) stands. Push, pick and place.
 
 X: push perturbed the scene, pick raised a cube, place increased the stack height. P: the tallest stack's height
 over the goal height, so picking a cube off the stack (progress reversal) lowers P.
@@ -26,7 +26,6 @@ from romannet.tasks.base import (
 
 #: The paper's goal heights are 2 to 5; a taller stack would leave the camera's view near the workspace's edge.
 MAX_GOAL_HEIGHT = 5
-_RESTACK_TRIES = 10  # re-drops allowed when cubes land on each other at the start
 
 
 class BlockStacking(Task):
@@ -44,11 +43,7 @@ class BlockStacking(Task):
         self._height = 0
 
     def reset(self, bench: Workbench, case: str | None = None) -> str:
-        for _ in range(_RESTACK_TRIES):  # a start with cubes already on each other is dropped again
-            bench.drop_random(self.cubes, shapes=("cube",))
-            if bench.stack_height().blocks <= 1:
-                break
-            bench.reset(int(bench.rng.integers(2**31)))
+        bench.scatter(self.cubes, "cube")
         self._height = bench.stack_height().blocks
         return f"stack-{self.goal_height}"
 

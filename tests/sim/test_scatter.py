@@ -1,0 +1,32 @@
+import numpy as np
+import pytest
+
+from romannet.errors import RomannetError
+from romannet.sim.workbench import Workbench
+
+
+def test_scattered_cubes_rest_apart_on_the_table(cpu_sim):
+    bench = Workbench(cpu_sim)
+    bench.reset(7)
+    cubes = bench.scatter(10, "cube")
+    centres = np.array([bench.scene.pose(cube)[0] for cube in cubes])
+    gaps = np.linalg.norm(centres[:, None, :2] - centres[None, :, :2], axis=-1)[np.triu_indices(10, 1)]
+    assert gaps.min() >= np.hypot(0.05, 0.05)
+    np.testing.assert_allclose(centres[:, 2], 0.025, atol=1e-3)  # upright, on the table
+    assert bench.scene.is_still()
+    assert bench.stack_height().blocks == 1
+    assert len(bench.objects_in_workspace()) == 10
+    bench.close()
+
+
+def test_scatter_is_repeatable_and_refuses_what_does_not_fit(cpu_sim):
+    bench = Workbench(cpu_sim)
+    poses = []
+    for _ in range(2):
+        bench.reset(3)
+        poses.append([bench.scene.pose(cube)[0] for cube in bench.scatter(4, "cube")])
+    np.testing.assert_array_equal(poses[0], poses[1])
+    bench.reset(3)
+    with pytest.raises(RomannetError, match="do not fit"):
+        bench.scatter(60, "cube")
+    bench.close()

@@ -1,0 +1,188 @@
+"""The paper's simulation results, reproduced at the CPU preset: Tables I-III and the Fig. 4 ablation.
+
+    python benchmarks/paper_results.py list                      # the experiments and which are done
+    python benchmarks/paper_results.py run [NAME ...]            # train (resuming), evaluate, record; skips done
+    python benchmarks/paper_results.py tables                    # docs/results.md and docs/*.png from the records
+
+Every experiment is one training run (`romannet train ... --preset cpu --iterations 2500 --seed S`, in
+runs/paper/NAME; an interrupted run resumes from its checkpoint the next time) followed by greedy evaluations
+(`romannet evaluate --policy runs/paper/NAME --runs 30 --seed 0`, evaluation seeds 0-29, never seen in training).
+Each writes benchmarks/results/paper-NAME.json: the commands, seed, iterations, training wall time (summed over
+resumed parts), the machine, the metrics and the run's learning curve. The tables are generated from those files
+only. Settings were chosen on training logs, never on the evaluation seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from learning_curve import curves
+from record import RESULTS, write
+
+ITERATIONS = 2500  # the issue's budget per training run (the paper trained for about 2,000)
+RUNS = 30  # evaluation runs per case, as in the paper
+SEEDS = (0, 1, 2)
+RUN_ROOT = Path("runs/paper")
+EVAL_ROOT = Path("out/paper")
+CURVE_WINDOW = 250  # iterations per point of the learning curves
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One training run and the evaluations of its greedy policy."""
+
+    name: str
+    train: tuple[str, ...]  # `romannet train` arguments besides --preset/--iterations/--seed/--out
+    evaluations: dict[str, tuple[str, ...]] = field(default_factory=dict)  # label -> `romannet evaluate` arguments
+    seed: int = 0
+
+    @property
+    def run_dir(self) -> Path:
+        return RUN_ROOT / self.name
+
+    @property
+    def record(self) -> Path:
+        return RESULTS / f"paper-{self.name}.json"
+
+
+def _stacking(goal: int) -> tuple[str, ...]:
+    return ("--task", "block-stacking", "--goal-height", str(goal))
+
+
+ABLATION_GOAL = 4
+ABLATIONS = {"baseline": ("--method", "baseline"), "tpg": ("--method", "tpg"), "pac-romannet": (),
+             "no-prev-q": ("--no-prev-q",)}
+
+
+def experiments() -> list[Experiment]:
+    """All experiments, the pretrained models' runs (seed 0) first."""
+    found = []
+    for seed in SEEDS:
+        found.append(Experiment(
+            f"clutter-s{seed}", ("--task", "clutter-removal", "--objects", "10"),
+            {"clutter-30": ("--task", "clutter-removal", "--objects", "30"),
+             "arrangements": ("--task", "challenging-arrangements")}, seed))
+        for goal in (ABLATION_GOAL, 2, 3, 5):
+            found.append(Experiment(f"stack{goal}-s{seed}", _stacking(goal), {f"stack-{goal}": _stacking(goal)}, seed))
+        for method, flags in ABLATIONS.items():
+            if method != "pac-romannet":  # the goal-4 stacking run above is the full method's ablation run
+                found.append(Experiment(f"ablation-{method}-s{seed}", (*_stacking(ABLATION_GOAL), *flags),
+                                        {f"stack-{ABLATION_GOAL}": _stacking(ABLATION_GOAL)}, seed))
+    return found
+
+
+def _checkpoint_iteration(run_dir: Path) -> int:
+    latest = run_dir / "checkpoints" / "latest"
+    return int(latest.read_text().strip().split("-")[-1]) if latest.exists() else 0
+
+
+def _train(experiment: Experiment) -> tuple[str, float]:
+    """Train to ITERATIONS (resuming a stopped run); returns the command and the wall time summed over parts."""
+    run_dir = experiment.run_dir
+    command = ["romannet", "train", *experiment.train, "--preset", "cpu", "--iterations", str(ITERATIONS),
+               "--seed", str(experiment.seed), "--out", str(run_dir)]
+    clock = run_dir / "wall_time.json"  # training seconds of the parts run so far
+    spent = json.loads(clock.read_text())["training_s"] if clock.exists() else 0.0
+    if _checkpoint_iteration(run_dir) < ITERATIONS:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        resume = ["--resume"] if _checkpoint_iteration(run_dir) > 0 else []
+        started = time.monotonic()
+        process = subprocess.Popen([*command, *resume])
+        while True:  # the clock survives a kill between checkpoints, to the minute
+            try:
+                process.wait(timeout=60)
+                break
+            except subprocess.TimeoutExpired:
+                clock.write_text(json.dumps({"training_s": spent + time.monotonic() - started}))
+        if process.returncode != 0:
+            sys.exit(f"{experiment.name}: training stopped with exit code {process.returncode}")
+        spent += time.monotonic() - started
+        clock.write_text(json.dumps({"training_s": spent}))
+    if _checkpoint_iteration(run_dir) < ITERATIONS:
+        sys.exit(f"{experiment.name}: training stopped before {ITERATIONS} iterations; run again to resume")
+    return " ".join(command), spent
+
+
+def _evaluate(experiment: Experiment, label: str, arguments: tuple[str, ...]) -> dict:
+    out = EVAL_ROOT / experiment.name / label
+    command = ["romannet", "evaluate", *arguments, "--policy", str(experiment.run_dir), "--runs", str(RUNS),
+               "--seed", "0", "--preset", "cpu", "--out", str(out), "--json"]
+    started = time.monotonic()
+    metrics = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
+    return {"command": " ".join(command), "wall_time_s": round(time.monotonic() - started, 1), **metrics}
+
+
+def ideal_actions(config: dict) -> int:
+    """The fewest actions of a training trial: 2 (h - 1) for stacking, one pick per object for clutter."""
+    task = config["task"]
+    return 2 * (task["goal_height"] - 1) if task["name"] == "block-stacking" else task["objects"]
+
+
+def learning_curve(run_dir: Path) -> list[dict]:
+    """Per window of training iterations: the rates of learning_curve.curves, the action success rate (the
+    fraction of actions whose primitive succeeded) and the action efficiency of the trials completed in it."""
+    rows = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines() if line.strip()]
+    ideal = ideal_actions(json.loads((run_dir / "config.json").read_text()))
+    lengths: dict[int, int] = {}
+    for row in rows:
+        lengths[row["trial"]] = lengths.get(row["trial"], 0) + 1
+    points = curves(rows, CURVE_WINDOW)
+    for point in points:
+        chunk = rows[point["start"] : point["end"]]
+        completed = [row["trial"] for row in chunk if row["done"]]
+        point["action_success_rate"] = sum(row["X"] for row in chunk) / len(chunk)
+        point["action_efficiency"] = (sum(min(1.0, ideal / lengths[t]) for t in completed) / len(completed)
+                                      if completed else None)
+    return points
+
+
+def run(experiment: Experiment) -> None:
+    if experiment.record.exists():
+        print(f"{experiment.name}: done ({experiment.record})")
+        return
+    print(f"{experiment.name}: training", flush=True)
+    train_command, training_s = _train(experiment)
+    evaluations = {}
+    for label, arguments in experiment.evaluations.items():
+        print(f"{experiment.name}: evaluating {label}", flush=True)
+        evaluations[label] = _evaluate(experiment, label, arguments)
+    write(f"paper-{experiment.name}", {
+        "experiment": experiment.name, "seed": experiment.seed, "iterations": ITERATIONS,
+        "train_command": train_command, "training_wall_time_s": round(training_s, 1),
+        "evaluations": evaluations, "curve_window": CURVE_WINDOW, "curve": learning_curve(experiment.run_dir)})
+    print(f"{experiment.name}: recorded {experiment.record}", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("list", help="the experiments and their state")
+    run_parser = commands.add_parser("run", help="train, evaluate and record experiments not yet recorded")
+    run_parser.add_argument("names", nargs="*", help="experiments to run (default: all, in order)")
+    commands.add_parser("tables", help="write docs/results.md and the ablation plots from the records")
+    args = parser.parse_args()
+    known = {e.name: e for e in experiments()}
+    if args.command == "list":
+        for e in known.values():
+            state = "recorded" if e.record.exists() else f"trained to {_checkpoint_iteration(e.run_dir)}"
+            print(f"{e.name:28s} {state}")
+    elif args.command == "run":
+        unknown = [n for n in args.names if n not in known]
+        if unknown:
+            sys.exit(f"unknown experiments {unknown}; see `python benchmarks/paper_results.py list`")
+        for name in args.names or known:
+            run(known[name])
+    else:
+        from results_tables import write_tables
+
+        print("written", write_tables())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,219 @@
+"""docs/results.md and its plots, generated from the records in benchmarks/results/ (never edited by hand).
+
+    python benchmarks/paper_results.py tables
+
+Tables I-III and the Fig. 4 ablation come from the paper-*.json records of benchmarks/paper_results.py, the
+compute table from compute.json (benchmarks/compute.py). The paper's own figures (its Tables I-III, simulation,
+GPU, about 2,000 training iterations at 224 x 224) stand beside ours for reference.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+from paper_results import ABLATION_GOAL, ABLATIONS, ITERATIONS, RUNS, experiments
+from record import RESULTS
+
+DOCS = Path(__file__).parent.parent / "docs"
+
+# The paper's tables (mean %): approach -> figures.
+PAPER_TABLE_I = {  # completion, pick success, action efficiency; 30 objects
+    "Grasping-only": (90.9, 55.8, 55.8), "P+G Reactive": (54.5, 59.4, 47.7), "VPG": (100, 67.7, 60.9),
+    "SPOT": (100, 84, 74), "PAC-RoManNet (paper)": (100, 96.2, 94.6)}
+PAPER_TABLE_II = {  # cases fully completed, completion, action efficiency
+    "Grasp-only": ("-", 40.6, 51.7), "P+G Reactive": ("-", 48.2, 46.4), "VPG": ("5/11", 82.7, 60.1),
+    "SPOT": ("7/11", 95, 38), "PAC-RoManNet (paper)": ("10/11", 98.8, 89.4)}
+PAPER_TABLE_III = {  # action efficiency at goal heights 2, 3, 4, 5
+    "DVP": (35, None, None, None), "SSDA": (62, None, None, None), "VPG": (53, 32, 12, 4),
+    "SPOT": (74, 61, 48, 35), "PAC-RoManNet (paper)": (99, 96, 94, 91)}
+METHOD_LABELS = {"baseline": "baseline (X reward, epsilon-greedy)", "tpg": "TPG reward + epsilon-greedy",
+                 "pac-romannet": "TPG + LAE (PAC-RoManNet)", "no-prev-q": "TPG + LAE, no previous-action Q"}
+
+
+def _records() -> dict[str, dict]:
+    """experiment name -> its record's results, for the experiments recorded so far."""
+    found = {}
+    for experiment in experiments():
+        if experiment.record.exists():
+            found[experiment.name] = json.loads(experiment.record.read_text())
+    return found
+
+
+def _group(records: dict[str, dict], prefix: str) -> list[dict]:
+    """The records of one experiment over its seeds (names ``{prefix}-s{seed}``)."""
+    return [r for name, r in records.items() if name.rsplit("-s", 1)[0] == prefix]
+
+
+def _stat(values: list[float | None]) -> str:
+    """Mean (and spread over seeds) in %, or a dash."""
+    values = [v for v in values if v is not None]
+    if not values:
+        return "-"
+    mean = 100 * statistics.fmean(values)
+    if len(values) == 1:
+        return f"{mean:.1f}"
+    return f"{mean:.1f} ± {100 * statistics.stdev(values):.1f}"
+
+
+def _metric(group: list[dict], label: str, key: str) -> str:
+    return _stat([r["results"]["evaluations"][label][key] for r in group])
+
+
+def _provenance(group: list[dict]) -> list[str]:
+    lines = []
+    for record in group:
+        r = record["results"]
+        machine = record["machine"]
+        lines.append(f"- seed {r['seed']}: `{r['train_command']}` ({r['iterations']} iterations, "
+                     f"{r['training_wall_time_s'] / 60:.0f} min training on {machine['cores']} cores of an "
+                     f"{machine['cpu']}, {record['date']}); evaluation: "
+                     + "; ".join(f"`{e['command']}`" for e in r["evaluations"].values()))
+    return lines
+
+
+def _seeds(group: list[dict]) -> str:
+    return f"{len(group)} training seed{'s' if len(group) != 1 else ''}"
+
+
+def _table_one(records: dict[str, dict]) -> list[str]:
+    group = _group(records, "clutter")
+    lines = ["## Table I: dense clutter removal (trained with 10 objects, tested with 30)", "",
+             "| approach | completion | pick success | action efficiency |", "|---|---|---|---|"]
+    lines += [f"| {name} | {c} | {p} | {e} |" for name, (c, p, e) in PAPER_TABLE_I.items()]
+    if group:
+        lines.append(f"| **romannet, CPU preset** ({_seeds(group)}, {RUNS} runs each) | "
+                     + " | ".join(_metric(group, "clutter-30", k)
+                                  for k in ("completion_rate", "pick_success_rate", "action_efficiency")) + " |")
+    return [*lines, "", *_provenance(group), ""]
+
+
+def _table_two(records: dict[str, dict]) -> list[str]:
+    group = _group(records, "clutter")
+    lines = ["## Table II: the 11 challenging arrangements (the Table I policy, trained on random clutter of 10)", "",
+             "| approach | cases 100% completed | completion | action efficiency |", "|---|---|---|---|"]
+    lines += [f"| {name} | {k} | {c} | {e} |" for name, (k, c, e) in PAPER_TABLE_II.items()]
+    if group:
+        cases = ", ".join(r["results"]["evaluations"]["arrangements"]["cases_fully_completed"] for r in group)
+        lines.append(f"| **romannet, CPU preset** ({_seeds(group)}, {RUNS} runs a case) | {cases} | "
+                     + " | ".join(_metric(group, "arrangements", k) for k in ("completion_rate", "action_efficiency"))
+                     + " |")
+    return [*lines, ""]
+
+
+def _table_three(records: dict[str, dict]) -> list[str]:
+    goals = (2, 3, 4, 5)
+    lines = ["## Table III: block stacking, action efficiency by goal height", "",
+             "| approach | stack of 2 | stack of 3 | stack of 4 | stack of 5 |", "|---|---|---|---|---|"]
+    lines += [f"| {name} | " + " | ".join("-" if v is None else str(v) for v in row) + " |"
+              for name, row in PAPER_TABLE_III.items()]
+    groups = {goal: _group(records, f"stack{goal}") for goal in goals}
+    if any(groups.values()):
+        for key, what in (("action_efficiency", "action efficiency"), ("completion_rate", "completion"),
+                          ("pick_success_rate", "pick success")):
+            lines.append(f"| **romannet, CPU preset**: {what} | "
+                         + " | ".join(_metric(groups[g], f"stack-{g}", key) for g in goals) + " |")
+    provenance = [line for goal in goals for line in _provenance(groups[goal])]
+    return [*lines, "", *provenance, ""]
+
+
+def _ablation_groups(records: dict[str, dict]) -> dict[str, list[dict]]:
+    return {method: _group(records, f"stack{ABLATION_GOAL}" if method == "pac-romannet" else f"ablation-{method}")
+            for method in ABLATIONS}
+
+
+def _ablation_plot(groups: dict[str, list[dict]]) -> Path:
+    """Fig. 4 (a): action success rate (solid) and action efficiency (dotted) over training, mean over seeds."""
+    figure, axis = plt.subplots(figsize=(8, 4.5))
+    for colour, (method, group) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], groups.items(), strict=False):
+        if not group:
+            continue
+        curve_sets = [r["results"]["curve"] for r in group]
+        x = [(p["start"] + p["end"]) / 2 for p in curve_sets[0]]
+        for key, style in (("action_success_rate", "-"), ("action_efficiency", ":")):
+            means = []
+            for i in range(len(x)):
+                values = [c[i][key] for c in curve_sets if i < len(c) and c[i][key] is not None]
+                means.append(statistics.fmean(values) if values else float("nan"))
+            axis.plot(x, means, style, color=colour, label=f"{METHOD_LABELS[method]}" if style == "-" else None)
+    axis.set_xlabel("training iteration")
+    axis.set_ylabel("rate (solid: action success, dotted: action efficiency)")
+    axis.set_ylim(0, 1)
+    axis.set_title(f"Ablation on block stacking to {ABLATION_GOAL} (CPU preset)")
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=8)
+    figure.tight_layout()
+    DOCS.mkdir(exist_ok=True)
+    path = DOCS / f"ablation-stack{ABLATION_GOAL}.png"
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def _ablation(records: dict[str, dict]) -> list[str]:
+    groups = _ablation_groups(records)
+    lines = [f"## Fig. 4 ablation: block stacking to {ABLATION_GOAL}", "",
+             "Same seeds and budget for each method; greedy evaluation of the final weights:", "",
+             "| method | completion | pick success | action efficiency |", "|---|---|---|---|"]
+    for method, group in groups.items():
+        if group:
+            lines.append(f"| {METHOD_LABELS[method]} ({_seeds(group)}) | "
+                         + " | ".join(_metric(group, f"stack-{ABLATION_GOAL}", k)
+                                      for k in ("completion_rate", "pick_success_rate", "action_efficiency"))
+                         + " |")
+    if any(groups.values()):
+        plot = _ablation_plot(groups)
+        lines += ["", f"![ablation learning curves]({plot.name})", "",
+                  f"Training curves over windows of {group_window(groups)} iterations: solid lines the fraction of "
+                  "actions whose primitive succeeded, dotted lines the action efficiency of the trials completed "
+                  "in the window, mean over seeds."]
+    provenance = [line for method in ABLATIONS if method != "pac-romannet" for line in _provenance(groups[method])]
+    return [*lines, "", *provenance, ""]
+
+
+def group_window(groups: dict[str, list[dict]]) -> int:
+    return next(r["results"]["curve_window"] for group in groups.values() for r in group)
+
+
+def _compute() -> list[str]:
+    path = RESULTS / "compute.json"
+    if not path.exists():
+        return []
+    record = json.loads(path.read_text())
+    lines = ["## Compute: one decision, ours and the anchor's way, same weights, same process", "",
+             f"`{record['command']}`, {record['date']}, {record['machine']['cores']} cores of an "
+             f"{record['machine']['cpu']}, torch {record['machine']['torch']}.", "",
+             "| preset | map (padded) | rotations x ch | ours (s) | anchor's way (s) | ours / anchor speed-up | "
+             "ours, fraction of matmul roofline |", "|---|---|---|---|---|---|---|"]
+    for preset in ("cpu", "paper"):
+        r = record["results"].get(preset)
+        if r:
+            lines.append(f"| {preset} | {r['map']} ({r['padded']['ours']}) | {r['rotations']} x {r['channels']} | "
+                         f"{r['ours_s']:.3f} | {r['anchor_s']:.3f} | {r['ratio']:.2f}x | "
+                         f"{100 * r['ours_roofline_fraction']:.0f}% |")
+    return [*lines, "", "Targets: at least 3x faster than the anchor's way on the CPU, at least 40% of the "
+            "roofline.", ""]
+
+
+def write_tables() -> Path:
+    records = _records()
+    missing = [e.name for e in experiments() if e.name not in records]
+    text = ["# Results", "",
+            "Generated by `python benchmarks/paper_results.py tables` from the records in `benchmarks/results/`; "
+            "do not edit by hand. Our rows: the CPU preset (64 x 64 height map at 7 mm, 8 rotations, ch = 12), "
+            f"{ITERATIONS} training iterations per run, greedy evaluation over {RUNS} runs a case on seeds that "
+            "training never sees. The paper's rows: its own figures (simulation, 224 x 224 at 2 mm, 18 rotations, "
+            "ch = 32, about 2,000 iterations on a GPU).", ""]
+    if missing:
+        text += [f"Not yet recorded ({len(missing)} runs): " + ", ".join(missing) + ".", ""]
+    text += [*_table_one(records), *_table_two(records), *_table_three(records), *_ablation(records), *_compute()]
+    DOCS.mkdir(exist_ok=True)
+    path = DOCS / "results.md"
+    path.write_text("\n".join(text).rstrip() + "\n")
+    return path

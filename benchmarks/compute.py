@@ -44,7 +44,7 @@ from torch.nn.utils.fusion import fuse_conv_bn_eval
 from record import write
 from romannet.config import load_config
 from romannet.models.pac_romannet import PACRoManNet, rotate_maps, rotation_padding, unrotate_maps
-from romannet.sim.config import WORKSPACE_SIZE
+from romannet.sim.heightmap import MapGrid
 
 ALL = ("push", "pick", "place")  # block stacking's networks
 OURS = ("push", "pick")  # the ones a decision with an empty gripper can use
@@ -177,7 +177,7 @@ Contender = tuple[Callable[[], Any], Callable[[], AbstractContextManager[Any]]]
 
 def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
     config = load_config(preset)
-    n = round(WORKSPACE_SIZE / config.sim.heightmap.resolution)
+    n, _ = MapGrid(config.sim.heightmap.resolution, config.sim.workspace).shape  # square: the paper's presets
     rotations, channels = config.env.rotations, config.model.channels
     torch.manual_seed(0)
     model = PACRoManNet(channels, rotations, config.model.use_prev_q, ALL, config.model.dropout).eval()

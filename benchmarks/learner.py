@@ -58,7 +58,7 @@ def time_preset(preset: str, repeats: int, consecutive: int, trained: Path | Non
         run_mean = (time.perf_counter() - start) / consecutive if consecutive else float("nan")
     env.close()
     return {
-        "map": f"{env.bench.grid.size} x {env.bench.grid.size}",
+        "map": "{} x {}".format(*env.bench.grid.shape),
         "rotations": env.rotations,
         "channels": config.model.channels,
         "decision_push_and_pick_s": statistics.median(decisions),

@@ -1,10 +1,12 @@
 """The learner must learn: train on block stacking to height 2 at the CPU preset (1,500 iterations), evaluate the
 greedy policy and the random policy over 30 runs each, and compare.
 
-    python benchmarks/learning_check.py [--run runs/stack2-learning-check] [--skip-training]
+    python benchmarks/learning_check.py [--run runs/stack2-learning-check] [--skip-training] [--actors N]
 
 Pass: the learned policy's pick success and completion both at least twice the random policy's.
 Writes benchmarks/results/learning-check.json and the learning curve (learning-check-curve.png / .json).
+With ``--actors N`` (N > 1) the training collects its experience in N Ray actors (``romannet train --actors N``),
+and every name gains ``-actorsN`` (the run folder, the results, the curve).
 """
 
 from __future__ import annotations
@@ -31,10 +33,13 @@ def evaluate(policy: str, out: Path) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--run", type=Path, default=Path("runs/stack2-learning-check"))
+    parser.add_argument("--run", type=Path, help="the run folder (default runs/stack2-learning-check[-actorsN])")
     parser.add_argument("--skip-training", action="store_true", help="evaluate an existing --run")
+    parser.add_argument("--actors", type=int, default=1, help="train with this many Ray actors (default 1: no Ray)")
     args = parser.parse_args()
-    train_command = [*TRAIN, "--out", str(args.run)]
+    name = "learning-check" + (f"-actors{args.actors}" if args.actors > 1 else "")
+    args.run = args.run or Path("runs") / f"stack2-{name}"
+    train_command = [*TRAIN, "--out", str(args.run), *(["--actors", str(args.actors)] if args.actors > 1 else [])]
     started = time.perf_counter()
     if not args.skip_training:
         subprocess.run(train_command, check=True)
@@ -43,16 +48,16 @@ def main() -> None:
         training_s = (args.run / "checkpoints" / latest).stat().st_mtime - (args.run / "config.json").stat().st_mtime
     else:
         training_s = time.perf_counter() - started
-    learned = evaluate(str(args.run), Path("out/learning-check/learned"))
-    random = evaluate("random", Path("out/learning-check/random"))
+    learned = evaluate(str(args.run), Path("out") / name / "learned")
+    random = evaluate("random", Path("out") / name / "random")
     ratio = {k: (learned[k] / random[k] if random[k] else None) for k in ("completion_rate", "pick_success_rate")}
     passed = all(learned[k] >= 2 * random[k] and learned[k] > 0 for k in ("completion_rate", "pick_success_rate"))
     results = {"train_command": " ".join(train_command), "training_wall_time_s": training_s,
                "learned": learned, "random": random, "ratio_learned_over_random": ratio, "passed": passed}
     print(json.dumps(results, indent=2))
-    write("learning-check", results)
+    write(name, results)
     subprocess.run(["python", str(Path(__file__).parent / "learning_curve.py"), str(args.run),
-                    "--name", "learning-check-curve"], check=True)
+                    "--name", f"{name}-curve"], check=True)
 
 
 if __name__ == "__main__":

@@ -18,3 +18,9 @@ def cpu_sim() -> WorkbenchConfig:
 def fine_sim() -> WorkbenchConfig:
     """The paper's camera and map (640 x 480, 224 x 224 at 0.002 m), for geometry checks."""
     return load_config("paper").sim
+
+
+@pytest.fixture
+def ravens_sim() -> WorkbenchConfig:
+    """The Ravens CPU preset's workbench (three 320 x 240 views, a 160 x 80 map at 0.00625 m, suction)."""
+    return load_config("ravens-cpu").sim

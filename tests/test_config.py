@@ -1,6 +1,6 @@
 import pytest
 
-from romannet.config import load_config
+from romannet.config import default_preset, load_config
 from romannet.errors import RomannetError
 from romannet.typed_config import as_dict, override
 
@@ -38,3 +38,24 @@ def test_a_preset_file_with_an_unknown_key_is_refused(tmp_path):
 def test_round_trip_through_a_dict():
     config = load_config("paper")
     assert as_dict(config)["sim"]["camera"]["position"] == [0.0, 0.0, 1.0]
+
+
+def test_a_ravens_task_starts_from_the_ravens_workbench_and_its_presets_override_it():
+    full = load_config("ravens")
+    assert full.task.name == "place-red-in-green" and full.env.rotations == 36
+    assert full.sim.workspace.x == (0.25, 0.75) and full.sim.workspace.y == (-0.5, 0.5)
+    assert full.sim.gripper == "suction" and len(full.sim.camera.extra_views) == 2
+    assert (full.sim.camera.width, full.sim.camera.fx, full.sim.heightmap.resolution) == (640, 450.0, 0.003125)
+    cpu = load_config("ravens-cpu", ["task.name='stack-block-pyramid'", "sim.heightmap.resolution=0.0125"])
+    assert cpu.sim.camera.width == 320 and cpu.sim.camera.extra_views == full.sim.camera.extra_views
+    assert cpu.sim.heightmap.resolution == 0.0125 and cpu.sim.workspace == full.sim.workspace
+    assert load_config("cpu").sim.workspace.x == (-0.224, 0.224), "the paper's tasks keep the paper's workbench"
+
+
+def test_a_preset_of_the_other_suite_is_refused_and_each_task_has_a_default():
+    with pytest.raises(RomannetError, match="preset 'cpu' is not made for task 'place-red-in-green'"):
+        load_config("cpu", ["task.name='place-red-in-green'"])
+    with pytest.raises(RomannetError, match="preset 'ravens' is not made for task 'block-stacking'"):
+        load_config("ravens", ["task.name='block-stacking'"])
+    assert default_preset("stack-block-pyramid") == "ravens-cpu" and default_preset("clutter-removal") == "cpu"
+    assert default_preset(None) == "cpu"

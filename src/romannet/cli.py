@@ -14,7 +14,8 @@ from romannet.errors import RomannetError
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", default="cpu", help="configuration preset: cpu, paper, or a .toml file")
+    parser.add_argument("--preset", help="configuration preset: cpu or paper (the paper's tasks), ravens-cpu or "
+                        "ravens (the Ravens tasks), or a .toml file (default: the task's CPU preset)")
     parser.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
         help="override one configuration key, e.g. --set sim.camera.depth_noise_std=0.001 (repeatable)",
@@ -51,7 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
         "print the metrics table and write metrics.json, trials.jsonl and config.json to --out.",
     )
     _add_task_options(evaluate)
-    evaluate.add_argument("--policy", required=True, help="random, oracle, or a training run's folder (greedy)")
+    evaluate.add_argument("--policy", required=True,
+                          help="random, oracle, pretrained:NAME, or a training run's folder (greedy)")
     evaluate.add_argument("--runs", type=int, default=30, help="trials per case (default 30, as the paper)")
     evaluate.add_argument("--case", help="only this case of the arrangement file")
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k")
@@ -69,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one trial and write it as the camera sees it beside the height map, each action drawn.",
     )
     _add_task_options(show)
-    show.add_argument("--policy", required=True, help="random, oracle, or a training run's folder (greedy)")
+    show.add_argument("--policy", required=True,
+                      help="random, oracle, pretrained:NAME, or a training run's folder (greedy)")
     show.add_argument("--case", help="challenging arrangements: the case (default: the first)")
     show.add_argument("--seed", type=int, default=0, help="the trial's seed (default 0)")
     show.add_argument("--fps", type=float, default=1.5, help="frames per second (default 1.5)")
@@ -92,8 +95,15 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=int, help="random seed (default 0)")
     train.add_argument("--out", type=Path, help="run folder (default runs/TASK-METHOD-seedS)")
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    train.add_argument("--actors", type=int,
+                       help="collect experience in N Ray actor processes, each with its own simulator, for one "
+                       "learner (Ape-X style; --resume then continues, not exactly; default 1: one process, no Ray)")
+    train.add_argument("--publish-every", type=int,
+                       help="with --actors: learning steps between two weight publications to the actors (default 10)")
+    train.add_argument("--ray-address", help="with --actors: join this Ray cluster (host:port) instead of a local one")
     _add_config_options(train)
     train.set_defaults(handler=_train)
+    _add_demo_commands(commands)
     return parser
 
 
@@ -106,38 +116,60 @@ def _train(args: argparse.Namespace) -> None:
     extra += ["model.use_prev_q=false"] if args.no_prev_q else []
     extra += [f"learning.iterations={args.iterations}"] if args.iterations is not None else []
     extra += [f"learning.seed={args.seed}"] if args.seed is not None else []
-    if args.resume:
-        if args.out is None or not has_checkpoint(args.out):
-            raise RomannetError(f"--resume: no checkpoint in {args.out} to resume from")
-        from romannet.config import load_config
-
-        config = load_config(str(args.out / "config.json"), [*extra, *args.overrides])
-    else:
-        config = _resolve_config(args)
-        from romannet.typed_config import override
-
-        for assignment in extra:
-            config = override(config, assignment)
+    extra += [f"learning.actors={args.actors}"] if args.actors is not None else []
+    extra += [f"learning.publish_every={args.publish_every}"] if args.publish_every is not None else []
+    config = _training_config(args, extra)
     learning = config.learning
     if learning.iterations < 1:
         raise RomannetError(f"--iterations must be >= 1, got {learning.iterations}")
+    distributed = learning.actors > 1 or args.ray_address is not None
+    if distributed:
+        from romannet.distributed import check_ray
+
+        check_ray(learning.actors, args.ray_address, "--actors")
     out = args.out or Path("runs") / f"{config.task.name}-{learning.method}-seed{learning.seed}"
     if not args.resume and has_checkpoint(out):
         raise RomannetError(f"{out} already holds a training run: pass --resume, or another --out")
     out.mkdir(parents=True, exist_ok=True)
     save_json(config, out / "config.json")
     env = _make_env(config)
-    trainer = Trainer(env, config.model, learning, out)
+    if distributed:
+        from functools import partial
+
+        from romannet.evaluation.factory import make_env
+        from romannet.learning.actors import ActorLearner
+
+        trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env), config.model, learning,
+                               out, args.ray_address)
+    else:
+        trainer = Trainer(env, config.model, learning, out)
     if args.resume:
         trainer.resume()
     _run_training(trainer, learning.iterations, out)
     env.close()
-    state = "stopped (Ctrl-C); resume with --resume" if trainer.interrupted else "finished"
-    print(f"{state} at iteration {trainer.iteration} of {learning.iterations}; run in {out}")
+
+
+def _training_config(args: argparse.Namespace, extra: list[str]):
+    """A training run's configuration: with --resume the one saved in --out, else the preset with the task flags;
+    then the command's own flags (``extra``) and --set."""
+    from romannet.learning.checkpoint import has_checkpoint
+
+    if args.resume:
+        if args.out is None or not has_checkpoint(args.out):
+            raise RomannetError(f"--resume: no checkpoint in {args.out} to resume from")
+        from romannet.config import load_config
+
+        return load_config(str(args.out / "config.json"), [*extra, *args.overrides])
+    config = _resolve_config(args)
+    from romannet.typed_config import override
+
+    for assignment in extra:
+        config = override(config, assignment)
+    return config
 
 
 def _run_training(trainer, iterations: int, out: Path) -> None:
-    """Train with a progress bar (rate, ETA, recent success rates, epsilon) and TensorBoard scalars."""
+    """Train with a progress bar (rate, ETA, the trainer's summary) and TensorBoard scalars (its ``scalars``)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
     from torch.utils.tensorboard import SummaryWriter
@@ -151,24 +183,98 @@ def _run_training(trainer, iterations: int, out: Path) -> None:
 
         def on_iteration(row: dict) -> None:
             step = row["iteration"]
-            for key in ("reward", "epsilon", "P"):
-                writer.add_scalar(f"train/{key}", float(row[key]), step)
-            writer.add_scalar(f"success/{row['primitive']}", float(row["X"]), step)
-            if row["loss"] is not None:
-                writer.add_scalar("train/loss", row["loss"], step)
-            rates = []
-            for primitive in trainer.env.task.primitives:
-                rate = trainer.recent_success(primitive)
-                if rate is not None:
-                    rates.append(f"{primitive} {rate:.0%}")
+            for key, value in trainer.scalars(row).items():
+                writer.add_scalar(key, value, step)
             speed = (step + 1 - first) / max(time.perf_counter() - started, 1e-9)
-            progress.update(bar, completed=step + 1, rate=f"{speed:.2f} it/s",
-                            stats=f"{' '.join(rates)}  eps {row['epsilon']:.2f}")
+            progress.update(bar, completed=step + 1, rate=f"{speed:.2f} it/s", stats=trainer.summary(row))
 
         try:
             trainer.run(iterations, on_iteration)
         finally:
             writer.close()
+    state = "stopped (Ctrl-C); resume with --resume" if trainer.interrupted else "finished"
+    print(f"{state} at iteration {trainer.iteration} of {iterations}; run in {out}")
+
+
+def _add_demo_commands(commands) -> None:
+    """``romannet demos`` and ``romannet train-demos``: learning from the oracle's demonstrations."""
+    demos = commands.add_parser(
+        "demos",
+        help="record the oracle's demonstrations of a task",
+        description="Run the task's oracle and keep the episodes whose total reward exceeds 0.99, one safetensors "
+        "file each plus index.json (see romannet/learning/demos.py). Running again continues where it stopped.",
+    )
+    _add_task_options(demos)
+    demos.add_argument("--episodes", type=int, required=True, help="how many kept episodes the folder should hold")
+    demos.add_argument("--split", choices=["train", "test"], default="train",
+                       help="train: seeds 0, 2, 4, ...; test: seeds 1, 3, 5, ... (default train)")
+    demos.add_argument("--out", type=Path, help="the demonstrations folder (default demos/TASK-SPLIT)")
+    _add_config_options(demos)
+    demos.set_defaults(handler=_demos)
+
+    train_demos = commands.add_parser(
+        "train-demos",
+        help="train PAC-RoManNet's pick and place networks from demonstrations",
+        description="Learn from the first --demos episodes of --data; writes config.json, log.jsonl, TensorBoard "
+        "scalars and checkpoints to --out. Ctrl-C saves a checkpoint and stops; --resume continues exactly.",
+    )
+    _add_task_options(train_demos)
+    train_demos.add_argument("--demos", type=int, help="how many demonstrations to learn from (default 100)")
+    train_demos.add_argument("--data", type=Path, help="the demonstrations folder (default demos/TASK-train)")
+    train_demos.add_argument("--iterations", type=int, help="total training iterations (default 1000)")
+    train_demos.add_argument("--seed", type=int, help="random seed (default 0)")
+    train_demos.add_argument("--out", type=Path, help="run folder (default runs/TASK-demosN-seedS)")
+    train_demos.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    _add_config_options(train_demos)
+    train_demos.set_defaults(handler=_train_demos)
+
+
+def _demos(args: argparse.Namespace) -> None:
+    from romannet.envs.policies import make_scripted_policy
+    from romannet.learning.demos import DemoFolder, record_demos
+    from romannet.typed_config import as_dict
+
+    if args.episodes < 1:
+        raise RomannetError(f"--episodes must be >= 1, got {args.episodes}")
+    config = _resolve_config(args)
+    out = args.out or Path("demos") / f"{config.task.name}-{args.split}"
+    env = _make_env(config)
+    demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env)
+    already = len(demos)
+    with _progress(args.episodes, f"{config.task.name} demos", False, already, "episodes") as advance:
+        record_demos(env, make_scripted_policy("oracle", env), demos, args.episodes,
+                     on_episode=lambda _, kept: advance() if kept else None)
+    env.close()
+    print(f"{len(demos)} episodes kept ({len(demos) - already} new), {len(demos.index['rejected'])} seeds rejected "
+          f"in all; written to {out}")
+
+
+def _train_demos(args: argparse.Namespace) -> None:
+    from romannet.learning.checkpoint import has_checkpoint
+    from romannet.learning.demos import DemoFolder
+    from romannet.learning.imitation import ImitationTrainer
+    from romannet.typed_config import as_dict, override, save_json
+
+    extra = ['learner="demonstrations"']
+    extra += [f"imitation.demos={args.demos}"] if args.demos is not None else []
+    extra += [f"imitation.data={json.dumps(str(args.data))}"] if args.data is not None else []
+    extra += [f"imitation.iterations={args.iterations}"] if args.iterations is not None else []
+    extra += [f"imitation.seed={args.seed}"] if args.seed is not None else []
+    config = _training_config(args, extra)
+    data = Path(config.imitation.data or Path("demos") / f"{config.task.name}-train")
+    config = override(config, f"imitation.data={json.dumps(str(data))}")  # the run names the data it learned from
+    imitation = config.imitation
+    demos = DemoFolder.open(data)
+    demos.check_config(as_dict(config))
+    out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"
+    if not args.resume and has_checkpoint(out):
+        raise RomannetError(f"{out} already holds a training run: pass --resume, or another --out")
+    trainer = ImitationTrainer(demos, config.model, imitation, out)
+    out.mkdir(parents=True, exist_ok=True)
+    save_json(config, out / "config.json")
+    if args.resume:
+        trainer.resume()
+    _run_training(trainer, imitation.iterations, out)
 
 
 def _show(args: argparse.Namespace) -> None:
@@ -191,7 +297,8 @@ def _show(args: argparse.Namespace) -> None:
 
 
 def _add_task_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="clutter-removal, challenging-arrangements or block-stacking")
+    parser.add_argument("--task", required=True, help="clutter-removal, challenging-arrangements, block-stacking, "
+                        "or a Ravens task: place-red-in-green, stack-block-pyramid, ...")
     parser.add_argument("--objects", type=int, help="clutter removal: blocks dropped (default 10)")
     parser.add_argument("--goal-height", type=int, help="block stacking: goal stack height, 2 to 5 (default 4)")
     parser.add_argument("--cases", type=Path, help="challenging arrangements: an arrangement file (default: the 11)")
@@ -214,9 +321,9 @@ def _task_overrides(args: argparse.Namespace) -> list[str]:
 
 def _resolve_config(args: argparse.Namespace, base: str | None = None):
     """The preset (or a run's saved config) with the task flags and --set overrides applied."""
-    from romannet.config import load_config
+    from romannet.config import default_preset, load_config
 
-    return load_config(base or args.preset, [*_task_overrides(args), *args.overrides])
+    return load_config(base or args.preset or default_preset(args.task), [*_task_overrides(args), *args.overrides])
 
 
 def _make_env(config):
@@ -226,7 +333,13 @@ def _make_env(config):
 
 
 def _policy_base(policy: str) -> str | None:
-    """A run folder's saved config.json, which the evaluation of its policy must use."""
+    """A run folder's (or a pretrained policy's) saved config.json, which the evaluation of its policy must use."""
+    from romannet.evaluation.factory import PRETRAINED
+
+    if policy.startswith(PRETRAINED):
+        from romannet.evaluation.pretrained import pretrained_dir
+
+        return str(pretrained_dir(policy) / "config.json")
     path = Path(policy) / "config.json"
     return str(path) if Path(policy).is_dir() else None
 
@@ -241,11 +354,9 @@ def _evaluate(args: argparse.Namespace) -> None:
     if args.workers < 1:
         raise RomannetError(f"--workers must be >= 1, got {args.workers}")
     if args.workers > 1 or args.ray_address:
-        from romannet.evaluation.parallel import check_reachable, require_ray
+        from romannet.distributed import check_ray
 
-        require_ray(args.workers)
-        if args.ray_address:
-            check_reachable(args.ray_address)
+        check_ray(args.workers, args.ray_address)
     config = _resolve_config(args, _policy_base(args.policy))
     from romannet.evaluation.factory import make_policy, policy_label
 
@@ -275,7 +386,7 @@ def _evaluate(args: argparse.Namespace) -> None:
         else:
             records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance())
     env.close()
-    summary = summarise(records, env.task.name, policy_name)
+    summary = summarise(records, env.task.name, policy_name, partial_credit=env.task.partial_credit)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -285,9 +396,10 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 class _progress:
-    """A progress bar with rate and ETA on stderr (silent with ``quiet``); yields an ``advance()``."""
+    """A progress bar with rate and ETA on stderr (silent with ``quiet``), from ``completed`` of ``total`` ``unit``;
+    yields an ``advance()``."""
 
-    def __init__(self, total: int, title: str, quiet: bool) -> None:
+    def __init__(self, total: int, title: str, quiet: bool, completed: int = 0, unit: str = "trials") -> None:
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -296,19 +408,19 @@ class _progress:
             TextColumn("{task.fields[rate]}"), TimeRemainingColumn(),
             console=Console(stderr=True), disable=quiet, transient=False,
         )
-        self.total, self.title = total, title
+        self.total, self.title, self.completed, self.unit = total, title, completed, unit
 
     def __enter__(self):
         import time
 
         self.progress.start()
-        task = self.progress.add_task(self.title, total=self.total, rate="")
+        task = self.progress.add_task(self.title, total=self.total, completed=self.completed, rate="")
         started = time.perf_counter()
 
         def advance() -> None:
             self.progress.advance(task)
-            done = self.progress.tasks[0].completed
-            self.progress.update(task, rate=f"{done / (time.perf_counter() - started) * 60:.1f} trials/min")
+            done = self.progress.tasks[0].completed - self.completed
+            self.progress.update(task, rate=f"{done / (time.perf_counter() - started) * 60:.1f} {self.unit}/min")
 
         return advance
 
@@ -325,7 +437,7 @@ def _render(args: argparse.Namespace) -> None:
     from romannet.sim.workbench import Workbench
     from romannet.typed_config import save_json
 
-    config = load_config(args.preset, args.overrides)
+    config = load_config(args.preset or "cpu", args.overrides)
     if args.case is not None and args.cases is None:
         raise RomannetError("--case needs --cases FILE")
     if args.cases is None and args.objects < 0:

@@ -2,6 +2,11 @@
 
 Presets live in ``romannet/presets/<name>.toml``; a path to a TOML file of the same layout works too. The
 resolved configuration is written beside every run (``config.json``) so that it can be reproduced exactly.
+
+The workbench (``sim``) starts from the task's own (``Task.default_workbench``: the paper's for the paper's
+tasks, Ravens's for the Ravens tasks) and the preset's ``[sim]`` tables override it key by key. Each preset is
+made for one suite of tasks: ``cpu`` and ``paper`` for the paper's, ``ravens-cpu`` and ``ravens`` for the
+Ravens tasks; a named preset of the other suite is refused. The command line's default is the task's CPU preset.
 """
 
 from __future__ import annotations
@@ -10,15 +15,21 @@ import json
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Literal
 
 from romannet import typed_config
 from romannet.envs.config import EnvConfig
 from romannet.errors import RomannetError
-from romannet.learning.config import LearningConfig, ModelConfig
+from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
 from romannet.sim.config import WorkbenchConfig
+from romannet.tasks import TASKS
 from romannet.tasks.config import TaskConfig
 
-PRESETS = ("cpu", "paper")
+#: The presets and the suite of tasks each is made for.
+PRESET_SUITES = {"cpu": "paper", "paper": "paper", "ravens-cpu": "ravens", "ravens": "ravens"}
+PRESETS = tuple(PRESET_SUITES)
+#: The command line's default preset for each suite.
+CPU_PRESETS = {"paper": "cpu", "ravens": "ravens-cpu"}
 
 
 @dataclass(frozen=True)
@@ -26,11 +37,14 @@ class RunConfig:
     """All sections of a run's configuration."""
 
     preset: str = "paper"
+    #: What made the run: ``romannet train`` (trial and error) or ``romannet train-demos`` (demonstrations).
+    learner: Literal["trial-and-error", "demonstrations"] = "trial-and-error"
     sim: WorkbenchConfig = field(default_factory=WorkbenchConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     learning: LearningConfig = field(default_factory=LearningConfig)
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
 
 
 def load_config(preset: str = "cpu", overrides: tuple[str, ...] | list[str] = ()) -> RunConfig:
@@ -50,7 +64,33 @@ def load_config(preset: str = "cpu", overrides: tuple[str, ...] | list[str] = ()
     else:
         raise RomannetError(f"unknown preset '{preset}' (expected one of {', '.join(PRESETS)} or a .toml file)")
     data.setdefault("preset", preset)
+    task = TASKS.get(_build(data, overrides).task.name)
+    if task is None:  # an unknown task is refused where the task is made, with the list of known ones
+        return _build(data, overrides)
+    if PRESET_SUITES.get(preset, task.suite) != task.suite:
+        raise RomannetError(f"preset '{preset}' is not made for task '{task.name}' (use one of "
+                            f"{', '.join(name for name, suite in PRESET_SUITES.items() if suite == task.suite)})")
+    sim = _merged(typed_config.as_dict(task.default_workbench), data.get("sim", {}))
+    return _build({**data, "sim": sim}, overrides)
+
+
+def default_preset(task: str | None) -> str:
+    """The command line's preset for ``task`` when none is given: its suite's CPU preset (``cpu`` without one)."""
+    return CPU_PRESETS[TASKS[task].suite] if task in TASKS else "cpu"
+
+
+def _build(data: dict, overrides: tuple[str, ...] | list[str]) -> RunConfig:
     config = typed_config.build(RunConfig, data)
     for assignment in overrides:
         config = typed_config.override(config, assignment)
     return config
+
+
+def _merged(base: dict, changes: object) -> object:
+    """``base`` with the tables of ``changes`` merged in key by key (anything else in ``changes`` replaces)."""
+    if not isinstance(changes, dict):
+        return changes
+    merged = dict(base)
+    for key, value in changes.items():
+        merged[key] = _merged(base[key], value) if isinstance(base.get(key), dict) else value
+    return merged

@@ -29,6 +29,17 @@ def test_evaluate_json_prints_only_the_json(tmp_path, capsys):
     assert metrics["cases"][0]["case"] == "clutter-2" and metrics["cases"][0]["runs"] == 1
 
 
+def test_evaluate_a_ravens_task_reports_mean_reward_and_success_rate(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "--task", "place-red-in-green", "--policy", "oracle", "--runs", "2",
+                 "--out", str(out), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads((out / "metrics.json").read_text())
+    assert printed["mean_reward"] == 1.0 and printed["success_rate"] == 1.0
+    assert printed["cases"][0]["mean_reward"] == 1.0
+    assert json.loads((out / "config.json").read_text())["preset"] == "ravens-cpu", "the task's default preset"
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -10,8 +10,10 @@ from romannet.evaluation.metrics import (
     action_efficiency,
     completion_rate,
     format_table,
+    mean_reward,
     pick_success_rate,
     read_trials,
+    success_rate,
     summarise,
     write_trials,
 )
@@ -387,3 +389,25 @@ def test_bad_values_are_refused_naming_line_and_field(tmp_path):
 def test_a_missing_trial_file_is_refused(tmp_path):
     with pytest.raises(RomannetError, match="no such trial file"):
         read_trials(tmp_path / "absent.jsonl")
+
+
+# --- partial credit (Ravens) ---
+
+
+def test_mean_reward_and_success_rate_use_each_trials_final_total():
+    records = [trial([act("pick", progress=0.0), act("place", progress=1.0)]),
+               trial([act("place", progress=0.5), act("pick", progress=0.5)], done=False, cutoff=True, run=1),
+               trial([act("place", progress=0.995)], run=2)]
+    assert mean_reward(records) == pytest.approx((1.0 + 0.5 + 0.995) / 3)
+    assert success_rate(records) == pytest.approx(2 / 3)
+    with pytest.raises(RomannetError, match="no trial records"):
+        mean_reward([])
+
+
+def test_only_partial_credit_summaries_carry_mean_reward_and_success_rate():
+    records = [trial([act("place", progress=0.5)])]
+    assert "mean_reward" not in summarise(records, "clutter", "pac")
+    summary = summarise(records, "clutter", "pac", partial_credit=True)
+    assert summary["mean_reward"] == 0.5 and summary["success_rate"] == 0.0
+    assert summary["cases"][0]["success_rate"] == 0.0
+    assert "mean reward: 0.500  success: 0.0%" in format_table(summary)

@@ -4,11 +4,12 @@ import pytest
 
 from romannet.cli import main
 from romannet.config import load_config
+from romannet.distributed import check_reachable, require_ray
 from romannet.errors import RomannetError
 from romannet.evaluation.factory import make_env, make_policy
 from romannet.evaluation.harness import evaluate, trial_plan
 from romannet.evaluation.metrics import summarise
-from romannet.evaluation.parallel import check_reachable, evaluate_parallel, require_ray
+from romannet.evaluation.parallel import evaluate_parallel
 
 
 def _without_wall_time(records):

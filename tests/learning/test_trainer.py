@@ -100,20 +100,5 @@ def test_no_prev_q_builds_four_channel_networks(tmp_path):
     trainer.run(2)
 
 
-def test_ctrl_c_saves_a_checkpoint_and_stops(tmp_path):
-    import os
-    import signal
-
-    from romannet.learning.checkpoint import load_checkpoint
-
-    trainer = make_trainer(tmp_path)
-    before = signal.getsignal(signal.SIGINT)
-
-    def interrupt(row):
-        if row["iteration"] == 1:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    trainer.run(10, interrupt)
-    assert trainer.interrupted and trainer.iteration == 2
-    assert load_checkpoint(tmp_path).iteration == 2
-    assert signal.getsignal(signal.SIGINT) == before, "the caller's handler is back"
+def test_ctrl_c_saves_a_checkpoint_and_stops(tmp_path, check_ctrl_c):
+    check_ctrl_c(make_trainer(tmp_path), tmp_path)

@@ -2,12 +2,13 @@ import numpy as np
 import pytest
 
 from romannet.errors import RomannetError
-from romannet.sim.config import WORKSPACE_SIZE
+from romannet.sim.config import RAVENS_WORKBENCH, WorkspaceConfig
 from romannet.sim.heightmap import (
     MapGrid,
     change_threshold_cells,
     changed_cells,
     depth_to_points,
+    fuse_views,
     pixel_rays,
     project_heightmap,
 )
@@ -98,5 +99,49 @@ def test_depth_noise_is_off_by_default_and_seeded_when_on(cpu_sim):
     assert np.count_nonzero(maps[0]) > 0
 
 
-def test_workspace_size_constant():
-    assert pytest.approx(0.448) == WORKSPACE_SIZE
+def test_the_default_workspace_is_the_papers_square():
+    workspace = WorkspaceConfig()
+    assert workspace.x == workspace.y == (-0.224, 0.224) and workspace.center == (0.0, 0.0)
+    assert MapGrid(0.002).workspace == workspace
+
+
+def test_a_rectangular_grid_has_rows_along_y_and_columns_along_x():
+    grid = MapGrid(0.003125, RAVENS_WORKBENCH.workspace)
+    assert grid.shape == (320, 160)
+    assert grid.cell_center(0, 0) == pytest.approx((0.25 + 0.0015625, -0.5 + 0.0015625))
+    x, y = grid.cell_center(300, 7)
+    assert x == pytest.approx(0.25 + 7.5 * 0.003125) and y == pytest.approx(-0.5 + 300.5 * 0.003125)
+    assert grid.cell_of(x, y) == (300, 7)
+    assert grid.clip(400, -3) == (319, 0)
+    assert MapGrid(0.00625, RAVENS_WORKBENCH.workspace).shape == (160, 80)
+
+
+def test_bad_workspaces_and_resolutions_are_refused_in_one_line():
+    with pytest.raises(RomannetError, match=r"workspace x range \[0.5, 0.25\] m is not an increasing"):
+        WorkspaceConfig(x=(0.5, 0.25))
+    with pytest.raises(RomannetError, match="does not divide the 0.5 m side"):
+        MapGrid(0.003, WorkspaceConfig(x=(0.25, 0.75), y=(-0.003, 0.003)))
+    with pytest.raises(RomannetError, match="must be positive"):
+        MapGrid(0.0)
+
+
+def test_fused_views_average_colour_where_seen_and_keep_the_highest_point():
+    grid = MapGrid(0.112)  # 4 x 4 cells
+    a, b = grid.cell_center(0, 0), grid.cell_center(2, 3)
+    first = (np.array([[*a, 0.02], [*b, 0.05]], np.float32), np.array([[100, 0, 0], [0, 0, 90]], np.uint8))
+    second = (np.array([[*a, 0.06]], np.float32), np.array([[201, 50, 0]], np.uint8))
+    color, height = fuse_views([first, second], grid, max_height=0.4)
+    assert height[0, 0] == pytest.approx(0.06) and height[2, 3] == pytest.approx(0.05)
+    assert color[0, 0].tolist() == [150, 25, 0], "the mean of the two views that see the cell"
+    assert color[2, 3].tolist() == [0, 0, 90], "only the first view sees this cell"
+    assert color[1, 1].tolist() == [0, 0, 0] and height[1, 1] == 0.0
+    single = project_heightmap(*first, grid, max_height=0.4)
+    assert all(np.array_equal(x, y) for x, y in zip(single, fuse_views([first], grid, 0.4), strict=True))
+
+
+def test_the_ravens_views_see_the_whole_workspace(ravens_sim):
+    with Workbench(ravens_sim) as bench:
+        assert len(bench.cameras) == 3
+        color = bench.observe().color
+    assert color.shape == (160, 80, 3)
+    assert np.count_nonzero(color.sum(axis=-1) == 0) == 0, "every cell of the empty table is seen"

@@ -1,16 +1,15 @@
-"""Gymnasium environments of the paper's tasks, registered on import as ``romannet/<Task>-v0``."""
+"""Gymnasium environments of every task, registered on import as ``romannet/<TaskName>-v0`` (the task's name in
+CamelCase: clutter-removal -> ``romannet/ClutterRemoval-v0``, place-red-in-green -> ``romannet/PlaceRedInGreen-v0``).
+"""
 
 from __future__ import annotations
 
 import gymnasium
 
 from romannet.envs.manipulation import ManipulationEnv
+from romannet.tasks import TASKS
 
-ENV_IDS = {
-    "clutter-removal": "romannet/ClutterRemoval-v0",
-    "challenging-arrangements": "romannet/ChallengingArrangements-v0",
-    "block-stacking": "romannet/BlockStacking-v0",
-}
+ENV_IDS = {name: f"romannet/{''.join(word.capitalize() for word in name.split('-'))}-v0" for name in TASKS}
 
 for _task, _env_id in ENV_IDS.items():
     if _env_id not in gymnasium.registry:

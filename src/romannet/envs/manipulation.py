@@ -1,13 +1,18 @@
 """The simulated tasks as Gymnasium environments.
 
-- Observation: ``{"color": (H, W, 3) uint8, "height": (H, W) float32 metres, "holding": 0 | 1}``.
+- Observation: ``{"color": (H, W, 3) uint8, "height": (H, W) float32 metres, "holding": 0 | 1}`` on the task's
+  map (rows along y, columns along x; the paper's 224 x 224, Ravens's 320 x 160).
 - Action: ``(primitive, rotation, row, column)`` as integers, primitive indexing ("push", "pick", "place"):
   the primitive at the centre of map cell [row, column] with theta = rotation * 2 pi / R.
   A primitive the state or the task does not allow (a place with nothing held, a push in block stacking while
-  holding...) is not executed and counts as a failed action.
-- Reward: X, the sub-task indicator (the paper's baseline reward; the learner builds its TPG reward from ``info``).
-- ``terminated`` when the goal is reached; ``truncated`` after 10 consecutive failed actions (the paper's cutoff)
-  or at the task's step cap. ``info`` carries X, P, the outcome and the counters the metrics need.
+  holding...) is not executed and counts as a failed action. A Ravens pick-and-place is two steps: a pick
+  (suction at the cell), then a place (at the cell, the gripper turned to theta).
+- Reward: X, the sub-task indicator (the paper's baseline reward; the learner builds its TPG reward from ``info``);
+  for partial-credit tasks (Ravens) the increment of the episode's partial-credit total P instead.
+  Partial-credit tasks add ``info["total_reward"]``: the episode's total so far, in [0, 1].
+- ``terminated`` when the goal is reached (Ravens: the total exceeds 0.99); ``truncated`` after 10 consecutive
+  failed actions (the paper's cutoff) or when the task's actions are used up (the step cap; Ravens: its max
+  steps, counted in pick-and-place pairs). ``info`` carries X, P, the outcome and the counters the metrics need.
 """
 
 from __future__ import annotations
@@ -39,21 +44,22 @@ class ManipulationEnv(gym.Env):
         **task_options: Any,
     ) -> None:
         self.task = task if isinstance(task, Task) else make_task(task, **task_options)
-        self.bench = Workbench(sim)
+        self.bench = Workbench(sim or self.task.default_workbench)
         self.rotations = rotations
         self.render_mode = render_mode
-        size = self.bench.grid.size
+        rows, cols = self.bench.grid.shape
         max_height = self.bench.config.heightmap.max_height
         self.observation_space = spaces.Dict(
             {
-                "color": spaces.Box(0, 255, (size, size, 3), np.uint8),
-                "height": spaces.Box(0.0, max_height, (size, size), np.float32),
+                "color": spaces.Box(0, 255, (rows, cols, 3), np.uint8),
+                "height": spaces.Box(0.0, max_height, (rows, cols), np.float32),
                 "holding": spaces.Discrete(2),
             }
         )
-        self.action_space = spaces.MultiDiscrete([len(PRIMITIVES), rotations, size, size])
+        self.action_space = spaces.MultiDiscrete([len(PRIMITIVES), rotations, rows, cols])
         self.case = ""
         self._counters: dict[str, int] = {}
+        self._progress = 0.0
 
     # -- Gymnasium --------------------------------------------------------------------------------------------
 
@@ -66,8 +72,9 @@ class ManipulationEnv(gym.Env):
         self.bench.reset(trial_seed)
         self.case = self.task.reset(self.bench, (options or {}).get("case"))
         self._counters = {"steps": 0, "consecutive_failures": 0, "picks": 0, "successful_picks": 0}
+        self._progress = self.task.progress(self.bench)
         info = {"case": self.case, "seed": trial_seed, "ideal_actions": self.task.ideal_actions,
-                "progress": self.task.progress(self.bench), "allowed_primitives": self.allowed_primitives()}
+                "progress": self._progress, "allowed_primitives": self.allowed_primitives(), **self._credit()}
         return self._observation(), info
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
@@ -90,7 +97,10 @@ class ManipulationEnv(gym.Env):
             counters["picks"] += 1
             counters["successful_picks"] += int(success)
         cutoff = not done and counters["consecutive_failures"] >= CONSECUTIVE_FAILURES_CUTOFF
-        step_cap = not done and counters["steps"] >= self.task.step_cap()
+        holding = self.bench.held_object() is not None
+        step_cap = not done and self.task.out_of_steps(counters["steps"], counters["picks"], holding)
+        reward = progress - self._progress if self.task.partial_credit else float(success)
+        self._progress = progress
         info = {
             "sub_task_success": success,
             "progress": progress,
@@ -106,8 +116,9 @@ class ManipulationEnv(gym.Env):
             "ideal_actions": self.task.ideal_actions,
             "allowed_primitives": self.allowed_primitives(),
             **counters,
+            **self._credit(),
         }
-        return self._observation(), float(success), done, cutoff or step_cap, info
+        return self._observation(), reward, done, cutoff or step_cap, info
 
     def render(self) -> np.ndarray | None:
         """The camera's colour image (rgb_array)."""
@@ -130,9 +141,7 @@ class ManipulationEnv(gym.Env):
 
     def world_to_pixel(self, action: WorldAction) -> np.ndarray:
         """The nearest pixel action (primitive, rotation, row, col) to a world action."""
-        grid = self.bench.grid
-        row, col = grid.cell_of(action.x, action.y)
-        row, col = min(max(row, 0), grid.size - 1), min(max(col, 0), grid.size - 1)
+        row, col = self.bench.grid.clip(*self.bench.grid.cell_of(action.x, action.y))
         rotation = round(action.theta / (2 * math.pi / self.rotations)) % self.rotations
         return np.array([PRIMITIVES.index(action.primitive), rotation, row, col], dtype=np.int64)
 
@@ -141,6 +150,10 @@ class ManipulationEnv(gym.Env):
         primitive, rotation, row, col = (int(v) for v in action)
         x, y = self.bench.grid.cell_center(row, col)
         return WorldAction(PRIMITIVES[primitive], x, y, rotation * 2 * math.pi / self.rotations)
+
+    def _credit(self) -> dict[str, float]:
+        """``total_reward`` for a partial-credit task, whose P is the episode's total (it starts at 0)."""
+        return {"total_reward": self._progress} if self.task.partial_credit else {}
 
     def _observation(self) -> dict[str, Any]:
         observation = self.bench.observe()

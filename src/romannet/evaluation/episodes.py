@@ -22,10 +22,11 @@ _MAX_VISIBLE_HEIGHT = 0.15  # m: the top of the height map's grey scale
 
 
 def height_panel(height: np.ndarray) -> Image.Image:
-    """The height map (H, W) metres as a grey image, _PANEL pixels a side, drawn with +y up (the last row at
-    the top) so that it matches the camera's view from above."""
+    """The height map (H, W) metres as a grey image _PANEL pixels high (W / H times that wide), drawn with +y up
+    (the last row at the top) so that it matches the camera's view from above."""
     grey = (np.clip(np.flipud(height) / _MAX_VISIBLE_HEIGHT, 0.0, 1.0) * 255).astype(np.uint8)
-    return Image.fromarray(grey).convert("RGB").resize((_PANEL, _PANEL), Image.NEAREST)
+    width = round(_PANEL * height.shape[1] / height.shape[0])
+    return Image.fromarray(grey).convert("RGB").resize((width, _PANEL), Image.NEAREST)
 
 
 def overlay_q(panel: Image.Image, q_map: np.ndarray) -> Image.Image:
@@ -39,14 +40,15 @@ def overlay_q(panel: Image.Image, q_map: np.ndarray) -> Image.Image:
     return Image.blend(panel, heat_image, 0.45)
 
 
-def draw_action(panel: Image.Image, map_size: int, row: int, col: int, theta: float, primitive: str,
-                success: bool) -> None:
-    """Mark a pixel action on a height-map panel: a dot at the cell and a line along the gripper's x axis
-    (a push: its 0.10 m path; a pick or place: the jaws' closing direction); green outline if it succeeded."""
-    scale = _PANEL / map_size
-    centre = np.array([(col + 0.5) * scale, (map_size - row - 0.5) * scale])  # the panel shows +y up
+def draw_action(panel: Image.Image, map_rows: int, resolution: float, row: int, col: int, theta: float,
+                primitive: str, success: bool) -> None:
+    """Mark a pixel action on a height-map panel of a map of ``map_rows`` rows at ``resolution`` m a cell: a dot
+    at the cell and a line along the gripper's x axis (a push: its 0.10 m path; a pick or place: 0.04 m either
+    way across the jaws' closing direction); green outline if it succeeded."""
+    scale = _PANEL / map_rows  # panel pixels a cell
+    centre = np.array([(col + 0.5) * scale, (map_rows - row - 0.5) * scale])  # the panel shows +y up
     direction = np.array([math.cos(theta), -math.sin(theta)])
-    length = (0.10 / 0.448 * _PANEL) if primitive == "push" else 0.04 / 0.448 * _PANEL
+    length = (0.10 if primitive == "push" else 0.04) / resolution * scale
     start = centre if primitive == "push" else centre - direction * length
     end = centre + direction * length
     draw = ImageDraw.Draw(panel)
@@ -61,7 +63,7 @@ def compose_frame(camera: np.ndarray, panel: Image.Image, caption: str) -> np.nd
     """The camera image and the height-map panel side by side with a caption below, (h, w, 3) uint8."""
     camera_image = Image.fromarray(camera)
     camera_image = camera_image.resize((round(camera_image.width * _PANEL / camera_image.height), _PANEL))
-    frame = Image.new("RGB", (camera_image.width + _PANEL, _PANEL + 24), (20, 20, 20))
+    frame = Image.new("RGB", (camera_image.width + panel.width, _PANEL + 24), (20, 20, 20))
     frame.paste(camera_image, (0, 0))
     frame.paste(panel, (camera_image.width, 0))
     ImageDraw.Draw(frame).text((6, _PANEL + 6), caption, fill=(230, 230, 230))
@@ -87,8 +89,8 @@ def record_episode(env: ManipulationEnv, policy: Policy, seed: int, case: str | 
         observation, _, terminated, truncated, info = env.step(action)
         step += 1
         _, rotation, row, col = (int(v) for v in action)
-        draw_action(panel, observation["height"].shape[0], row, col, info["pose"][2], info["primitive"],
-                    info["sub_task_success"])
+        draw_action(panel, observation["height"].shape[0], env.bench.grid.resolution, row, col, info["pose"][2],
+                    info["primitive"], info["sub_task_success"])
         caption = (f"{env.case}  step {step}: {info['primitive']} r={rotation}  X={int(info['sub_task_success'])}"
                    f"  P={info['progress']:.2f}  {info['outcome']}")
         frames.append(compose_frame(camera, panel, caption))

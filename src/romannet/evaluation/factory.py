@@ -11,6 +11,9 @@ from romannet.sim.config import WorkbenchConfig
 from romannet.tasks import make_task
 from romannet.tasks.config import TaskConfig
 
+#: ``--policy pretrained:NAME`` names a policy shipped with the package (see romannet.evaluation.pretrained).
+PRETRAINED = "pretrained:"
+
 
 def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> ManipulationEnv:
     """The task's environment on a workbench of ``sim``, with the pixel action grid of ``env``."""
@@ -18,14 +21,23 @@ def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> Manipula
 
 
 def make_policy(name: str, env: ManipulationEnv) -> Policy:
-    """``random``, ``oracle``, or the greedy policy of a training run's folder."""
-    if Path(name).is_dir():
-        from romannet.learning.policy import GreedyPolicy
+    """``random``, ``oracle``, ``pretrained:NAME`` (shipped with the package), or the greedy policy of a training
+    run's folder (of the kind its config.json says)."""
+    if name.startswith(PRETRAINED):
+        from romannet.evaluation.pretrained import load_pretrained
 
-        return GreedyPolicy.from_run(Path(name), env)
+        return load_pretrained(name, env)
+    if Path(name).is_dir():
+        from romannet.learning.policy import GreedyPolicy, PickPlacePolicy, read_run_config
+
+        learner = read_run_config(Path(name)).get("learner", "trial-and-error")
+        policy = PickPlacePolicy if learner == "demonstrations" else GreedyPolicy
+        return policy.from_run(Path(name), env)
     return make_scripted_policy(name, env)
 
 
 def policy_label(name: str) -> str:
-    """How records and tables name a policy: a run folder by its name."""
+    """How records and tables name a policy: a run folder by its name, ``pretrained:NAME`` as pretrained-NAME."""
+    if name.startswith(PRETRAINED):
+        return name.replace(":", "-")
     return Path(name).name if Path(name).is_dir() else name

@@ -11,6 +11,10 @@ scripts:
   is the trial's own: the number of objects of its case for clutter removal and the arrangements, 2 (h - 1)
   for stacking to height h.
 
+Partial-credit tasks (the Ravens tasks, whose P is the episode's partial-credit total) add two metrics, as
+Transporter Networks report them: the mean reward, the mean over trials of the total at the trial's end (the P
+of its last action), and the success rate, the fraction of trials whose total exceeds 0.99.
+
 Two departures from the anchors, both deliberate. SPOT's preset evaluation divided every trial's action count
 into the ideal of the last preset it had loaded, so all cases but the last were scored against the wrong
 object count; here each `TrialRecord` carries its own `ideal_actions` and the efficiency of a trial is
@@ -47,6 +51,10 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "cases",
 )
 CASE_KEYS: tuple[str, ...] = ("case", "runs", "completion_rate", "pick_success_rate", "action_efficiency")
+#: What a partial-credit task's summary (and each of its cases) adds.
+CREDIT_KEYS: tuple[str, ...] = ("mean_reward", "success_rate")
+#: A trial of a partial-credit task succeeds when its total exceeds this.
+SUCCESS_THRESHOLD = 0.99
 
 
 # --- field checks (each returns the value as a plain Python object, so that records serialise as JSON) ---
@@ -379,7 +387,42 @@ def action_efficiency(records: Iterable[TrialRecord]) -> float:
     return math.fsum(scores) / len(scores)
 
 
-def summarise(records: Iterable[TrialRecord], task: str, policy: str) -> dict[str, Any]:
+def trial_total_reward(record: TrialRecord) -> float:
+    """A partial-credit trial's total at its end: the P of its last action (0 before any action)."""
+    return record.actions[-1].progress if record.actions else 0.0
+
+
+def mean_reward(records: Iterable[TrialRecord]) -> float:
+    """The mean over trials of each trial's total reward (partial-credit tasks). In [0, 1].
+
+    Raises RomannetError if there are no trials.
+    """
+    records = _trials(records)
+    if not records:
+        raise RomannetError("no trial records: the mean reward needs at least one trial")
+    return math.fsum(map(trial_total_reward, records)) / len(records)
+
+
+def success_rate(records: Iterable[TrialRecord]) -> float:
+    """The fraction of trials whose total reward exceeds 0.99 (partial-credit tasks). In [0, 1].
+
+    Raises RomannetError if there are no trials.
+    """
+    records = _trials(records)
+    if not records:
+        raise RomannetError("no trial records: the success rate needs at least one trial")
+    return sum(trial_total_reward(record) > SUCCESS_THRESHOLD for record in records) / len(records)
+
+
+def _credit(records: list[TrialRecord], partial_credit: bool) -> dict[str, float]:
+    if not partial_credit:
+        return {}
+    return {"mean_reward": float(mean_reward(records)), "success_rate": float(success_rate(records))}
+
+
+def summarise(
+    records: Iterable[TrialRecord], task: str, policy: str, partial_credit: bool = False
+) -> dict[str, Any]:
     """The evaluation summary of one task and policy, JSON-ready:
 
     {"task", "policy", "runs": total trials, "completion_rate", "pick_success_rate", "action_efficiency",
@@ -389,7 +432,8 @@ def summarise(records: Iterable[TrialRecord], task: str, policy: str) -> dict[st
     The overall rates are pooled over all trials (not averaged over cases); the cases are listed in the order
     of their first trial; cases_fully_completed is the number of cases all of whose runs completed over the
     number of cases. Rates are floats in [0, 1], computed with `completion_rate`, `pick_success_rate` and
-    `action_efficiency`.
+    `action_efficiency`. With ``partial_credit`` (a task whose P is its partial-credit total) the summary and each
+    case add "mean_reward" and "success_rate" (`mean_reward`, `success_rate`).
 
     Raises RomannetError if there are no trials, if a trial's task or policy is not `task` / `policy` (so that
     two evaluations are never pooled by mistake), or if a case has two trials with the same run index (a
@@ -418,6 +462,7 @@ def summarise(records: Iterable[TrialRecord], task: str, policy: str) -> dict[st
             "completion_rate": float(completion_rate(trials)),
             "pick_success_rate": float(pick_success_rate(trials)),
             "action_efficiency": float(action_efficiency(trials)),
+            **_credit(trials, partial_credit),
         }
         for name, trials in by_case.items()
     ]
@@ -431,6 +476,7 @@ def summarise(records: Iterable[TrialRecord], task: str, policy: str) -> dict[st
         "action_efficiency": float(action_efficiency(records)),
         "cases_fully_completed": f"{fully}/{len(by_case)}",
         "cases": cases,
+        **_credit(records, partial_credit),
     }
 
 
@@ -481,4 +527,6 @@ def format_table(summary: Mapping[str, Any]) -> str:
         render(total),
         f"cases fully completed: {summary['cases_fully_completed']}",
     ]
+    if all(key in summary for key in CREDIT_KEYS):
+        lines.append(f"mean reward: {summary['mean_reward']:.3f}  success: {100.0 * summary['success_rate']:.1f}%")
     return "\n".join(lines)

@@ -7,39 +7,15 @@ Ray is an optional extra: ``pip install 'romannet[ray]'``.
 
 from __future__ import annotations
 
-import os
-import socket
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from romannet.distributed import ray_session
 from romannet.envs.config import EnvConfig
-from romannet.errors import RomannetError
 from romannet.evaluation.metrics import TrialRecord, write_trials
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks.config import TaskConfig
-
-_CONNECT_TIMEOUT_S = 5.0
-
-
-def require_ray(workers: int) -> Any:
-    """The ray module, or a one-line error saying how to install it."""
-    try:
-        import ray
-    except ImportError:
-        raise RomannetError(f"--workers {workers} needs Ray: pip install 'romannet[ray]'") from None
-    return ray
-
-
-def check_reachable(address: str) -> None:
-    """Refuse, in one line and at once, a Ray address (host:port) that nothing answers at."""
-    host, _, port = address.rpartition(":")
-    if not host or not port.isdigit():
-        raise RomannetError(f"Ray address '{address}' is not of the form host:port")
-    try:
-        socket.create_connection((host, int(port)), timeout=_CONNECT_TIMEOUT_S).close()
-    except OSError as exc:
-        raise RomannetError(f"cannot reach the Ray cluster at {address}: {exc}") from None
 
 
 class _Worker:
@@ -73,15 +49,7 @@ def evaluate_parallel(
     on_trial: Callable[[TrialRecord], None] | None = None,
 ) -> list[TrialRecord]:
     """Run ``plan`` on ``workers`` Ray workers; records are appended to ``trials_path`` as trials end."""
-    ray = require_ray(workers)
-    if ray_address is not None:
-        check_reachable(ray_address)
-    started_here = not ray.is_initialized()
-    if started_here:
-        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage report over the network
-        ray.init(address=ray_address, num_cpus=None if ray_address else workers, include_dashboard=False,
-                 log_to_driver=False, configure_logging=False)
-    try:
+    with ray_session(workers, ray_address) as ray:
         from ray.util import ActorPool
 
         actor = ray.remote(num_cpus=1)(_Worker)
@@ -96,6 +64,3 @@ def evaluate_parallel(
             if on_trial is not None:
                 on_trial(record)
         return [results[index] for index in sorted(results)]
-    finally:
-        if started_here:
-            ray.shutdown()

@@ -134,12 +134,13 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
     manifest = {
         "format": FORMAT,
         "iteration": iteration,
-        "files": {name: {"sha256": _sha256(tmp / name), "bytes": (tmp / name).stat().st_size} for name in DATA_FILES},
+        "files": {name: {"sha256": file_sha256(tmp / name), "bytes": (tmp / name).stat().st_size}
+                  for name in DATA_FILES},
         "model": _describe(model.items()),
         "arrays": _describe(arrays.items()),
     }
     _write_bytes(tmp / MANIFEST, _json_bytes(manifest))
-    _fsync_dir(tmp)
+    fsync_dir(tmp)
 
     final = root / f"{_DIR_PREFIX}{iteration:08d}"
     if final.exists():
@@ -149,7 +150,7 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
             _replace_latest(root, tmp.name)
         shutil.rmtree(final)
     os.rename(tmp, final)
-    _fsync_dir(root)
+    fsync_dir(root)
     _replace_latest(root, final.name)
     _prune(root, iteration, keep)
     _remove_strays(root, spare=final.name)
@@ -243,7 +244,7 @@ def _fsync_file(path: Path) -> None:
         os.fsync(f.fileno())
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
     """Make a rename or a new entry in `path` durable (a no-op where directories cannot be opened)."""
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
@@ -265,7 +266,7 @@ def _replace_latest(root: Path, name: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp_name, root / LATEST)
-    _fsync_dir(root)
+    fsync_dir(root)
 
 
 def _read_latest_name(root: Path) -> str | None:
@@ -324,7 +325,8 @@ def _looks_complete(directory: Path) -> bool:
         return False
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
+    """The hex sha256 of a file's bytes."""
     digest = hashlib.sha256()
     with open(path, "rb") as f:
         while chunk := f.read(_HASH_CHUNK):
@@ -420,9 +422,9 @@ def _load_manifest(directory: Path, fail: Callable[[str], RomannetError]) -> dic
     try:
         manifest = json.loads(path.read_bytes())
     except OSError as e:
-        raise fail(f"cannot read {MANIFEST}: {_one_line(e)}") from e
+        raise fail(f"cannot read {MANIFEST}: {one_line(e)}") from e
     except ValueError as e:
-        raise fail(f"{MANIFEST} is not valid JSON (truncated or corrupt): {_one_line(e)}") from e
+        raise fail(f"{MANIFEST} is not valid JSON (truncated or corrupt): {one_line(e)}") from e
     if not isinstance(manifest, dict):
         raise fail(f"{MANIFEST} is malformed: not a JSON object")
     return manifest
@@ -438,26 +440,26 @@ def _verify_file(directory: Path, name: str, entry: Any, fail: Callable[[str], R
         size = path.stat().st_size
         if size != entry["bytes"]:
             raise fail(f"{name} is corrupt (size {size} bytes, expected {entry['bytes']})")
-        if _sha256(path) != entry["sha256"]:
+        if file_sha256(path) != entry["sha256"]:
             raise fail(f"{name} is corrupt (sha256 mismatch)")
     except OSError as e:
-        raise fail(f"cannot read {name}: {_one_line(e)}") from e
+        raise fail(f"cannot read {name}: {one_line(e)}") from e
 
 
 def _read_safetensors(path: Path, load: Callable[[Path], dict[str, Any]], fail: Callable[[str], RomannetError]) -> Any:
     try:
         return load(path)
     except Exception as e:  # safetensors raises its own SafetensorError, or OSError
-        raise fail(f"{path.name} cannot be read as safetensors: {_one_line(e)}") from e
+        raise fail(f"{path.name} cannot be read as safetensors: {one_line(e)}") from e
 
 
 def _read_json(path: Path, fail: Callable[[str], RomannetError]) -> Any:
     try:
         return json.loads(path.read_bytes())
     except OSError as e:
-        raise fail(f"cannot read {path.name}: {_one_line(e)}") from e
+        raise fail(f"cannot read {path.name}: {one_line(e)}") from e
     except ValueError as e:
-        raise fail(f"{path.name} is not valid JSON: {_one_line(e)}") from e
+        raise fail(f"{path.name} is not valid JSON: {one_line(e)}") from e
 
 
 def _ordered(loaded: dict[str, Any], described: Any, file_name: str, fail: Callable[[str], RomannetError]) -> Any:
@@ -503,7 +505,7 @@ def _decode(obj: Any, tensors: dict[str, torch.Tensor], fail: Callable[[str], Ro
     try:
         out = walk(obj)
     except TypeError as e:  # an unhashable key or tensor name
-        raise fail(f"{OPTIMIZER_JSON_FILE} is malformed: {_one_line(e)}") from e
+        raise fail(f"{OPTIMIZER_JSON_FILE} is malformed: {one_line(e)}") from e
     if unused:
         raise fail(f"{OPTIMIZER_TENSORS_FILE} holds tensors {OPTIMIZER_JSON_FILE} does not name: {sorted(unused)[:3]}")
     return out
@@ -527,6 +529,7 @@ def _model_difference(model: dict[str, torch.Tensor], expected: dict[str, torch.
     return problems[0] + more
 
 
-def _one_line(error: BaseException) -> str:
+def one_line(error: BaseException) -> str:
+    """An exception's message on one line (its type's name when it has none)."""
     text = " ".join(str(error).split())
     return text if text else type(error).__name__

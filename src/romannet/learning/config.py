@@ -9,6 +9,8 @@ from romannet.learning.rewards import TPGConfig
 
 #: The ablation switches of the paper's Fig. 4: the reward and the exploration of each method.
 METHODS = ("baseline", "tpg", "pac-romannet")
+#: The most actors of one run (their scenes' seeds are laid out for this many, see learning/actors.py).
+MAX_ACTORS = 1000
 
 
 @dataclass(frozen=True)
@@ -62,3 +64,45 @@ class LearningConfig:
     decision_norm: Literal["batch", "running"] = "batch"
     #: Iterations over which the progress bar's success rates are taken.
     recent_window: int = 50
+    #: Experience from this many Ray actor processes, each with its own environment, for one learner
+    #: (``romannet train --actors N``, Ape-X style); 1 acts and learns in one process, without Ray.
+    actors: int = 1
+    #: With actors: learning steps between two publications of the weights and exploration state to them.
+    publish_every: int = 10
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.actors <= MAX_ACTORS:
+            raise ValueError(f"actors must be in [1, {MAX_ACTORS}], got {self.actors}")
+        if self.publish_every < 1:
+            raise ValueError(f"publish_every must be >= 1, got {self.publish_every}")
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """Learning pick-then-place from the oracle's demonstrations (``romannet train-demos``; the Ravens-10 study)."""
+
+    #: The demonstrations folder (``romannet demos --out``); "" = ``demos/<task>-train``.
+    data: str = ""
+    #: How many demonstrations to learn from: the first N episodes of ``data`` (the protocol: 1, 10, 100, 1000).
+    demos: int = 100
+    iterations: int = 1000
+    seed: int = 0
+    #: Adam, as Transporter Networks and the Ravens protocol.
+    learning_rate: float = 1e-4
+    #: Samples (one pick-place pair each) whose mean loss makes one optimiser step.
+    batch_size: int = 1
+    #: Score every rotation of the pick too (a parallel-jaw gripper); False: one rotation, yaw 0, which a suction
+    #: cup needs, and the place's rotation is learned relative to the pick's.
+    rotate_pick: bool = False
+    #: Augmentation: a random translation of the observation and both labels by up to this many cells (0 = none).
+    shift_px: int = 0
+    checkpoint_every: int = 100
+    #: Batch norm at decisions, as ``LearningConfig.decision_norm``.
+    decision_norm: Literal["batch", "running"] = "batch"
+
+    def __post_init__(self) -> None:
+        for name in ("demos", "iterations", "batch_size", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.shift_px < 0:
+            raise ValueError(f"shift_px must be >= 0, got {self.shift_px}")

@@ -1,23 +1,39 @@
 """A trained PAC-RoManNet as a policy: greedy, deterministic, its weights restored for every trial (the paper's
-evaluation), the previous action's Q map fed back as during training."""
+evaluation), the previous action's Q map fed back as during training.
+
+``GreedyPolicy`` runs a ``romannet train`` run (trial and error); ``PickPlacePolicy`` a ``romannet train-demos``
+run (greedy pick, then the place conditioned on the pick's map, both on the pre-pick observation).
+"""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
+import gymnasium as gym
 import numpy as np
 import torch
 
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import load_checkpoint
-from romannet.learning.config import LearningConfig, ModelConfig
-from romannet.learning.trainer import build_model, decide
+from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
+from romannet.learning.demos import action_layout
+from romannet.learning.imitation import (
+    PICK,
+    PLACE,
+    build_pick_place_model,
+    pick_maps,
+    pick_q_input,
+    place_maps,
+)
+from romannet.learning.trainer import build_model, decide, decision_mode
 from romannet.models import greedy_action
 from romannet.sim import PRIMITIVES
 from romannet.typed_config import build
+
+T = TypeVar("T")
 
 
 class GreedyPolicy:
@@ -37,15 +53,7 @@ class GreedyPolicy:
     @classmethod
     def from_run(cls, run_dir: Path, env: ManipulationEnv) -> GreedyPolicy:
         """The latest checkpoint of a training run's folder (its config.json says the model)."""
-        config_path = run_dir / "config.json"
-        if not config_path.exists():
-            raise RomannetError(f"{run_dir} is not a training run (no config.json)")
-        try:
-            saved = json.loads(config_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise RomannetError(f"{config_path} is not valid JSON: {exc}") from None
-        model = build(ModelConfig, saved.get("model", {}), "model")
-        learning = build(LearningConfig, saved.get("learning", {}), "learning")
+        model, learning = _saved_sections(run_dir, "learning", LearningConfig)
         policy = cls(env, model, {}, learning.decision_norm)
         policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
         return policy
@@ -60,3 +68,92 @@ class GreedyPolicy:
         primitive, rotation, row, col, _ = greedy_action(self.last_q)
         self.prev_q = self.last_q[primitive][rotation].numpy().astype(np.float32)
         return np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)
+
+
+class PickPlacePolicy:
+    """A demonstration-trained PickNet and PlaceNet, greedy. Ravens' actions (pick-and-place in one step): the
+    pick, then the place on the same observation, fed the pick's map. The paper's tasks (one primitive a step):
+    with nothing held, the pick; holding, the place on the observation the pick was chosen from, fed its map."""
+
+    explored = False
+
+    def __init__(self, model: ModelConfig, imitation: ImitationConfig, layout: str, rotations: int,
+                 weights: dict[str, torch.Tensor]) -> None:
+        self.model = build_pick_place_model(model, rotations)
+        self.imitation, self.layout, self.rotations, self.weights = imitation, layout, rotations, weights
+        self.pick: tuple[dict[str, Any], torch.Tensor, int] | None = None
+
+    @classmethod
+    def from_run(cls, run_dir: Path, env: gym.Env) -> PickPlacePolicy:
+        """The latest checkpoint of a ``train-demos`` run's folder; the action layout and R from the environment."""
+        model, imitation = _saved_sections(run_dir, "imitation", ImitationConfig)
+        policy = cls(model, imitation, *action_layout(env.action_space), {})
+        policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
+        return policy
+
+    def reset(self, seed: int) -> None:
+        """Restore the trained weights and forget the last pick."""
+        self.model.load_state_dict(self.weights)
+        self.pick = None
+
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        mode = self.model.training
+        decision_mode(self.model, self.imitation.decision_norm)
+        with torch.no_grad():
+            if self.layout == "pick-place":
+                (pick_rotation, *pick), pick_q = self._pick(observation)
+                place_rotation, *place = self._place(observation, pick_q, pick_rotation)
+                action = [*pick, *place, (place_rotation - pick_rotation) % self.rotations]  # the object's turn
+            elif observation.get("holding") and self.pick is not None:
+                seen, pick_q, pick_rotation = self.pick
+                action, self.pick = [PLACE, *self._place(seen, pick_q, pick_rotation)], None
+            else:
+                pick, pick_q = self._pick(observation)
+                self.pick = (observation, pick_q, pick[0])
+                action = [PICK, *pick]
+        self.model.train(mode)
+        return np.array(action, dtype=np.int64)
+
+    def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], torch.Tensor]:
+        """The greedy pick (rotation, row, column) and PlaceNet's input from its map."""
+        q = pick_maps(self.model, *_batch(observation), self.imitation.rotate_pick)[0]
+        pick = _argmax(q)
+        return pick, pick_q_input(q[pick[0]])
+
+    def _place(self, observation: dict[str, Any], pick_q: torch.Tensor, pick_rotation: int) -> tuple[int, int, int]:
+        """The greedy place (absolute rotation, row, column) on the pick's observation and map."""
+        rotation, row, col = _argmax(place_maps(self.model, *_batch(observation), pick_q[None])[0])
+        if not self.imitation.rotate_pick:  # PlaceNet learned the rotation relative to the pick's
+            rotation = (rotation + pick_rotation) % self.rotations
+        return rotation, row, col
+
+
+def read_run_config(run_dir: Path) -> dict[str, Any]:
+    """A training run folder's saved config.json, as a dict."""
+    config_path = run_dir / "config.json"
+    if not config_path.exists():
+        raise RomannetError(f"{run_dir} is not a training run (no config.json)")
+    try:
+        saved = json.loads(config_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise RomannetError(f"{config_path} is not valid JSON: {exc}") from None
+    if not isinstance(saved, dict):
+        raise RomannetError(f"{config_path} does not hold a configuration table")
+    return saved
+
+
+def _saved_sections(run_dir: Path, section: str, config_type: type[T]) -> tuple[ModelConfig, T]:
+    """The model's section and the learner's ``section`` of a run folder's saved config.json."""
+    saved = read_run_config(run_dir)
+    return build(ModelConfig, saved.get("model", {}), "model"), build(config_type, saved.get(section, {}), section)
+
+
+def _batch(observation: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    """One observation as a batch of one: (1, H, W, 3) colour and (1, H, W) height."""
+    return torch.as_tensor(observation["color"])[None], torch.as_tensor(observation["height"])[None]
+
+
+def _argmax(q: torch.Tensor) -> tuple[int, int, int]:
+    """(rotation, row, column) of the highest value of (R, H, W) maps (the first, on ties)."""
+    _, rotation, row, col, _ = greedy_action({"maps": q})
+    return rotation, row, col

@@ -19,15 +19,15 @@ new trial starts with seed ``1_000_000_000 + seed * 1_000_003 + trial``, apart f
 Checkpoints hold the weights, optimiser, replay, the exploration and random-generator states and the current
 trial's seed and actions; resuming replays those actions in the deterministic simulator, so a resumed run
 continues exactly as an uninterrupted one.
+
+Acting (steps 1, 3 and 4) is `Agent`'s; `Trainer` adds learning (step 2) in the same process. The actors of
+``romannet train --actors N`` (learning/actors.py) are Agents that hand each transition to a learner instead.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import signal
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,10 +42,10 @@ from romannet.learning.exploration import DecayingEpsilonGreedy, LossAdjustedExp
 from romannet.learning.replay import RankBasedReplay
 from romannet.learning.rewards import anisotropic_gaussian, expected_reward, task_progress_reward, tpg_reward_map
 from romannet.learning.robust_loss import masked_mean_robust_loss
+from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
 from romannet.models import PACRoManNet, greedy_action, top_k_actions
 from romannet.sim import PRIMITIVES
 
-LOG_NAME = "log.jsonl"
 #: Training scenes come from seeds at and above this; evaluation uses seeds 0, 1, 2, ... (``--seed`` + k).
 TRAINING_SEED_BASE = 1_000_000_000
 
@@ -95,25 +95,27 @@ def decide(model: PACRoManNet, observation: dict[str, Any], prev_q: np.ndarray |
     return {primitive: maps[0] for primitive, maps in q_maps.items()}
 
 
-class Trainer:
-    """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``."""
+def make_exploration(learning: LearningConfig) -> LossAdjustedExploration | DecayingEpsilonGreedy:
+    """LAE (eq. 7-8) for PAC-RoManNet, decaying epsilon-greedy for the baseline and TPG methods."""
+    if learning.method == "pac-romannet":
+        return LossAdjustedExploration(epsilon=learning.initial_epsilon, beta=learning.lae_beta,
+                                       sigma=learning.lae_sigma, alpha=learning.lae_alpha, window=learning.lae_window)
+    return DecayingEpsilonGreedy(start=learning.initial_epsilon, decay=learning.epsilon_decay,
+                                 floor=learning.epsilon_floor)
 
-    def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path) -> None:
-        self.env, self.config, self.run_dir = env, learning, run_dir
-        torch.manual_seed(learning.seed)
-        self.model = build_model(model, env)
-        self.optimizer = torch.optim.SGD(self.model.parameters(), lr=learning.learning_rate,
-                                         momentum=learning.momentum, weight_decay=learning.weight_decay)
-        self.replay = RankBasedReplay(learning.replay_capacity)
-        if learning.method == "pac-romannet":
-            self.exploration: LossAdjustedExploration | DecayingEpsilonGreedy = LossAdjustedExploration(
-                epsilon=learning.initial_epsilon, beta=learning.lae_beta, sigma=learning.lae_sigma,
-                alpha=learning.lae_alpha, window=learning.lae_window)
-        else:
-            self.exploration = DecayingEpsilonGreedy(start=learning.initial_epsilon, decay=learning.epsilon_decay,
-                                                     floor=learning.epsilon_floor)
-        self.rng = np.random.default_rng([learning.seed, 1])
-        self.sigmas_px = learning.tpg.sigmas_px(env.bench.grid.resolution)
+
+class Agent:
+    """Acting by trial and error on one environment: decide, act (eq. 9), reward (eq. 3), trial after trial.
+
+    What becomes of a transition once its next state's greedy Q is known is up to `learn_pending`: the Trainer
+    learns on it in this process, an actor of ``--actors`` hands it to the learner.
+    """
+
+    def __init__(self, env: ManipulationEnv, learning: LearningConfig, model: PACRoManNet,
+                 exploration: LossAdjustedExploration | DecayingEpsilonGreedy, rng: np.random.Generator) -> None:
+        self.env, self.config, self.model = env, learning, model
+        self.exploration = exploration
+        self.rng = rng
         self.iteration = 0
         self.trial = 0
         self.trial_actions: list[list[int]] = []
@@ -121,7 +123,6 @@ class Trainer:
         self.prev_q: np.ndarray | None = None
         self.recent: dict[str, deque[bool]] = {p: deque(maxlen=learning.recent_window) for p in PRIMITIVES}
         self.observation: dict[str, Any] = {}
-        self._stop_requested = False
 
     # -- the paper's algorithm ---------------------------------------------------------------------------
 
@@ -167,6 +168,54 @@ class Trainer:
         if self.config.method == "baseline":
             return float(success)
         return task_progress_reward(self.config.tpg.weight(primitive), success, progress)  # eq. 3
+
+    def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
+        """Learn on the pending transition (if any), now that s_{t+1}'s greedy Q ``next_max_q`` is known."""
+        raise NotImplementedError
+
+    # -- trials ----------------------------------------------------------------------------------------------
+
+    def trial_seed(self, trial: int) -> int:
+        """Training trials draw their scenes from seeds of their own, never those of evaluation (0, 1, ...)."""
+        return TRAINING_SEED_BASE + self.config.seed * 1_000_003 + trial
+
+    def start_trial(self, trial: int) -> None:
+        """Reset the environment for trial number ``trial``; the previous-action Q input starts at zeros."""
+        self.trial = trial
+        self.observation, _ = self.env.reset(seed=self.trial_seed(trial))
+        self.trial_actions = []
+        self.prev_q = None
+
+    def _prev_q_input(self) -> np.ndarray:
+        if self.prev_q is None:
+            return np.zeros(self.env.bench.grid.shape, dtype=np.float32)
+        return self.prev_q
+
+    def prepare(self) -> None:
+        """The first trial starts when the run does (a resumed run has rebuilt its current one)."""
+        if not self.observation:
+            self.start_trial(self.trial)
+
+    def recent_success(self, primitive: str) -> float | None:
+        """Success rate of the last ``recent_window`` actions of ``primitive`` (None before the first)."""
+        outcomes = self.recent[primitive]
+        return sum(outcomes) / len(outcomes) if outcomes else None
+
+
+class Trainer(Agent, IterativeRun):
+    """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``."""
+
+    def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path) -> None:
+        torch.manual_seed(learning.seed)
+        super().__init__(env, learning, build_model(model, env), make_exploration(learning),
+                         np.random.default_rng([learning.seed, 1]))
+        self.run_dir = run_dir
+        self.optimizer = torch.optim.SGD(self.model.parameters(), lr=learning.learning_rate,
+                                         momentum=learning.momentum, weight_decay=learning.weight_decay)
+        self.replay = RankBasedReplay(learning.replay_capacity)
+        self.sigmas_px = learning.tpg.sigmas_px(env.bench.grid.resolution)
+
+    # -- learning (step 2) ---------------------------------------------------------------------------------
 
     def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
         """Label the pending transition (eq. 2), train on it, update exploration (LAE, eq. 8), replay one."""
@@ -225,63 +274,32 @@ class Trainer:
         mask = region >= math.exp(-(self.config.label_sigmas**2) / 2)
         return label_map.astype(np.float32), mask
 
-    # -- trials, running, checkpoints -------------------------------------------------------------------
+    # -- the progress bar, checkpoints -----------------------------------------------------------------
 
-    def trial_seed(self, trial: int) -> int:
-        """Training trials draw their scenes from seeds of their own, never those of evaluation (0, 1, ...)."""
-        return TRAINING_SEED_BASE + self.config.seed * 1_000_003 + trial
+    def scalars(self, row: dict[str, Any]) -> dict[str, float]:
+        """The TensorBoard scalars of one iteration's log row."""
+        values = {f"train/{key}": float(row[key]) for key in ("reward", "epsilon", "P")}
+        values[f"success/{row['primitive']}"] = float(row["X"])
+        if row["loss"] is not None:
+            values["train/loss"] = row["loss"]
+        return values
 
-    def start_trial(self, trial: int) -> None:
-        """Reset the environment for trial number ``trial``; the previous-action Q input starts at zeros."""
-        self.trial = trial
-        self.observation, _ = self.env.reset(seed=self.trial_seed(trial))
-        self.trial_actions = []
-        self.prev_q = None
-
-    def _prev_q_input(self) -> np.ndarray:
-        if self.prev_q is None:
-            return np.zeros(self.env.bench.grid.shape, dtype=np.float32)
-        return self.prev_q
-
-    def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
-        """Train until ``iterations`` in total, checkpointing every ``checkpoint_every`` and on Ctrl-C."""
-        if not self.observation:
-            self.start_trial(self.trial)
-        previous_handler = signal.signal(signal.SIGINT, self._request_stop)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        log = (self.run_dir / LOG_NAME).open("a")
-        try:
-            while self.iteration < iterations and not self._stop_requested:
-                row = self.step()
-                log.write(json.dumps(row) + "\n")
-                if on_iteration is not None:
-                    on_iteration(row)
-                if self.iteration % self.config.checkpoint_every == 0:
-                    log.flush()
-                    self.save()
-            log.flush()
-            self.save()
-        finally:
-            log.close()
-            signal.signal(signal.SIGINT, previous_handler)
-
-    @property
-    def interrupted(self) -> bool:
-        """Whether the last run stopped on Ctrl-C."""
-        return self._stop_requested
-
-    def _request_stop(self, signum: int, frame: Any) -> None:
-        if self._stop_requested:  # a second Ctrl-C stops at once
-            raise KeyboardInterrupt
-        self._stop_requested = True
-
-    def recent_success(self, primitive: str) -> float | None:
-        """Success rate of the last ``recent_window`` actions of ``primitive`` (None before the first)."""
-        outcomes = self.recent[primitive]
-        return sum(outcomes) / len(outcomes) if outcomes else None
+    def summary(self, row: dict[str, Any]) -> str:
+        """The progress bar's text after one iteration: recent success rates per primitive, epsilon."""
+        rates = [f"{primitive} {rate:.0%}" for primitive in self.env.task.primitives
+                 if (rate := self.recent_success(primitive)) is not None]
+        return f"{' '.join(rates)}  eps {row['epsilon']:.2f}"
 
     def save(self) -> Path:
         """Write a checkpoint of everything needed to continue exactly."""
+        arrays, state = self.checkpoint_contents()
+        checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
+                                optimizer=self.optimizer.state_dict(), arrays=arrays, state=state,
+                                torch_rng=torch.get_rng_state())
+        return save_checkpoint(self.run_dir, checkpoint)
+
+    def checkpoint_contents(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The checkpoint's arrays (replay, previous-action Q, pending maps) and JSON state, beside the weights."""
         arrays = {f"replay.{k}": v for k, v in self.replay.state_dict().items()}
         if self.prev_q is not None:
             arrays["prev_q"] = self.prev_q
@@ -300,13 +318,25 @@ class Trainer:
                 arrays[f"pending.{name}"] = getattr(pending, name)
             state["pending"] = {k: getattr(pending, k) for k in (
                 "iteration", "primitive", "rotation", "row", "col", "reward", "success", "prediction")}
-        checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
-                                optimizer=self.optimizer.state_dict(), arrays=arrays, state=state,
-                                torch_rng=torch.get_rng_state())
-        return save_checkpoint(self.run_dir, checkpoint)
+        return arrays, state
 
     def resume(self) -> None:
         """Continue from the latest checkpoint in ``run_dir``: replay the current trial's actions."""
+        checkpoint = self.restore_learning()
+        state = checkpoint.state
+        self.start_trial(int(state["trial"]))
+        for action in state["trial_actions"]:  # the simulator is deterministic: this rebuilds the scene
+            self.observation, *_ = self.env.step(np.array(action, dtype=np.int64))
+        self.trial_actions = [list(a) for a in state["trial_actions"]]
+        self.prev_q = checkpoint.arrays.get("prev_q")
+        if state["pending"] is not None:
+            arrays = checkpoint.arrays
+            self.pending = Pending(color=arrays["pending.color"], height=arrays["pending.height"],
+                                   prev_q=arrays["pending.prev_q"], **state["pending"])
+
+    def restore_learning(self) -> Checkpoint:
+        """Load the latest checkpoint's weights, optimiser, replay, exploration, random states, success window and
+        iteration (the log is cut back to it); returns the checkpoint, whose trial the caller rebuilds."""
         checkpoint = load_checkpoint(self.run_dir, expected_model=self.model.state_dict())
         self.model.load_state_dict(checkpoint.model)
         self.optimizer.load_state_dict(checkpoint.optimizer)
@@ -317,25 +347,8 @@ class Trainer:
         self.rng.bit_generator.state = state["rng"]
         for primitive, outcomes in state["recent"].items():
             self.recent[primitive].extend(outcomes)
-        self.start_trial(int(state["trial"]))
-        for action in state["trial_actions"]:  # the simulator is deterministic: this rebuilds the scene
-            self.observation, *_ = self.env.step(np.array(action, dtype=np.int64))
-        self.trial_actions = [list(a) for a in state["trial_actions"]]
-        self.prev_q = checkpoint.arrays.get("prev_q")
-        if state["pending"] is not None:
-            arrays = checkpoint.arrays
-            self.pending = Pending(color=arrays["pending.color"], height=arrays["pending.height"],
-                                   prev_q=arrays["pending.prev_q"], **state["pending"])
         self.iteration = int(state["iteration"])
         torch.set_rng_state(checkpoint.torch_rng)
-        _truncate_log(self.run_dir / LOG_NAME, self.iteration)
-
-
-def _truncate_log(path: Path, iterations: int) -> None:
-    """Keep the log rows of the iterations before ``iterations`` (a crash may have logged past the checkpoint)."""
-    if not path.exists():
-        return
-    rows = [line for line in path.read_text().splitlines() if line.strip()]
-    kept = [line for line in rows if json.loads(line)["iteration"] < iterations]
-    path.write_text("".join(line + "\n" for line in kept))
+        truncate_log(self.run_dir / LOG_NAME, self.iteration)
+        return checkpoint
 

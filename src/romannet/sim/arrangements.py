@@ -26,8 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from romannet.errors import RomannetError
-from romannet.sim.config import WORKSPACE_SIZE
+from romannet.sim.config import WorkspaceConfig
 from romannet.sim.shapes import PALETTE, SHAPE_NAMES
+
+#: Arrangements are cases of the paper's workspace.
+_WORKSPACE = WorkspaceConfig()
 
 FORMAT = "romannet-arrangements/1"
 
@@ -124,10 +127,10 @@ def _parse_object(obj: Any, index: int, where: str) -> PlacedObject:
     if shape not in SHAPE_NAMES:
         raise RomannetError(f"{where}: unknown shape {shape!r} (expected one of {', '.join(SHAPE_NAMES)})")
     position = _triple(obj["position"], "position", where)
-    half = WORKSPACE_SIZE / 2
-    if abs(position[0]) > half or abs(position[1]) > half:
+    if not _WORKSPACE.contains(position[0], position[1]):
         raise RomannetError(
-            f"{where}: position ({position[0]}, {position[1]}) is outside the workspace (|x|, |y| <= {half} m)"
+            f"{where}: position ({position[0]}, {position[1]}) is outside the workspace "
+            f"(x {_WORKSPACE.x[0]}..{_WORKSPACE.x[1]}, y {_WORKSPACE.y[0]}..{_WORKSPACE.y[1]} m)"
         )
     if position[2] < 0:
         raise RomannetError(f"{where}: position z {position[2]} is below the table (z is the lowest point, >= 0)")

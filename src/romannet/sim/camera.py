@@ -30,7 +30,7 @@ class Camera:
         right = np.cross(forward, np.array(config.up, float))
         right /= np.linalg.norm(right)
         down = np.cross(forward, right)
-        #: 4 x 4 transform from the camera frame (x right, y down, z forward) to the workspace frame.
+        #: 4 x 4 transform from the camera frame (x right, y down, z forward) to the world frame.
         self.camera_to_world = np.eye(4)
         self.camera_to_world[:3, :3] = np.stack([right, down, forward], axis=1)
         self.camera_to_world[:3, 3] = eye
@@ -72,5 +72,5 @@ class Camera:
         return CameraImage(color=np.ascontiguousarray(rgba[..., :3]), depth=depth)
 
     def points(self, image: CameraImage) -> np.ndarray:
-        """The frame's points in the workspace frame, (h * w, 3) metres, row-major like its pixels."""
+        """The frame's points in the world frame, (h * w, 3) metres, row-major like its pixels."""
         return depth_to_points(image.depth, self._rays, self.camera_to_world[:3, 3])

@@ -1,21 +1,68 @@
-"""Configuration of the simulated workbench: camera, height map, physics and gripper.
+"""Configuration of the simulated workbench: workspace, cameras, height map, physics and gripper.
 
-Defaults are the paper's settings (640 x 480 camera, fx = fy = 618.62, 0.002 m / px height map); the presets in
-``romannet/presets/*.toml`` override them (the CPU preset uses a smaller camera image and a coarser map).
+Defaults are the paper's settings (a 0.448 m square workspace centred at the origin, one 640 x 480 camera with
+fx = fy = 618.62, a 0.002 m / px height map); ``RAVENS_WORKBENCH`` holds the Ravens settings. A task names its
+default workbench and the presets in ``romannet/presets/*.toml`` override it (the CPU presets use smaller camera
+images and coarser maps).
+
+Frame: the world frame of PyBullet, z up, the table top at z = 0, metres; the paper's workspace is centred at its
+origin, the Ravens workspace lies in front of it (x 0.25..0.75 m).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
-#: Side of the square workspace in metres; the workspace frame has its origin at the centre, on the table.
-WORKSPACE_SIZE = 0.448
+from romannet.errors import RomannetError
+
+
+@dataclass(frozen=True)
+class WorkspaceConfig:
+    """The rectangle of the table the robot works in and the height map covers: x and y ranges in metres."""
+
+    x: tuple[float, float] = (-0.224, 0.224)
+    y: tuple[float, float] = (-0.224, 0.224)
+
+    def __post_init__(self) -> None:
+        for name, (low, high) in (("x", self.x), ("y", self.y)):
+            if not (math.isfinite(low) and math.isfinite(high) and low < high):
+                raise RomannetError(f"workspace {name} range [{low}, {high}] m is not an increasing finite range")
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """(x, y) of the centre (m)."""
+        return ((self.x[0] + self.x[1]) / 2, (self.y[0] + self.y[1]) / 2)
+
+    @property
+    def half_extents(self) -> tuple[float, float]:
+        """Half the width along x and half the depth along y (m)."""
+        return ((self.x[1] - self.x[0]) / 2, (self.y[1] - self.y[0]) / 2)
+
+    def contains(self, x: float, y: float, margin: float = 0.0) -> bool:
+        """Whether (x, y) lies inside the rectangle shrunk by ``margin`` metres a side (edges included)."""
+        return self.x[0] + margin <= x <= self.x[1] - margin and self.y[0] + margin <= y <= self.y[1] - margin
+
+    def inner(self, margin: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(low (x, y), high (x, y)) of the rectangle shrunk by ``margin`` metres a side, symmetric about the
+        centre (the ranges random positions are drawn from)."""
+        (cx, cy), (hx, hy) = self.center, self.half_extents
+        return (cx - (hx - margin), cy - (hy - margin)), (cx + (hx - margin), cy + (hy - margin))
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """Where a camera stands and looks: metres, world frame."""
+
+    position: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """A pinhole RGB-D camera above the workspace. Pixels, metres, workspace frame."""
+    """A pinhole RGB-D camera above the workspace, and any further views of the same model. Pixels, metres."""
 
     width: int = 640
     height: int = 480
@@ -31,13 +78,22 @@ class CameraConfig:
     far: float = 2.0
     #: Standard deviation (m) of Gaussian noise added to the depth image; 0 = off (robustness studies only).
     depth_noise_std: float = 0.0
+    #: More cameras of this model (image size, intrinsics, clip planes, noise) at other poses, fused with the one
+    #: above into the height map: height = the highest point over all views, colour = the mean over the views
+    #: that see the cell (Ravens fuses three views this way).
+    extra_views: tuple[CameraView, ...] = ()
+
+    def single_views(self) -> tuple[CameraConfig, ...]:
+        """One camera of this model per view, without further views: this camera's own first."""
+        own = replace(self, extra_views=())
+        return (own, *(replace(own, position=v.position, target=v.target, up=v.up) for v in self.extra_views))
 
 
 @dataclass(frozen=True)
 class HeightmapConfig:
     """The orthographic colour and height maps of the workspace."""
 
-    #: Metres per cell; the map has round(0.448 / resolution) cells a side (0.002 -> 224 x 224).
+    #: Metres per cell; it must divide both sides of the workspace (the paper's 0.448 m: 0.002 -> 224 x 224).
     resolution: float = 0.002
     #: Heights are clipped to [0, max_height] metres above the table.
     max_height: float = 0.4
@@ -65,7 +121,26 @@ class PhysicsConfig:
 class WorkbenchConfig:
     """Everything the simulated workbench needs."""
 
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     heightmap: HeightmapConfig = field(default_factory=HeightmapConfig)
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     gripper: Literal["parallel-jaw", "suction"] = "parallel-jaw"
+
+
+#: The Ravens workbench (Zeng et al. 2020): workspace x 0.25..0.75 m, y -0.5..0.5 m; three 640 x 480 RGB-D
+#: cameras with fx = fy = 450 (front, left and right, each 0.75 m above the table, looking down at the
+#: workspace at Ravens's angles); a 0.003125 m / px height map (320 rows along y x 160 columns along x); suction.
+RAVENS_WORKBENCH = WorkbenchConfig(
+    workspace=WorkspaceConfig(x=(0.25, 0.75), y=(-0.5, 0.5)),
+    camera=CameraConfig(
+        width=640, height=480, fx=450.0, fy=450.0,
+        position=(1.0, 0.0, 0.75), target=(0.25, 0.0, 0.0), up=(0.0, 0.0, 1.0),
+        extra_views=(
+            CameraView(position=(0.0, 0.5, 0.75), target=(0.445, 0.055, 0.0)),
+            CameraView(position=(0.0, -0.5, 0.75), target=(0.445, -0.055, 0.0)),
+        ),
+    ),
+    heightmap=HeightmapConfig(resolution=0.003125),
+    gripper="suction",
+)

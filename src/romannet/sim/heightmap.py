@@ -1,51 +1,60 @@
-"""Orthographic colour and height maps of the workspace, built from a back-projected RGB-D image.
+"""Orthographic colour and height maps of the workspace, built from back-projected RGB-D images.
 
-Convention: map cell [i, j] covers x = -0.224 + (j + 0.5) res, y = -0.224 + (i + 0.5) res (metres, workspace
-frame), so columns run along +x and rows along +y. Heights are metres above the table, empty cells 0.
+Convention: map cell [i, j] covers x = x_min + (j + 0.5) res, y = y_min + (i + 0.5) res (metres), so columns run
+along +x and rows along +y; the map is (H, W) = (y extent / res, x extent / res) cells (the paper's workspace:
+x_min = y_min = -0.224 m). Heights are metres above the table, empty cells 0.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from romannet.errors import RomannetError
-from romannet.sim.config import WORKSPACE_SIZE
+from romannet.sim.config import WorkspaceConfig
 
 
 @dataclass(frozen=True)
 class MapGrid:
-    """The square grid of the height map: resolution (m / cell) and size (cells a side)."""
+    """The grid of the height map over the workspace rectangle: resolution (m / cell), (H, W) cells."""
 
     resolution: float
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
 
     def __post_init__(self) -> None:
-        cells = WORKSPACE_SIZE / self.resolution
-        if self.resolution <= 0 or abs(cells - round(cells)) > 1e-6:
-            raise RomannetError(
-                f"heightmap resolution {self.resolution} m does not divide the {WORKSPACE_SIZE} m workspace"
-            )
-
-    @property
-    def size(self) -> int:
-        """Cells a side."""
-        return round(WORKSPACE_SIZE / self.resolution)
+        if self.resolution <= 0:
+            raise RomannetError(f"heightmap resolution {self.resolution} m must be positive")
+        for side in (self.workspace.x, self.workspace.y):
+            cells = (side[1] - side[0]) / self.resolution
+            if abs(cells - round(cells)) > 1e-6:
+                raise RomannetError(
+                    f"heightmap resolution {self.resolution} m does not divide the "
+                    f"{side[1] - side[0]:g} m side of the workspace"
+                )
 
     @property
     def shape(self) -> tuple[int, int]:
-        """(H, W) of the maps."""
-        return (self.size, self.size)
+        """(H, W) of the maps: rows along y, columns along x."""
+        (x_low, x_high), (y_low, y_high) = self.workspace.x, self.workspace.y
+        return (round((y_high - y_low) / self.resolution), round((x_high - x_low) / self.resolution))
 
     def cell_center(self, i: float, j: float) -> tuple[float, float]:
-        """Workspace (x, y) in metres of the centre of cell [i, j]."""
-        half = WORKSPACE_SIZE / 2
-        return (-half + (j + 0.5) * self.resolution, -half + (i + 0.5) * self.resolution)
+        """World (x, y) in metres of the centre of cell [i, j]."""
+        return (self.workspace.x[0] + (j + 0.5) * self.resolution, self.workspace.y[0] + (i + 0.5) * self.resolution)
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
-        """The cell [i, j] that contains workspace point (x, y); may lie outside the map."""
-        half = WORKSPACE_SIZE / 2
-        return (int(np.floor((y + half) / self.resolution)), int(np.floor((x + half) / self.resolution)))
+        """The cell [i, j] that contains world point (x, y); may lie outside the map."""
+        return (
+            int(np.floor((y - self.workspace.y[0]) / self.resolution)),
+            int(np.floor((x - self.workspace.x[0]) / self.resolution)),
+        )
+
+    def clip(self, i: int, j: int) -> tuple[int, int]:
+        """The cell of the map nearest to [i, j]."""
+        rows, cols = self.shape
+        return min(max(i, 0), rows - 1), min(max(j, 0), cols - 1)
 
 
 def pixel_rays(width: int, height: int, fx: float, fy: float, camera_to_world: np.ndarray) -> np.ndarray:
@@ -69,23 +78,56 @@ def depth_to_points(depth: np.ndarray, rays: np.ndarray, origin: np.ndarray) -> 
 def project_heightmap(
     points: np.ndarray, colors: np.ndarray, grid: MapGrid, max_height: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Orthographic projection of world points (N, 3) with colours (N, 3) uint8 onto the map grid.
+    """Orthographic projection of one view's world points (N, 3) with colours (N, 3) uint8 onto the map grid.
 
     The highest point wins each cell. Returns (colour map (H, W, 3) uint8, height map (H, W) float32 metres in
     [0, max_height]); cells no point falls in are 0 and black.
     """
-    i = np.floor((points[:, 1] + WORKSPACE_SIZE / 2) / grid.resolution).astype(np.int64)
-    j = np.floor((points[:, 0] + WORKSPACE_SIZE / 2) / grid.resolution).astype(np.int64)
-    inside = (i >= 0) & (i < grid.size) & (j >= 0) & (j < grid.size)
-    flat = i[inside] * grid.size + j[inside]
+    return fuse_views([(points, colors)], grid, max_height)
+
+
+def fuse_views(
+    views: Sequence[tuple[np.ndarray, np.ndarray]], grid: MapGrid, max_height: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Project several views (world points (N, 3), colours (N, 3) uint8 each) and fuse them into one map.
+
+    Each view's highest point wins its cells; the fused height is the highest over the views and the fused
+    colour the mean over the views whose points fall in the cell (rounded). Returns (colour map (H, W, 3) uint8,
+    height map (H, W) float32 metres in [0, max_height]); cells no view sees are 0 and black.
+    """
+    rows, cols = grid.shape
+    height_map = np.zeros(rows * cols, dtype=np.float32)
+    color_sum = np.zeros((rows * cols, 3), dtype=np.float64)
+    seen_by = np.zeros(rows * cols, dtype=np.int64)
+    for points, colors in views:
+        flat, heights, view_colors = _cells_hit(points, colors, grid, max_height)
+        view_height = np.zeros(rows * cols, dtype=np.float32)
+        np.maximum.at(view_height, flat, heights)
+        # The colour of a cell is that of a point at the view's winning height there.
+        winners = heights >= view_height[flat]
+        view_color = np.zeros((rows * cols, 3), dtype=np.uint8)
+        view_color[flat[winners]] = view_colors[winners]
+        seen = np.zeros(rows * cols, dtype=bool)
+        seen[flat] = True
+        np.maximum(height_map, view_height, out=height_map)
+        color_sum[seen] += view_color[seen]
+        seen_by += seen
+    color_map = np.zeros((rows * cols, 3), dtype=np.uint8)
+    seen = seen_by > 0
+    color_map[seen] = np.round(color_sum[seen] / seen_by[seen, None]).astype(np.uint8)
+    return color_map.reshape(rows, cols, 3), height_map.reshape(rows, cols)
+
+
+def _cells_hit(
+    points: np.ndarray, colors: np.ndarray, grid: MapGrid, max_height: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The flat cell index (i * W + j), clipped height (m) and colour of every point that falls on the map."""
+    rows, cols = grid.shape
+    i = np.floor((points[:, 1] - grid.workspace.y[0]) / grid.resolution).astype(np.int64)
+    j = np.floor((points[:, 0] - grid.workspace.x[0]) / grid.resolution).astype(np.int64)
+    inside = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
     heights = np.clip(points[inside, 2], 0.0, max_height).astype(np.float32)
-    height_map = np.zeros(grid.size * grid.size, dtype=np.float32)
-    np.maximum.at(height_map, flat, heights)
-    # The colour of a cell is that of a point at the cell's winning height.
-    winners = heights >= height_map[flat]
-    color_map = np.zeros((grid.size * grid.size, 3), dtype=np.uint8)
-    color_map[flat[winners]] = colors[inside][winners]
-    return color_map.reshape(grid.size, grid.size, 3), height_map.reshape(grid.shape)
+    return i[inside] * cols + j[inside], heights, colors[inside]
 
 
 def changed_cells(before: np.ndarray, after: np.ndarray, low: float = 0.01, high: float = 0.3) -> int:

@@ -1,7 +1,8 @@
 """The PyBullet scene: a table, the workspace on it, and the blocks; spawning, dropping, settling, queries.
 
-Workspace frame: origin at the workspace centre on the table surface, x and y in the table plane, z up, metres.
-PyBullet runs in DIRECT mode (no display); the same seed and the same calls give the same scene.
+World frame: x and y in the table plane, z up, the table top at z = 0, metres; the workspace is a rectangle of
+it (the paper's centred at the origin). Blocks move; fixtures (a task's goal markers, stands, bowls) are static
+and never picked. PyBullet runs in DIRECT mode (no display); the same seed and the same calls give the same scene.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ import numpy as np
 import pybullet
 
 from romannet.errors import RomannetError
-from romannet.sim.config import WORKSPACE_SIZE, PhysicsConfig
+from romannet.sim.config import PhysicsConfig, WorkspaceConfig
 from romannet.sim.shapes import PALETTE, SHAPE_NAMES, SHAPES, Shape, flat_shaded_mesh
 
-_TABLE_HALF = 0.5  # the table is a 1 m x 1 m slab whose top is the plane z = 0
+_TABLE_MARGIN = 0.276  # the table reaches this far beyond the workspace (the paper's: a 1 m x 1 m slab)
 _TABLE_COLOR = (0.30, 0.30, 0.32, 1.0)
 _WORKSPACE_COLOR = (0.55, 0.55, 0.57, 1.0)
 _DROP_HEIGHT = 0.15  # lowest point of a dropped object above the table (m)
@@ -25,6 +26,8 @@ _SCATTER_MARGIN = 0.05  # scattered blocks have their centres inside the workspa
 _SCATTER_TRIES = 1000  # random positions tried per block before the scatter is called impossible
 _STACK_GAP = 0.015  # vertical tolerance (m) between a block's bottom and the top of what it rests on
 _STACK_OVERLAP = 0.01  # least xy overlap (m, both axes) of a block and what it rests on
+
+Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -45,12 +48,14 @@ class StackHeight:
 
 
 class Scene:
-    """The table, the workspace and the blocks of one PyBullet physics client."""
+    """The table, the workspace, the blocks and the fixtures of one PyBullet physics client."""
 
-    def __init__(self, physics: PhysicsConfig) -> None:
+    def __init__(self, physics: PhysicsConfig, workspace: WorkspaceConfig | None = None) -> None:
         self.physics = physics
+        self.workspace = workspace or WorkspaceConfig()
         self.client = pybullet.connect(pybullet.DIRECT)
         self.objects: list[SceneObject] = []
+        self.fixtures: list[SceneObject] = []
         self.removed: list[SceneObject] = []
         self._shape_cache: dict[str, tuple[int, int]] = {}
         self.reset()
@@ -68,26 +73,26 @@ class Scene:
             deterministicOverlappingPairs=1,
             physicsClientId=c,
         )
-        self.objects, self.removed, self._shape_cache = [], [], {}
-        table_collision = pybullet.createCollisionShape(
-            pybullet.GEOM_BOX, halfExtents=(_TABLE_HALF, _TABLE_HALF, 0.02), physicsClientId=c
-        )
+        self.objects, self.fixtures, self.removed, self._shape_cache = [], [], [], {}
+        (cx, cy), (hx, hy) = self.workspace.center, self.workspace.half_extents
+        table_half = (hx + _TABLE_MARGIN, hy + _TABLE_MARGIN, 0.02)
+        table_collision = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=table_half, physicsClientId=c)
         # The table's visual top sits 0.2 mm under the workspace square so the square is what the camera sees.
         table_visual = pybullet.createVisualShape(
             pybullet.GEOM_BOX,
-            halfExtents=(_TABLE_HALF, _TABLE_HALF, 0.02),
+            halfExtents=table_half,
             visualFramePosition=(0, 0, -0.0002),
             rgbaColor=_TABLE_COLOR,
             physicsClientId=c,
         )
-        self.table = pybullet.createMultiBody(0, table_collision, table_visual, (0, 0, -0.02), physicsClientId=c)
+        self.table = pybullet.createMultiBody(0, table_collision, table_visual, (cx, cy, -0.02), physicsClientId=c)
         marker = pybullet.createVisualShape(
             pybullet.GEOM_BOX,
-            halfExtents=(WORKSPACE_SIZE / 2, WORKSPACE_SIZE / 2, 0.0001),
+            halfExtents=(hx, hy, 0.0001),
             rgbaColor=_WORKSPACE_COLOR,
             physicsClientId=c,
         )
-        pybullet.createMultiBody(0, -1, marker, (0, 0, -0.0001), physicsClientId=c)
+        pybullet.createMultiBody(0, -1, marker, (cx, cy, -0.0001), physicsClientId=c)
         pybullet.changeDynamics(self.table, -1, lateralFriction=0.5, physicsClientId=c)
 
     def close(self) -> None:
@@ -98,35 +103,42 @@ class Scene:
     # -- objects --------------------------------------------------------------------------------------------
 
     def spawn(
-        self,
-        shape_name: str,
-        position: tuple[float, float, float],
-        rpy: tuple[float, float, float] = (0.0, 0.0, 0.0),
-        color: tuple[float, float, float] | None = None,
+        self, shape: str | Shape, position: Vec3, rpy: Vec3 = (0.0, 0.0, 0.0), color: Vec3 | None = None
     ) -> SceneObject:
-        """Add a block; ``position`` is (x, y, height of its lowest point above the table) in metres, ``rpy``
-        radians applied to the canonical pose."""
-        shape = SHAPES[shape_name]
+        """Add a block (a shape name of ``SHAPES`` or a task's own shape); ``position`` is (x, y, height of its
+        lowest point above the table) in metres, ``rpy`` radians applied to the canonical pose."""
+        shape = SHAPES[shape] if isinstance(shape, str) else shape
+        rgb = color if color is not None else PALETTE[len(self.objects) % len(PALETTE)]
+        return self._add(shape, position, rpy, rgb, fixture=False)
+
+    def add_fixture(self, shape: Shape, position: Vec3, rpy: Vec3, color: Vec3) -> SceneObject:
+        """Add a static body (mass 0) that blocks collide with but no gripper picks; placed as :meth:`spawn`."""
+        return self._add(shape, position, rpy, color, fixture=True)
+
+    def _add(self, shape: Shape, position: Vec3, rpy: Vec3, rgb: Vec3, fixture: bool) -> SceneObject:
         c = self.client
         orientation = pybullet.getQuaternionFromEuler(rpy)
         rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
         lowest = float((shape.points @ rotation.T)[:, 2].min())
         collision, visual = self._shape_ids(shape)
         body = pybullet.createMultiBody(
-            shape.mass,
+            0.0 if fixture else shape.mass,
             collision,
             visual,
             (position[0], position[1], position[2] - lowest),
             orientation,
             physicsClientId=c,
         )
-        rgb = color if color is not None else PALETTE[len(self.objects) % len(PALETTE)]
         pybullet.changeVisualShape(body, -1, rgbaColor=(*rgb, 1.0), physicsClientId=c)
-        pybullet.changeDynamics(
-            body, -1, lateralFriction=0.5, spinningFriction=0.003, rollingFriction=0.003, physicsClientId=c
-        )
         obj = SceneObject(body=body, shape=shape, color=tuple(rgb))
-        self.objects.append(obj)
+        if fixture:
+            pybullet.changeDynamics(body, -1, lateralFriction=0.5, physicsClientId=c)
+            self.fixtures.append(obj)
+        else:
+            pybullet.changeDynamics(
+                body, -1, lateralFriction=0.5, spinningFriction=0.003, rollingFriction=0.003, physicsClientId=c
+            )
+            self.objects.append(obj)
         return obj
 
     def drop_random(
@@ -134,12 +146,12 @@ class Scene:
     ) -> list[SceneObject]:
         """Drop ``count`` blocks of random shape (from ``shapes``), colour and orientation from 0.15 m at random
         x, y inside the workspace shrunk by 0.1 m a side, one after the other, and let them settle."""
-        limit = WORKSPACE_SIZE / 2 - _DROP_MARGIN
+        low, high = self.workspace.inner(_DROP_MARGIN)
         dropped = []
         for _ in range(count):
             shape = shapes[int(rng.integers(len(shapes)))]
             color = PALETTE[int(rng.integers(len(PALETTE)))]
-            x, y = rng.uniform(-limit, limit, size=2)
+            x, y = rng.uniform(low, high)
             rpy = tuple(rng.uniform(0.0, 2 * np.pi, size=3))
             dropped.append(self.spawn(shape, (float(x), float(y), _DROP_HEIGHT), rpy, color))
             self.settle(max_steps=self.physics.max_settle_steps // 4)
@@ -155,12 +167,12 @@ class Scene:
         """
         shape = SHAPES[shape_name]
         spacing = float(np.hypot(*shape.size[:2]))
-        limit = WORKSPACE_SIZE / 2 - _SCATTER_MARGIN
+        low, high = self.workspace.inner(_SCATTER_MARGIN)
         centres: list[np.ndarray] = []
         placed = []
         for _ in range(count):
             for _ in range(_SCATTER_TRIES):
-                centre = rng.uniform(-limit, limit, size=2)
+                centre = rng.uniform(low, high)
                 if all(np.linalg.norm(centre - other) >= spacing for other in centres):
                     break
             else:
@@ -227,10 +239,9 @@ class Scene:
         return points.min(axis=0), points.max(axis=0)
 
     def in_workspace(self, obj: SceneObject) -> bool:
-        """Whether the block's origin lies over the workspace square and it has not fallen off the table."""
+        """Whether the block's origin lies over the workspace and it has not fallen off the table."""
         position, _ = self.pose(obj)
-        half = WORKSPACE_SIZE / 2
-        return bool(abs(position[0]) <= half and abs(position[1]) <= half and position[2] > -0.05)
+        return bool(self.workspace.contains(position[0], position[1]) and position[2] > -0.05)
 
     def objects_in_workspace(self, exclude: tuple[int, ...] = ()) -> list[SceneObject]:
         """Blocks over the workspace, but those whose body ids are in ``exclude`` (a held block)."""
@@ -294,16 +305,20 @@ class Scene:
         if shape.name in self._shape_cache:
             return self._shape_cache[shape.name]
         c = self.client
-        if len(shape.parts) > 1:  # the arch: a compound of boxes
+        if len(shape.parts) > 1:  # a compound of boxes (the arch; a task's bowl or stand)
             extents = [part.half_extents for part in shape.parts]
             offsets = [part.offset for part in shape.parts]
             count = len(shape.parts)
+            # Orientations for turned parts only: the arch keeps the calls its behaviour was measured with.
+            turned = any(part.yaw for part in shape.parts)
+            turns = [pybullet.getQuaternionFromEuler((0.0, 0.0, part.yaw)) for part in shape.parts]
             collision = pybullet.createCollisionShapeArray(
                 [pybullet.GEOM_BOX] * count, halfExtents=extents, collisionFramePositions=offsets,
-                physicsClientId=c,
+                **({"collisionFrameOrientations": turns} if turned else {}), physicsClientId=c,
             )
             visual = pybullet.createVisualShapeArray(
-                [pybullet.GEOM_BOX] * count, halfExtents=extents, visualFramePositions=offsets, physicsClientId=c
+                [pybullet.GEOM_BOX] * count, halfExtents=extents, visualFramePositions=offsets,
+                **({"visualFrameOrientations": turns} if turned else {}), physicsClientId=c,
             )
         else:
             part = shape.parts[0]

@@ -29,7 +29,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import ConvexHull
 
-# Ten colours (RGB in [0, 1]): blue, green, brown, orange, yellow, grey, red, purple, cyan, pink.
+# Ten colours (RGB in [0, 1]), named in COLORS.
 PALETTE: tuple[tuple[float, float, float], ...] = (
     (0.31, 0.47, 0.65),
     (0.35, 0.63, 0.31),
@@ -41,6 +41,11 @@ PALETTE: tuple[tuple[float, float, float], ...] = (
     (0.69, 0.48, 0.63),
     (0.46, 0.72, 0.70),
     (1.00, 0.62, 0.66),
+)
+
+#: The palette by name.
+COLORS: dict[str, tuple[float, float, float]] = dict(
+    zip(("blue", "green", "brown", "orange", "yellow", "grey", "red", "purple", "cyan", "pink"), PALETTE, strict=True)
 )
 
 #: Density of the blocks (kg / m^3): wooden toy blocks.
@@ -57,6 +62,8 @@ class Part:
 
     kind: str  # "box" | "cylinder" | "mesh"
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: Turn (rad) about z of a box part in a compound of boxes (a bowl's wall segments).
+    yaw: float = 0.0
     half_extents: tuple[float, float, float] = (0.0, 0.0, 0.0)  # box
     radius: float = 0.0  # cylinder
     length: float = 0.0  # cylinder
@@ -75,6 +82,9 @@ class Part:
             )
         else:
             points = np.array(self.vertices, float)
+        if self.yaw:
+            c, s = np.cos(self.yaw), np.sin(self.yaw)
+            points = points @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
         return points + np.array(self.offset)
 
 
@@ -110,7 +120,8 @@ class Shape:
         return self.volume * BLOCK_DENSITY
 
 
-def _box(name: str, x: float, y: float, z: float) -> Shape:
+def box_shape(name: str, x: float, y: float, z: float) -> Shape:
+    """A box of size x, y, z (m) called ``name``."""
     return Shape(name, (x, y, z), (Part("box", half_extents=(x / 2, y / 2, z / 2)),))
 
 
@@ -151,10 +162,10 @@ SHAPES: dict[str, Shape] = {
     for shape in (
         _triangle_prism(),
         _arch(),
-        _box("half-cube", 0.05, 0.05, 0.025),
-        _box("plank", 0.10, 0.05, 0.025),
-        _box("cube", 0.05, 0.05, 0.05),
-        _box("long-block", 0.05, 0.05, 0.10),
+        box_shape("half-cube", 0.05, 0.05, 0.025),
+        box_shape("plank", 0.10, 0.05, 0.025),
+        box_shape("cube", 0.05, 0.05, 0.05),
+        box_shape("long-block", 0.05, 0.05, 0.10),
         _half_cylinder(),
         _cylinder(),
     )

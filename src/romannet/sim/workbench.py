@@ -10,9 +10,11 @@
   until its bottom is 1 cm above the surface height there (or it touches), and released. Success: it came to
   rest inside the workspace; the outcome says where it stands.
 
-Poses are metres and radians in the workspace frame; theta turns the gripper's x axis (the jaws' closing
-direction, the push direction) to (cos theta, sin theta). A pixel action (rotation r of R, row i, column j)
-maps to x, y of cell [i, j], theta = r * 2 pi / R, z from the height map.
+Poses are metres and radians in the world frame (see :mod:`romannet.sim.scene`); theta turns the gripper's x axis
+(the jaws' closing direction, the push direction) to (cos theta, sin theta). A pixel action (rotation r of R,
+row i, column j) maps to x, y of cell [i, j], theta = r * 2 pi / R, z from the height map.
+
+The height map fuses every camera view of the configuration (see :func:`~romannet.sim.heightmap.fuse_views`).
 """
 
 from __future__ import annotations
@@ -28,13 +30,13 @@ from romannet.errors import RomannetError
 from romannet.sim import PRIMITIVES
 from romannet.sim.arrangements import ArrangementCase
 from romannet.sim.camera import Camera, CameraImage
-from romannet.sim.config import WORKSPACE_SIZE, WorkbenchConfig
+from romannet.sim.config import WorkbenchConfig
 from romannet.sim.grippers import FloatingGripper, ParallelJawGripper, SuctionCup
 from romannet.sim.heightmap import (
     MapGrid,
     change_threshold_cells,
     changed_cells,
-    project_heightmap,
+    fuse_views,
 )
 from romannet.sim.scene import Scene, SceneObject, StackHeight
 from romannet.sim.shapes import SHAPE_NAMES
@@ -51,7 +53,8 @@ _FOOTPRINT_RADIUS = 0.07  # m, covers the palm (0.105 m long) at any yaw
 
 @dataclass(frozen=True)
 class Observation:
-    """What the robot sees: colour map (H, W, 3) uint8, height map (H, W) float32 metres, the camera frame."""
+    """What the robot sees: colour map (H, W, 3) uint8, height map (H, W) float32 metres, and the frame of the
+    first camera view (the only one in the paper's set-up)."""
 
     color: np.ndarray
     height: np.ndarray
@@ -88,9 +91,10 @@ class Workbench:
 
     def __init__(self, config: WorkbenchConfig | None = None, seed: int = 0) -> None:
         self.config = config or WorkbenchConfig()
-        self.grid = MapGrid(self.config.heightmap.resolution)
-        self.camera = Camera(self.config.camera)
-        self.scene = Scene(self.config.physics)
+        self.grid = MapGrid(self.config.heightmap.resolution, self.config.workspace)
+        self.cameras = tuple(Camera(view) for view in self.config.camera.single_views())
+        self.camera = self.cameras[0]
+        self.scene = Scene(self.config.physics, self.config.workspace)
         self.change_threshold = change_threshold_cells(self.grid.resolution)
         self.gripper: FloatingGripper
         self.reset(seed)
@@ -142,20 +146,18 @@ class Workbench:
     # -- seeing -----------------------------------------------------------------------------------------------
 
     def observe(self) -> Observation:
-        """Render the camera and build the colour and height maps (cached until the scene changes)."""
+        """Render every camera view and build the fused colour and height maps (cached until the scene changes)."""
         if self._observation is None:
-            image = self.camera.render(self.scene.client, self._noise_rng)
-            points = self.camera.points(image)
-            color, height = project_heightmap(
-                points, image.color.reshape(-1, 3), self.grid, self.config.heightmap.max_height
-            )
-            self._observation = Observation(color=color, height=height, camera=image)
+            images = [camera.render(self.scene.client, self._noise_rng) for camera in self.cameras]
+            views = [(camera.points(image), image.color.reshape(-1, 3)) for camera, image in zip(
+                self.cameras, images, strict=True)]
+            color, height = fuse_views(views, self.grid, self.config.heightmap.max_height)
+            self._observation = Observation(color=color, height=height, camera=images[0])
         return self._observation
 
     def surface_height(self, x: float, y: float) -> float:
         """Height-map value (m) at workspace point (x, y)."""
-        i, j = self.grid.cell_of(x, y)
-        i, j = min(max(i, 0), self.grid.size - 1), min(max(j, 0), self.grid.size - 1)
+        i, j = self.grid.clip(*self.grid.cell_of(x, y))
         return float(self.observe().height[i, j])
 
     def clearance_height(self, x: float, y: float, radius: float = _FOOTPRINT_RADIUS) -> float:
@@ -163,8 +165,9 @@ class Workbench:
         height = self.observe().height
         i, j = self.grid.cell_of(x, y)
         cells = math.ceil(radius / self.grid.resolution)
-        rows = slice(max(i - cells, 0), max(min(i + cells + 1, self.grid.size), 0))
-        cols = slice(max(j - cells, 0), max(min(j + cells + 1, self.grid.size), 0))
+        height_cells, width_cells = self.grid.shape
+        rows = slice(max(i - cells, 0), max(min(i + cells + 1, height_cells), 0))
+        cols = slice(max(j - cells, 0), max(min(j + cells + 1, width_cells), 0))
         window = height[rows, cols]
         return float(window.max()) if window.size else 0.0
 
@@ -243,8 +246,9 @@ class Workbench:
 
     def pixel_pose(self, rotation: int, row: int, col: int, rotations: int) -> tuple[float, float, float, float]:
         """World pose (x, y, z, theta) of a pixel action; z is the height-map value of the cell."""
-        if not 0 <= row < self.grid.size or not 0 <= col < self.grid.size:
-            raise RomannetError(f"pixel ({row}, {col}) is outside the {self.grid.size} x {self.grid.size} map")
+        rows, cols = self.grid.shape
+        if not 0 <= row < rows or not 0 <= col < cols:
+            raise RomannetError(f"pixel ({row}, {col}) is outside the {rows} x {cols} map")
         if rotations < 1 or not 0 <= rotation < rotations:
             raise RomannetError(f"rotation index {rotation} is not in 0..{rotations - 1}")
         x, y = self.grid.cell_center(row, col)
@@ -303,14 +307,16 @@ class Workbench:
 
     def describe(self) -> dict[str, Any]:
         """The scene for scene.json: workspace bounds, map resolution and size, camera, every block's pose."""
-        half = WORKSPACE_SIZE / 2
         held = self.gripper.held
+        workspace = self.config.workspace
         return {
-            "workspace": {"x": [-half, half], "y": [-half, half], "frame": "origin at the workspace centre, z up"},
+            "workspace": {"x": list(workspace.x), "y": list(workspace.y),
+                          "frame": "world frame, table top z = 0, z up"},
             "heightmap": {
                 "resolution": self.grid.resolution,
                 "shape": list(self.grid.shape),
-                "convention": "cell [i, j] covers x = -0.224 + (j + 0.5) res, y = -0.224 + (i + 0.5) res",
+                "convention": f"cell [i, j] covers x = {workspace.x[0]} + (j + 0.5) res, "
+                f"y = {workspace.y[0]} + (i + 0.5) res",
             },
             "camera": {"width": self.camera.config.width, "height": self.camera.config.height,
                        "fx": self.camera.config.fx, "fy": self.camera.config.fy,
@@ -332,10 +338,12 @@ class Workbench:
         self._observation = None
         return changed_cells(before, self.observe().height)
 
-    @staticmethod
-    def _check_pose(primitive: str, x: float, y: float, theta: float) -> None:
+    def _check_pose(self, primitive: str, x: float, y: float, theta: float) -> None:
         if not all(math.isfinite(v) for v in (x, y, theta)):
             raise RomannetError(f"{primitive}: the pose ({x}, {y}, {theta}) is not finite")
-        half = WORKSPACE_SIZE / 2
-        if abs(x) > half or abs(y) > half:
-            raise RomannetError(f"{primitive}: ({x:.3f}, {y:.3f}) m is outside the workspace (|x|, |y| <= {half} m)")
+        workspace = self.config.workspace
+        if not workspace.contains(x, y):
+            raise RomannetError(
+                f"{primitive}: ({x:.3f}, {y:.3f}) m is outside the workspace "
+                f"(x {workspace.x[0]}..{workspace.x[1]}, y {workspace.y[0]}..{workspace.y[1]} m)"
+            )

@@ -1,4 +1,5 @@
-"""The paper's simulated tasks, one per file, sharing :mod:`romannet.tasks.base`."""
+"""The simulated tasks, one per file, sharing :mod:`romannet.tasks.base`: the paper's three here, the Ravens-10
+tasks in :mod:`romannet.tasks.ravens`."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ from romannet.tasks.base import Judgement, Task, WorldAction
 from romannet.tasks.block_stacking import BlockStacking
 from romannet.tasks.challenging_arrangements import ChallengingArrangements
 from romannet.tasks.clutter_removal import ClutterRemoval
+from romannet.tasks.ravens import RAVENS_TASKS
 
 TASKS: dict[str, type[Task]] = {
-    task.name: task for task in (ClutterRemoval, ChallengingArrangements, BlockStacking)
+    task.name: task for task in (ClutterRemoval, ChallengingArrangements, BlockStacking, *RAVENS_TASKS)
 }
 
 

@@ -16,6 +16,7 @@ from typing import TypeVar
 import numpy as np
 import pybullet
 
+from romannet.sim.config import WorkbenchConfig
 from romannet.sim.scene import SceneObject
 from romannet.sim.workbench import Outcome, Workbench
 
@@ -49,8 +50,15 @@ class Task:
     """Base of the simulated tasks; one subclass per task file."""
 
     name: str = ""
+    #: The benchmark the task belongs to: "paper" (the paper's own three) or "ravens" (Ravens-10).
+    suite: str = "paper"
     #: The primitives the task uses, in the order the networks see them.
     primitives: tuple[str, ...] = ("push", "pick")
+    #: The workbench the task is set up for; a run's preset overrides it (see :func:`romannet.config.load_config`).
+    default_workbench: WorkbenchConfig = WorkbenchConfig()
+    #: Whether the environment's reward is the increment of P, so that P is the episode's partial-credit total
+    #: (the Ravens tasks); otherwise the reward is X, the paper's baseline.
+    partial_credit: bool = False
 
     def reset(self, bench: Workbench, case: str | None = None) -> str:
         """Set up a new trial on ``bench`` (already reset with the trial's seed); returns the case name."""
@@ -86,6 +94,10 @@ class Task:
     def step_cap(self) -> int:
         """Most actions a trial may take: ten times the ideal, and never fewer than the failure cutoff."""
         return max(10 * self.ideal_actions, 2 * CONSECUTIVE_FAILURES_CUTOFF)
+
+    def out_of_steps(self, steps: int, picks: int, holding: bool) -> bool:
+        """Whether the trial has used up its actions, after ``steps`` actions of which ``picks`` were picks."""
+        return steps >= self.step_cap()
 
 
 Snap = Callable[[WorldAction], WorldAction]
@@ -156,8 +168,7 @@ def push_candidates(bench: Workbench, obj: SceneObject, others: list[SceneObject
         direction = np.array([math.cos(theta), math.sin(theta)])
         behind = float(((points - centre) @ -direction).max())  # extent of the block behind its centre
         start = centre - direction * (behind + 0.02)
-        half = 0.224 - 0.005
-        if abs(start[0]) > half or abs(start[1]) > half:
+        if not bench.config.workspace.contains(float(start[0]), float(start[1]), margin=0.005):
             continue
         actions.append(snap(WorldAction("push", float(start[0]), float(start[1]), wrap_angle(theta))))
     return actions

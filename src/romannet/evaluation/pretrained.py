@@ -1,0 +1,77 @@
+"""Pretrained policies shipped in the package: ``--policy pretrained:NAME``.
+
+A pretrained policy is a folder ``romannet/pretrained/NAME/`` holding the ``config.json`` of the training run
+that made it and its final weights as ``model.safetensors`` (nothing else of the checkpoint: no optimiser, no
+replay), so that it fits in a few MB. ``export_pretrained`` writes one from a finished run; the run's record in
+benchmarks/results/ says how it was trained and how it scored.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from importlib.resources import files
+from pathlib import Path
+
+import safetensors.torch
+import torch
+from safetensors import SafetensorError
+
+from romannet.envs.manipulation import ManipulationEnv
+from romannet.errors import RomannetError
+from romannet.evaluation.factory import PRETRAINED
+from romannet.learning.checkpoint import load_checkpoint
+from romannet.learning.config import LearningConfig, ModelConfig
+from romannet.learning.policy import GreedyPolicy
+from romannet.typed_config import build
+
+WEIGHTS = "model.safetensors"
+CONFIG = "config.json"
+
+
+def pretrained_root() -> Path:
+    """The package's folder of pretrained policies."""
+    return Path(str(files("romannet") / "pretrained"))
+
+
+def available() -> list[str]:
+    """Names of the shipped pretrained policies."""
+    root = pretrained_root()
+    return sorted(p.name for p in root.iterdir() if (p / WEIGHTS).exists()) if root.is_dir() else []
+
+
+def pretrained_dir(name: str) -> Path:
+    """The folder of ``pretrained:NAME``; a name that is not shipped is refused with the list of those that are."""
+    short = name.removeprefix(PRETRAINED)
+    folder = pretrained_root() / short
+    if not (folder / WEIGHTS).exists() or not (folder / CONFIG).exists():
+        raise RomannetError(f"no pretrained policy {short!r}; shipped: {', '.join(available()) or 'none'}")
+    return folder
+
+
+def load_pretrained(name: str, env: ManipulationEnv) -> GreedyPolicy:
+    """The greedy policy of ``pretrained:NAME`` on ``env`` (built from the policy's own config.json)."""
+    folder = pretrained_dir(name)
+    saved = json.loads((folder / CONFIG).read_text())
+    model = build(ModelConfig, saved.get("model", {}), "model")
+    learning = build(LearningConfig, saved.get("learning", {}), "learning")
+    policy = GreedyPolicy(env, model, {}, learning.decision_norm)
+    try:
+        weights = safetensors.torch.load_file(folder / WEIGHTS)
+    except (SafetensorError, OSError) as exc:
+        raise RomannetError(f"{folder / WEIGHTS} does not load: {exc}") from None
+    expected = policy.model.state_dict()
+    if set(weights) != set(expected) or any(weights[k].shape != expected[k].shape for k in expected):
+        raise RomannetError(f"{folder / WEIGHTS} does not fit the model its config.json describes")
+    policy.weights = weights
+    return policy
+
+
+def export_pretrained(run_dir: Path, out_dir: Path) -> Path:
+    """Write the final weights and config.json of the training run ``run_dir`` as a pretrained policy folder."""
+    weights = load_checkpoint(run_dir).model
+    out_dir.mkdir(parents=True, exist_ok=True)
+    safetensors.torch.save_file({k: v.contiguous() for k, v in weights.items() if isinstance(v, torch.Tensor)},
+                                out_dir / WEIGHTS)
+    shutil.copyfile(run_dir / CONFIG, out_dir / CONFIG)
+    return out_dir

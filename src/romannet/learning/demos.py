@@ -1,0 +1,306 @@
+"""Demonstrations: the oracle's episodes of a task, recorded once, read back lazily episode by episode.
+
+On disk (``romannet demos --out DIR``), format ``romannet-demos/1``:
+
+    DIR/
+        index.json                  what the folder holds (written atomically after every episode)
+        episode-000000.safetensors  one kept episode of T steps, the arrays (safetensors, no pickle):
+            color    (T, H, W, 3) uint8    the colour map each action was chosen from
+            height   (T, H, W) float32     its height map, metres above the table
+            actions  (T, A) int64          the executed actions, as the environment takes them (see below)
+            rewards  (T,) float32          the increment of the episode's total that each step brought
+        episode-000001.safetensors  ...
+
+The actions come in one of two layouts, which ``index.json`` names:
+
+* ``"primitive"`` (the paper's tasks, A = 4): (primitive, rotation, row, column), primitive indexing ("push",
+  "pick", "place"), the gripper's yaw theta = rotation * 2 pi / R; a pick and its place are two steps.
+* ``"pick-place"`` (the Ravens tasks, A = 5): (pick_row, pick_col, place_row, place_col, rotation), one step:
+  suction at the pick cell, the carried object turned by rotation * 2 pi / R and placed at the place cell.
+
+``index.json`` holds ``format``; ``task``; ``split`` ("train": seeds 0, 2, 4, ...; "test": 1, 3, 5, ..., the
+Ravens protocol; each episode is reset with ``options={"mode": split}``, which the Ravens tasks read);
+``keep_above`` (0.99); ``map_shape`` [H, W]; ``action_layout``; ``rotations`` R; ``config`` (the resolved
+configuration sections that shape the episodes: everything but the learners' sections); ``episodes``, the kept
+ones in order, each ``{"file", "seed", "steps", "total", "primitives", "bytes", "sha256"}`` (``primitives``: the
+name of each step's primitive, in the "primitive" layout only); and ``rejected``, the seeds tried whose episode
+was not kept, each ``{"seed", "steps", "total"}``.
+
+An episode is kept only when its total reward exceeds ``keep_above``. The total is the environment's
+``info["total_reward"]`` (the Ravens tasks' partial credit, 0 to 1); a task without one (the paper's own tasks)
+is scored by its task progress ``info["progress"]`` (P, which is 1 exactly when the goal is reached), so there
+too only completed episodes are kept. The seeds are tried in order, rejected ones included, so ``N`` episodes
+are those of the first seeds of the split on which the oracle succeeds, whatever N.
+
+Recording again into the same folder continues after the last seed tried (an interrupted recording loses at most
+the episode in progress); a folder of another task, split or configuration is refused. Reading checks each
+episode's size and sha256 against the index when it is loaded: a missing, truncated or corrupt file is reported
+in one line, never skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import safetensors.numpy
+
+from romannet.envs.policies import Policy
+from romannet.errors import RomannetError
+from romannet.learning.checkpoint import file_sha256, fsync_dir, one_line
+from romannet.sim import PRIMITIVES
+
+FORMAT = "romannet-demos/1"
+INDEX = "index.json"
+SPLITS = ("train", "test")
+#: Episodes are kept only when their total reward exceeds this (the Ravens protocol).
+KEEP_ABOVE = 0.99
+#: The sections of a run's configuration that do not shape the episodes (those of the learners).
+LEARNER_SECTIONS = ("preset", "learner", "model", "learning", "imitation")
+#: Recording gives up after this many rejected episodes in a row: the oracle is not solving the task.
+MAX_REJECTED_IN_A_ROW = 20
+ARRAYS = {"color": np.uint8, "height": np.float32, "actions": np.int64, "rewards": np.float32}
+#: Action layout -> the length A of an action.
+LAYOUTS = {"primitive": 4, "pick-place": 5}
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One demonstration of T steps (the arrays as in the module docstring)."""
+
+    seed: int
+    total: float
+    color: np.ndarray  # (T, H, W, 3) uint8
+    height: np.ndarray  # (T, H, W) float32 metres
+    actions: np.ndarray  # (T, A) int64
+    rewards: np.ndarray  # (T,) float32
+
+
+def split_seed(split: str, k: int) -> int:
+    """The k-th seed of a split: training seeds are even (0, 2, 4, ...), test seeds odd (1, 3, 5, ...)."""
+    if split not in SPLITS:
+        raise RomannetError(f"unknown split '{split}' (expected one of {', '.join(SPLITS)})")
+    return 2 * k + (split == "test")
+
+
+def action_layout(action_space: Any) -> tuple[str, int]:
+    """The layout of an environment's MultiDiscrete actions and its R rotations.
+
+    ``[3, R, H, W]``: "primitive"; ``[H, W, H, W, R]``: "pick-place" (see the module docstring).
+    """
+    nvec = [int(v) for v in getattr(action_space, "nvec", ())]
+    if len(nvec) == LAYOUTS["primitive"]:
+        return "primitive", nvec[1]
+    if len(nvec) == LAYOUTS["pick-place"]:
+        return "pick-place", nvec[4]
+    raise RomannetError(f"the environment's actions {nvec} are neither [3, R, H, W] nor [H, W, H, W, R]")
+
+
+def total_reward(info: Mapping[str, Any]) -> float:
+    """The episode's total reward so far: ``total_reward`` where the task gives one, else its progress P."""
+    if "total_reward" in info:
+        return float(info["total_reward"])
+    return float(info.get("progress", 0.0))
+
+
+def episode_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    """The sections of a resolved configuration (as a dict) that shape the episodes."""
+    return {key: value for key, value in config.items() if key not in LEARNER_SECTIONS}
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int, split: str) -> Episode:
+    """One episode of ``policy`` from ``env.reset(seed=seed)`` (in the split's mode) to its end (terminated or
+    truncated)."""
+    observation, info = env.reset(seed=seed, options={"mode": split})
+    policy.reset(seed)
+    previous = total_reward(info)
+    steps: dict[str, list[Any]] = {name: [] for name in ARRAYS}
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = np.asarray(policy.act(observation, info), dtype=np.int64).reshape(-1)
+        for name in ("color", "height"):
+            steps[name].append(observation[name])
+        steps["actions"].append(action)
+        observation, _, terminated, truncated, info = env.step(action)
+        total = total_reward(info)
+        steps["rewards"].append(total - previous)
+        previous = total
+    arrays = {name: np.ascontiguousarray(np.stack(values), dtype=ARRAYS[name]) for name, values in steps.items()}
+    return Episode(seed=seed, total=previous, **arrays)
+
+
+class DemoFolder:
+    """A demonstrations folder: its index, read lazily episode by episode, and appended to while recording."""
+
+    def __init__(self, folder: Path, index: dict[str, Any]) -> None:
+        self.folder = Path(folder)
+        self.index = index
+
+    # -- reading ---------------------------------------------------------------------------------------------
+
+    @classmethod
+    def open(cls, folder: Path) -> DemoFolder:
+        """The folder's index, checked; the episodes stay on disk until ``episode(k)`` loads one."""
+        path = Path(folder) / INDEX
+        if not path.is_file():
+            raise RomannetError(f"{folder} holds no demonstrations ({INDEX} is missing): record them with "
+                                "`romannet demos`")
+        try:
+            index = json.loads(path.read_bytes())
+        except (OSError, ValueError) as exc:
+            raise RomannetError(f"{path} cannot be read (truncated or corrupt): {one_line(exc)}") from None
+        keys = ("task", "split", "map_shape", "action_layout", "rotations", "config", "episodes", "rejected")
+        if not isinstance(index, dict) or index.get("format") != FORMAT or any(key not in index for key in keys):
+            raise RomannetError(f"{path} is not a {FORMAT} index")
+        return cls(Path(folder), index)
+
+    def __len__(self) -> int:
+        return len(self.index["episodes"])
+
+    @property
+    def rotations(self) -> int:
+        """R of the actions' rotation index."""
+        return int(self.index["rotations"])
+
+    @property
+    def layout(self) -> str:
+        """The actions' layout, "primitive" or "pick-place"."""
+        return self.index["action_layout"]
+
+    def check_files(self, count: int) -> None:
+        """Refuse, in one line, a first-``count`` episode whose file is missing or of the wrong size (no hashing)."""
+        for entry in self.index["episodes"][:count]:
+            self._check_size(entry)
+
+    def episode(self, k: int) -> Episode:
+        """Load episode ``k`` (0-based), verified against the index's size and sha256."""
+        entry = self.index["episodes"][k]
+        path = self._check_size(entry)
+        if file_sha256(path) != entry["sha256"]:
+            raise RomannetError(f"demonstration {path} is corrupt (sha256 mismatch)")
+        try:
+            arrays = safetensors.numpy.load_file(path)
+        except Exception as exc:  # safetensors raises its own error type
+            raise RomannetError(f"demonstration {path} cannot be read as safetensors: {one_line(exc)}") from None
+        h, w = self.index["map_shape"]
+        t = entry["steps"]
+        shapes = {"color": (t, h, w, 3), "height": (t, h, w), "actions": (t, LAYOUTS[self.layout]), "rewards": (t,)}
+        for name, dtype in ARRAYS.items():
+            array = arrays.get(name)
+            if array is None or array.dtype != dtype or array.shape != shapes[name]:
+                raise RomannetError(f"demonstration {path}: '{name}' is missing or not {np.dtype(dtype)} "
+                                    f"{shapes[name]}")
+        return Episode(seed=int(entry["seed"]), total=float(entry["total"]), **arrays)
+
+    def _check_size(self, entry: Mapping[str, Any]) -> Path:
+        path = self.folder / entry["file"]
+        if not path.is_file():
+            raise RomannetError(f"demonstration {path} is missing (listed in {self.folder / INDEX})")
+        size = path.stat().st_size
+        if size != entry["bytes"]:
+            raise RomannetError(f"demonstration {path} is truncated or corrupt (size {size} bytes, expected "
+                                f"{entry['bytes']})")
+        return path
+
+    def check_config(self, config: Mapping[str, Any]) -> None:
+        """Refuse a run whose environment differs from the one the demonstrations were recorded in."""
+        recorded, wanted = self.index["config"], episode_config(config)
+        difference = _first_difference(recorded, wanted)
+        if difference is not None:
+            key, was, now = difference
+            raise RomannetError(f"the demonstrations in {self.folder} were recorded with {key}={json.dumps(was)}, "
+                                f"this run has {json.dumps(now)}: use the same --preset, task flags and --set")
+
+    # -- recording -------------------------------------------------------------------------------------------
+
+    @classmethod
+    def create_or_continue(cls, folder: Path, task: str, split: str, config: Mapping[str, Any],
+                           env: gym.Env) -> DemoFolder:
+        """The folder to record into: a new one, or one of the same task, split and configuration."""
+        if (Path(folder) / INDEX).exists():
+            demos = cls.open(folder)
+            if demos.index["task"] != task or demos.index["split"] != split:
+                raise RomannetError(f"{folder} holds {demos.index['split']} demonstrations of "
+                                    f"'{demos.index['task']}': use another --out")
+            demos.check_config(config)
+            demos.check_files(len(demos))
+            return demos
+        split_seed(split, 0)  # refuses an unknown split before anything is written
+        layout, rotations = action_layout(env.action_space)
+        index = {"format": FORMAT, "task": task, "split": split, "keep_above": KEEP_ABOVE,
+                 "map_shape": [int(v) for v in env.observation_space["height"].shape], "action_layout": layout,
+                 "rotations": rotations,
+                 "config": episode_config(config), "episodes": [], "rejected": []}
+        demos = cls(Path(folder), index)
+        demos.folder.mkdir(parents=True, exist_ok=True)
+        demos._write_index()
+        return demos
+
+    def next_seed(self) -> int:
+        """The split's first seed after every seed tried so far."""
+        tried = len(self.index["episodes"]) + len(self.index["rejected"])
+        return split_seed(self.index["split"], tried)
+
+    def add(self, episode: Episode) -> bool:
+        """Keep ``episode`` (total above ``keep_above``) as the next file, or note its seed as rejected."""
+        entry: dict[str, Any] = {"seed": episode.seed, "steps": len(episode.actions), "total": episode.total}
+        if episode.total <= KEEP_ABOVE:
+            self.index["rejected"].append(entry)
+            self._write_index()
+            return False
+        path = self.folder / f"episode-{len(self):06d}.safetensors"
+        arrays = {name: getattr(episode, name) for name in ARRAYS}
+        _atomically(path, lambda tmp: safetensors.numpy.save_file(arrays, tmp, metadata={"format": FORMAT}))
+        entry["file"] = path.name
+        if self.layout == "primitive":
+            entry["primitives"] = [PRIMITIVES[int(p)] for p in episode.actions[:, 0]]
+        entry.update(bytes=path.stat().st_size, sha256=file_sha256(path))
+        self.index["episodes"].append(entry)
+        self._write_index()
+        return True
+
+    def _write_index(self) -> None:
+        data = (json.dumps(self.index, indent=1) + "\n").encode("utf-8")
+        _atomically(self.folder / INDEX, lambda tmp: tmp.write_bytes(data))
+
+
+def record_demos(env: gym.Env, oracle: Policy, demos: DemoFolder, episodes: int,
+                 on_episode: Callable[[Episode, bool], None] | None = None) -> None:
+    """Record oracle episodes into ``demos`` until it keeps ``episodes`` of them."""
+    rejected_in_a_row = 0
+    while len(demos) < episodes:
+        episode = run_episode(env, oracle, demos.next_seed(), demos.index["split"])
+        kept = demos.add(episode)
+        rejected_in_a_row = 0 if kept else rejected_in_a_row + 1
+        if on_episode is not None:
+            on_episode(episode, kept)
+        if rejected_in_a_row >= MAX_REJECTED_IN_A_ROW:
+            raise RomannetError(f"the oracle's last {rejected_in_a_row} episodes (up to seed {episode.seed}) all "
+                                f"ended with a total of at most {KEEP_ABOVE}: is the task's oracle solving it?")
+
+
+def _atomically(path: Path, write: Callable[[Path], Any]) -> None:
+    """Write ``path`` through a temporary file in the same folder, fsynced and renamed into place."""
+    tmp = path.with_name(f".tmp-{path.name}")
+    write(tmp)
+    with open(tmp, "rb+") as handle:
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+    fsync_dir(path.parent)
+
+
+def _first_difference(a: Any, b: Any, key: str = "") -> tuple[str, Any, Any] | None:
+    """The first dotted key at which two JSON values differ, with both values, or None."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for name in sorted(set(a) | set(b)):
+            found = _first_difference(a.get(name), b.get(name), f"{key}.{name}" if key else name)
+            if found is not None:
+                return found
+        return None
+    return None if a == b else (key, a, b)

@@ -1,0 +1,44 @@
+"""place-red-in-green: 1-3 green bowls (fixtures), 1 to as many red blocks (4 cm) as bowls, and up to 10
+distractors (blocks and bowls of the other colours); put every red block in a different green bowl.
+
+Credit: 1 / n per red block inside a green bowl, whatever its yaw: its centre within 0.05 m in xy of the
+bowl's centre (Ravens's tolerance for this task; the bowl's wall keeps a block that close). 10 pick-and-place
+pairs at most.
+"""
+
+from __future__ import annotations
+
+from romannet.errors import RomannetError
+from romannet.sim.shapes import COLORS
+from romannet.sim.workbench import Workbench
+from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, planar_pose
+from romannet.tasks.ravens.objects import BLOCK, BOWL
+
+#: Distractors tried; one that finds no room is left out.
+DISTRACTORS = 10
+_DISTRACTOR_COLORS = tuple(name for name in COLORS if name not in ("red", "green"))
+_IN_BOWL = 0.05  # m
+
+
+class PlaceRedInGreen(RavensTask):
+    """Red blocks into green bowls."""
+
+    name = "place-red-in-green"
+    max_steps = 10
+
+    def build(self, bench: Workbench) -> list[Goal]:
+        rng = bench.rng
+        bowl_count = int(rng.integers(1, 4))
+        block_count = int(rng.integers(1, bowl_count + 1))
+        bowls = [self.add_fixture(bench, BOWL, COLORS["green"]) for _ in range(bowl_count)]
+        blocks = [self.add_object(bench, BLOCK, COLORS["red"]) for _ in range(block_count)]
+        if None in bowls or None in blocks:
+            raise RomannetError(f"{self.name}: no room for the bowls and blocks")
+        for _ in range(DISTRACTORS):
+            color = COLORS[_DISTRACTOR_COLORS[int(rng.integers(len(_DISTRACTOR_COLORS)))]]
+            if rng.random() < 0.5:
+                self.add_object(bench, BLOCK, color)
+            else:
+                self.add_fixture(bench, BOWL, color)
+        targets = [planar_pose(bench, bowl) for bowl in bowls]
+        return [PoseGoal(blocks, targets, reward=1.0, symmetry=0.0, tolerance=_IN_BOWL)]

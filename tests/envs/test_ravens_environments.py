@@ -1,0 +1,64 @@
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from romannet.envs import ENV_IDS, ManipulationEnv
+from romannet.envs.policies import make_scripted_policy
+from romannet.tasks import TASKS
+
+RAVENS = ["place-red-in-green", "stack-block-pyramid"]
+
+
+@pytest.mark.parametrize("task", RAVENS)
+def test_passes_the_gymnasium_checker(ravens_sim, task):
+    env = ManipulationEnv(task, sim=ravens_sim, rotations=18)
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+def test_every_task_is_registered_under_its_camel_case_name():
+    assert set(ENV_IDS) == set(TASKS)
+    assert ENV_IDS["place-red-in-green"] == "romannet/PlaceRedInGreen-v0"
+    assert ENV_IDS["stack-block-pyramid"] == "romannet/StackBlockPyramid-v0"
+    assert ENV_IDS["block-stacking"] == "romannet/BlockStacking-v0"
+    assert set(ENV_IDS.values()) <= set(gymnasium.registry)
+
+
+def test_without_a_workbench_a_ravens_env_uses_the_ravens_one():
+    env = gymnasium.make("romannet/PlaceRedInGreen-v0", rotations=36)
+    assert env.observation_space["height"].shape == (320, 160)
+    assert env.action_space.nvec.tolist() == [3, 36, 320, 160]
+    env.close()
+
+
+def test_oracle_steps_reward_the_increment_and_end_above_0_99(ravens_sim):
+    env = ManipulationEnv("stack-block-pyramid", sim=ravens_sim, rotations=18)
+    policy = make_scripted_policy("oracle", env)
+    observation, info = env.reset(seed=5)
+    assert observation["height"].shape == (160, 80) and observation["holding"] == 0
+    assert info["total_reward"] == 0.0 and info["allowed_primitives"] == ("pick",)
+    rewards, terminated, truncated = [], False, False
+    while not (terminated or truncated):
+        action = policy.act(observation, info)
+        assert action[0] == (2 if observation["holding"] else 1), "pick, then place"
+        observation, reward, terminated, truncated, info = env.step(action)
+        rewards.append(reward)
+        assert info["total_reward"] == pytest.approx(sum(rewards))
+    assert terminated and not truncated and len(rewards) == 12
+    assert info["total_reward"] > 0.99 and rewards[0::2] == [0.0] * 6
+    env.close()
+
+
+def test_truncated_after_max_steps_pairs_and_a_push_is_a_failed_action(ravens_sim):
+    env = ManipulationEnv("place-red-in-green", sim=ravens_sim, rotations=18)
+    env.task.max_steps = 2
+    env.reset(seed=0)
+    _, reward, terminated, truncated, info = env.step(np.array([0, 0, 0, 0]))
+    assert not info["executed"] and reward == 0.0 and not truncated
+    for step in range(2):  # picks on the empty table corner: two pairs without a place
+        _, reward, terminated, truncated, info = env.step(np.array([1, 0, 0, 0]))
+        assert not info["sub_task_success"] and reward == 0.0
+        assert truncated == (step == 1) and not terminated
+    assert info["step_cap"] and not info["cutoff"]
+    env.close()

@@ -1,0 +1,65 @@
+import json
+
+import pytest
+
+from romannet.cli import main
+from romannet.config import load_config
+from romannet.errors import RomannetError
+from romannet.evaluation import pretrained
+from romannet.evaluation.factory import make_env
+
+TINY = ["--set", "model.channels=4", "--set", "env.rotations=4"]
+
+
+@pytest.fixture
+def shipped(tmp_path, monkeypatch):
+    """A tiny finished run exported into a stand-in for the package's pretrained folder."""
+    run = tmp_path / "run"
+    assert main(["train", "--task", "block-stacking", "--goal-height", "2", "--iterations", "2", "--preset", "cpu",
+                 "--out", str(run), *TINY]) == 0
+    root = tmp_path / "pretrained"
+    monkeypatch.setattr(pretrained, "pretrained_root", lambda: root)
+    pretrained.export_pretrained(run, root / "tiny")
+    return run, root / "tiny"
+
+
+def test_exported_policy_acts_like_the_run(shipped):
+    run, folder = shipped
+    assert sorted(p.name for p in folder.iterdir()) == ["config.json", "model.safetensors"]
+    assert pretrained.available() == ["tiny"]
+    config = load_config(str(folder / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    from romannet.learning.policy import GreedyPolicy
+
+    shipped_policy, run_policy = pretrained.load_pretrained("pretrained:tiny", env), GreedyPolicy.from_run(run, env)
+    observation, info = env.reset(seed=4)
+    for policy in (shipped_policy, run_policy):
+        policy.reset(4)
+    assert (shipped_policy.act(observation, info) == run_policy.act(observation, info)).all()
+    env.close()
+
+
+def test_unknown_or_broken_pretrained_policies_are_refused(shipped):
+    _, folder = shipped
+    with pytest.raises(RomannetError, match="no pretrained policy 'nope'; shipped: tiny"):
+        pretrained.pretrained_dir("pretrained:nope")
+    config = load_config(str(folder / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    (folder / "model.safetensors").write_bytes(b"not weights")
+    with pytest.raises(RomannetError, match="does not load"):
+        pretrained.load_pretrained("pretrained:tiny", env)
+    saved = json.loads((folder / "config.json").read_text())
+    env.close()
+    assert saved["model"]["channels"] == 4
+
+
+def test_evaluate_a_pretrained_policy_from_the_command_line(shipped, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["evaluate", "--task", "block-stacking", "--policy", "pretrained:tiny", "--runs", "1",
+                 "--out", str(tmp_path / "ev"), "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["policy"] == "pretrained-tiny" and metrics["runs"] == 1
+    saved = json.loads((tmp_path / "ev" / "config.json").read_text())
+    assert saved["model"]["channels"] == 4 and saved["env"]["rotations"] == 4  # the policy's own settings
+    assert main(["evaluate", "--task", "block-stacking", "--policy", "pretrained:nope", "--runs", "1"]) == 2
+    assert "no pretrained policy 'nope'" in capsys.readouterr().err

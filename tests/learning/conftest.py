@@ -1,0 +1,115 @@
+"""A synthetic pick-and-place environment (no simulator): tiny rectangular maps, a red block and a green target
+at cells drawn from the seed, in either action layout, with a scripted oracle that fails on some seeds."""
+
+from __future__ import annotations
+
+import os
+import signal
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from romannet.learning.checkpoint import load_checkpoint
+
+H, W, R = 12, 10, 4
+
+
+class SyntheticEnv(gym.Env):
+    """``layout`` "primitive": (primitive, rotation, row, col), pick then place, "holding" observed; "pick-place":
+    (pick_row, pick_col, place_row, place_col, rotation) in one step. Placing the block on the target at rotation
+    ``seed % R`` (relative to the pick's) scores 1; the total is reported under ``reward_key``."""
+
+    def __init__(self, layout: str = "pick-place", reward_key: str = "total_reward") -> None:
+        self.layout, self.reward_key = layout, reward_key
+        boxes = {"color": spaces.Box(0, 255, (H, W, 3), np.uint8), "height": spaces.Box(0, 1, (H, W), np.float32)}
+        self.observation_space = spaces.Dict(boxes)
+        self.action_space = spaces.MultiDiscrete([3, R, H, W] if layout == "primitive" else [H, W, H, W, R])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        self.seed_, self.mode = seed, (options or {}).get("mode")
+        self.block = tuple(int(v) for v in rng.integers((H, W)))
+        self.target = tuple(int(v) for v in rng.integers((H, W)))
+        self.turn = int(seed) % R
+        self.held: int | None = None
+        self.total, self.steps = 0.0, 0
+        return self._observation(), {self.reward_key: 0.0}
+
+    def step(self, action):
+        a = [int(v) for v in np.asarray(action).reshape(-1)]
+        self.steps += 1
+        if self.layout == "pick-place":
+            placed = (a[0], a[1]) == self.block and (a[2], a[3]) == self.target and a[4] == self.turn
+        elif a[0] == 1:
+            self.held = a[1] if (a[2], a[3]) == self.block else None
+            placed = None
+        else:
+            placed = self.held is not None and (a[2], a[3]) == self.target and (a[1] - self.held) % R == self.turn
+        if placed:
+            self.total = 1.0
+        done = self.total > 0.99
+        truncated = not done and self.steps >= (1 if self.layout == "pick-place" else 2)
+        return self._observation(), 0.0, done, truncated, {self.reward_key: self.total}
+
+    def _observation(self) -> dict[str, Any]:
+        color = np.zeros((H, W, 3), np.uint8)
+        height = np.zeros((H, W), np.float32)
+        color[self.target] = (0, 200, 0)
+        if self.held is None and self.total < 1:
+            color[self.block], height[self.block] = (200, 0, 0), 0.04
+        observation = {"color": color, "height": height}
+        if self.layout == "primitive":
+            observation["holding"] = int(self.held is not None)
+        return observation
+
+
+class SyntheticOracle:
+    """Solves every seed except those with ``seed % 6 == 4``, where it places one cell off the target."""
+
+    explored = False
+
+    def __init__(self, env: SyntheticEnv) -> None:
+        self.env = env
+
+    def reset(self, seed: int) -> None:
+        self.fails = seed % 6 == 4
+
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        env = self.env
+        target = (env.target[0], (env.target[1] + 1) % W) if self.fails else env.target
+        if env.layout == "pick-place":
+            return np.array([*env.block, *target, env.turn])
+        pick_rotation = 1
+        if not observation["holding"]:
+            return np.array([1, pick_rotation, *env.block])
+        return np.array([2, (pick_rotation + env.turn) % R, *target])
+
+
+@pytest.fixture
+def synthetic():
+    """(make_env(layout, reward_key), SyntheticOracle)."""
+    return SyntheticEnv, SyntheticOracle
+
+
+@pytest.fixture
+def check_ctrl_c():
+    """check(trainer, run_dir): Ctrl-C during ``trainer.run`` saves a checkpoint and stops after that iteration, and
+    the caller's SIGINT handler is back afterwards."""
+
+    def check(trainer, run_dir) -> None:
+        before = signal.getsignal(signal.SIGINT)
+
+        def interrupt(row):
+            if row["iteration"] == 1:
+                os.kill(os.getpid(), signal.SIGINT)
+
+        trainer.run(10, interrupt)
+        assert trainer.interrupted and trainer.iteration == 2
+        assert load_checkpoint(run_dir).iteration == 2
+        assert signal.getsignal(signal.SIGINT) == before, "the caller's handler is back"
+
+    return check

@@ -1,0 +1,138 @@
+import json
+
+import numpy as np
+import pytest
+
+from romannet.errors import RomannetError
+from romannet.learning import demos as demos_module
+from romannet.learning.demos import INDEX, DemoFolder, action_layout, record_demos, split_seed, total_reward
+
+CONFIG = {"preset": "cpu", "task": {"name": "synthetic"}, "env": {"rotations": 4}, "model": {"channels": 4}}
+
+
+def record(synthetic, folder, episodes, split="train", layout="pick-place", reward_key="total_reward", config=CONFIG):
+    make_env, oracle = synthetic
+    env = make_env(layout, reward_key)
+    demos = DemoFolder.create_or_continue(folder, "synthetic", split, config, env)
+    record_demos(env, oracle(env), demos, episodes)
+    return demos
+
+
+def test_seeds_are_even_for_training_and_odd_for_test():
+    assert [split_seed("train", k) for k in range(4)] == [0, 2, 4, 6]
+    assert [split_seed("test", k) for k in range(4)] == [1, 3, 5, 7]
+    with pytest.raises(RomannetError, match="unknown split"):
+        split_seed("val", 0)
+
+
+def test_the_total_is_the_tasks_total_reward_else_its_progress():
+    assert total_reward({"total_reward": 0.5, "progress": 1.0}) == 0.5
+    assert total_reward({"progress": 0.75}) == 0.75
+
+
+@pytest.mark.parametrize("reward_key", ["total_reward", "progress"])
+def test_only_episodes_above_0_99_are_kept_and_round_trip(synthetic, tmp_path, reward_key):
+    demos = record(synthetic, tmp_path / "d", 4, reward_key=reward_key)
+    index = json.loads((tmp_path / "d" / INDEX).read_text())
+    assert [e["seed"] for e in index["episodes"]] == [0, 2, 6, 8], "seed 4 fails (4 % 6 == 4) and is skipped"
+    assert index["rejected"] == [{"seed": 4, "steps": 1, "total": 0.0}]
+    assert index["action_layout"] == "pick-place" and index["rotations"] == 4 and index["map_shape"] == [12, 10]
+    assert index["config"] == {"task": {"name": "synthetic"}, "env": {"rotations": 4}}, "the learners' sections go"
+    assert all(e["total"] == 1.0 for e in index["episodes"])
+    episode = DemoFolder.open(tmp_path / "d").episode(2)
+    make_env, _ = synthetic
+    env = make_env()
+    first, _ = env.reset(seed=6)
+    assert episode.seed == 6 and episode.color.dtype == np.uint8 and episode.height.dtype == np.float32
+    np.testing.assert_array_equal(episode.color[0], first["color"])
+    np.testing.assert_array_equal(episode.height[0], first["height"])
+    assert episode.actions.shape == (1, 5) and episode.actions.dtype == np.int64
+    assert tuple(episode.actions[0, :4]) == (*env.block, *env.target) and episode.actions[0, 4] == 6 % 4
+    np.testing.assert_array_equal(episode.rewards, [1.0])
+    assert len(demos) == 4
+
+
+def test_the_test_split_uses_odd_seeds_and_the_primitive_layout_names_its_steps(synthetic, tmp_path):
+    record(synthetic, tmp_path / "t", 2, split="test", layout="primitive")
+    index = json.loads((tmp_path / "t" / INDEX).read_text())
+    assert [e["seed"] for e in index["episodes"]] == [1, 3]
+    assert index["action_layout"] == "primitive" and index["episodes"][0]["primitives"] == ["pick", "place"]
+    episode = DemoFolder.open(tmp_path / "t").episode(1)
+    assert episode.actions.shape == (2, 4) and list(episode.actions[:, 0]) == [1, 2]
+
+
+def test_episodes_load_lazily_one_by_one(synthetic, tmp_path, monkeypatch):
+    record(synthetic, tmp_path / "d", 3)
+    loaded = []
+    real = demos_module.safetensors.numpy.load_file
+    monkeypatch.setattr(demos_module.safetensors.numpy, "load_file", lambda p: loaded.append(p.name) or real(p))
+    demos = DemoFolder.open(tmp_path / "d")
+    assert len(demos) == 3 and loaded == []
+    demos.episode(1)
+    assert loaded == ["episode-000001.safetensors"]
+
+
+def test_recording_again_continues_after_the_last_seed_tried(synthetic, tmp_path):
+    record(synthetic, tmp_path / "d", 2)
+    first = (tmp_path / "d" / "episode-000000.safetensors").read_bytes()
+    demos = record(synthetic, tmp_path / "d", 4)
+    assert [e["seed"] for e in demos.index["episodes"]] == [0, 2, 6, 8]
+    assert (tmp_path / "d" / "episode-000000.safetensors").read_bytes() == first, "episodes written are kept"
+    with pytest.raises(RomannetError, match="holds train demonstrations of 'synthetic'"):
+        record(synthetic, tmp_path / "d", 5, split="test")
+    other = {**CONFIG, "env": {"rotations": 8}}
+    with pytest.raises(RomannetError, match="recorded with env.rotations=4, this run has 8"):
+        record(synthetic, tmp_path / "d", 5, config=other)
+
+
+def test_an_oracle_that_never_succeeds_stops_the_recording(synthetic, tmp_path, monkeypatch):
+    make_env, oracle = synthetic
+    env = make_env()
+    monkeypatch.setattr(oracle, "reset", lambda self, seed: setattr(self, "fails", True))
+    demos = DemoFolder.create_or_continue(tmp_path / "d", "synthetic", "train", CONFIG, env)
+    with pytest.raises(RomannetError, match="last 20 episodes"):
+        record_demos(env, oracle(env), demos, 1)
+    assert len(DemoFolder.open(tmp_path / "d").index["rejected"]) == 20, "what was tried is saved"
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        ("delete", "is missing"),
+        ("truncate", "truncated or corrupt"),
+        ("flip", "sha256 mismatch"),
+    ],
+)
+def test_a_bad_episode_file_is_reported_in_one_line(synthetic, tmp_path, damage, message):
+    record(synthetic, tmp_path / "d", 2)
+    path = tmp_path / "d" / "episode-000001.safetensors"
+    data = bytearray(path.read_bytes())
+    if damage == "delete":
+        path.unlink()
+    elif damage == "truncate":
+        path.write_bytes(bytes(data[:-10]))
+    else:
+        data[-1] ^= 0xFF
+        path.write_bytes(bytes(data))
+    demos = DemoFolder.open(tmp_path / "d")
+    demos.episode(0)
+    with pytest.raises(RomannetError, match=message) as error:
+        demos.episode(1)
+    assert "\n" not in str(error.value) and "episode-000001" in str(error.value)
+    if damage != "flip":
+        with pytest.raises(RomannetError, match=message):
+            demos.check_files(2)
+
+
+def test_a_missing_or_corrupt_index_is_refused(tmp_path):
+    with pytest.raises(RomannetError, match="holds no demonstrations"):
+        DemoFolder.open(tmp_path)
+    (tmp_path / INDEX).write_text('{"format": "romannet-demos/1", "task"')
+    with pytest.raises(RomannetError, match="truncated or corrupt"):
+        DemoFolder.open(tmp_path)
+
+
+def test_action_layouts_are_read_from_the_action_space(synthetic):
+    make_env, _ = synthetic
+    assert action_layout(make_env("primitive").action_space) == ("primitive", 4)
+    assert action_layout(make_env("pick-place").action_space) == ("pick-place", 4)

@@ -1,0 +1,53 @@
+import json
+
+from romannet.cli import main
+
+TASK = ["--task", "block-stacking", "--goal-height", "2", "--set", "env.rotations=4"]
+TINY = ["--set", "model.channels=4", "--set", "imitation.checkpoint_every=2"]
+
+
+def test_record_train_resume_and_evaluate_a_demonstration_run(tmp_path, capsys):
+    data, out = tmp_path / "demos", tmp_path / "run"
+    assert main(["demos", *TASK, "--episodes", "2", "--out", str(data)]) == 0
+    index = json.loads((data / "index.json").read_text())
+    assert [e["seed"] for e in index["episodes"]] == [0, 2] and index["action_layout"] == "primitive"
+    train = ["train-demos", *TASK, *TINY, "--demos", "2", "--data", str(data), "--iterations", "3", "--out", str(out)]
+    assert main(train) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["learner"] == "demonstrations" and config["imitation"]["data"] == str(data)
+    assert config["imitation"]["learning_rate"] == 1e-4 and config["imitation"]["batch_size"] == 1
+    assert len((out / "log.jsonl").read_text().splitlines()) == 3
+    assert (out / "checkpoints" / "latest").exists() and any((out / "tensorboard").iterdir())
+    assert main(train) == 2
+    assert "already holds a training run" in capsys.readouterr().err
+    assert main(["train-demos", *TASK, "--iterations", "5", "--out", str(out), "--resume"]) == 0
+    assert len((out / "log.jsonl").read_text().splitlines()) == 5
+    capsys.readouterr()
+    assert main(["evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", str(out), "--runs", "1",
+                 "--seed", "1", "--out", str(tmp_path / "ev"), "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["policy"] == "run" and metrics["runs"] == 1
+    trials = [json.loads(line) for line in (tmp_path / "ev" / "trials.jsonl").read_text().splitlines()]
+    primitives = [action["primitive"] for action in trials[0]["actions"]]
+    assert primitives[0] == "pick" and "push" not in primitives, "the pick network, then place when holding"
+
+
+def test_train_demos_refuses_bad_data_in_one_line(tmp_path, capsys):
+    data = tmp_path / "demos"
+    assert main(["demos", *TASK, "--episodes", "1", "--out", str(data)]) == 0
+    cases = [
+        (["--demos", "3"], "holds 1 demonstrations, fewer than the 3"),
+        (["--demos", "1", "--set", "env.rotations=8"], "recorded with env.rotations=4, this run has 8"),
+        (["--demos", "1", "--data", str(tmp_path / "none")], "holds no demonstrations"),
+        (["--demos", "0"], "demos must be >= 1"),
+    ]
+    for extra, message in cases:
+        capsys.readouterr()
+        assert main(["train-demos", *TASK, "--data", str(data), "--out", str(tmp_path / "r"), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], (extra, err)
+    (data / "episode-000000.safetensors").write_bytes(b"broken")
+    assert main(["train-demos", *TASK, "--data", str(data), "--demos", "1", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "episode-000000.safetensors is truncated or corrupt" in err[0]
+    assert not (tmp_path / "r").exists(), "nothing written for a run that cannot start"

@@ -61,19 +61,22 @@ ABLATIONS = {"baseline": ("--method", "baseline"), "tpg": ("--method", "tpg"), "
 
 
 def experiments() -> list[Experiment]:
-    """All experiments, the pretrained models' runs (seed 0) first."""
+    """All experiments, seed by seed; in each, the pretrained models' runs first, then the ablation, then the
+    other goal heights."""
     found = []
     for seed in SEEDS:
+        found.append(Experiment(f"stack{ABLATION_GOAL}-s{seed}", _stacking(ABLATION_GOAL),
+                                {f"stack-{ABLATION_GOAL}": _stacking(ABLATION_GOAL)}, seed))
         found.append(Experiment(
             f"clutter-s{seed}", ("--task", "clutter-removal", "--objects", "10"),
             {"clutter-30": ("--task", "clutter-removal", "--objects", "30"),
              "arrangements": ("--task", "challenging-arrangements")}, seed))
-        for goal in (ABLATION_GOAL, 2, 3, 5):
-            found.append(Experiment(f"stack{goal}-s{seed}", _stacking(goal), {f"stack-{goal}": _stacking(goal)}, seed))
         for method, flags in ABLATIONS.items():
-            if method != "pac-romannet":  # the goal-4 stacking run above is the full method's ablation run
+            if method != "pac-romannet":  # the goal-4 stacking run is the full method's ablation run
                 found.append(Experiment(f"ablation-{method}-s{seed}", (*_stacking(ABLATION_GOAL), *flags),
                                         {f"stack-{ABLATION_GOAL}": _stacking(ABLATION_GOAL)}, seed))
+        for goal in (2, 3, 5):
+            found.append(Experiment(f"stack{goal}-s{seed}", _stacking(goal), {f"stack-{goal}": _stacking(goal)}, seed))
     return found
 
 

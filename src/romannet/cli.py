@@ -56,7 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="random, oracle, pretrained:NAME, or a training run's folder (greedy)")
     evaluate.add_argument("--runs", type=int, default=30, help="trials per case (default 30, as the paper)")
     evaluate.add_argument("--case", help="only this case of the arrangement file")
-    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k")
+    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k * step")
+    evaluate.add_argument("--seed-step", type=int, default=1,
+                          help="seed stride (default 1; --seed 1 --seed-step 2 runs the odd seeds, Ravens' test split)")
     evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY)")
     evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
     evaluate.add_argument("--workers", type=int, default=1,
@@ -353,6 +355,8 @@ def _evaluate(args: argparse.Namespace) -> None:
         raise RomannetError(f"--runs must be >= 1, got {args.runs}")
     if args.workers < 1:
         raise RomannetError(f"--workers must be >= 1, got {args.workers}")
+    if args.seed_step < 1:
+        raise RomannetError(f"--seed-step must be >= 1, got {args.seed_step}")
     if args.workers > 1 or args.ray_address:
         from romannet.distributed import check_ray
 
@@ -376,7 +380,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     trials_path = out / "trials.jsonl"
     trials_path.unlink(missing_ok=True)
     save_json(config, out / "config.json")
-    plan = trial_plan(cases, args.runs, args.seed)
+    plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
     with _progress(len(plan), f"{args.task} / {policy_name}", quiet=args.json) as advance:
         if args.workers > 1 or args.ray_address:
             from romannet.evaluation.parallel import evaluate_parallel

@@ -32,12 +32,13 @@ def test_evaluate_json_prints_only_the_json(tmp_path, capsys):
 def test_evaluate_a_ravens_task_reports_mean_reward_and_success_rate(tmp_path, capsys):
     out = tmp_path / "ev"
     assert main(["evaluate", "--task", "place-red-in-green", "--policy", "oracle", "--runs", "2",
-                 "--out", str(out), "--json"]) == 0
+                 "--seed", "1", "--seed-step", "2", "--out", str(out), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert printed == json.loads((out / "metrics.json").read_text())
     assert printed["mean_reward"] == 1.0 and printed["success_rate"] == 1.0
     assert printed["cases"][0]["mean_reward"] == 1.0
     assert json.loads((out / "config.json").read_text())["preset"] == "ravens-cpu", "the task's default preset"
+    assert [t.seed for t in read_trials(out / "trials.jsonl")] == [1, 3], "the odd seeds: Ravens' test split"
 
 
 @pytest.mark.parametrize(
@@ -48,6 +49,7 @@ def test_evaluate_a_ravens_task_reports_mean_reward_and_success_rate(tmp_path, c
         (["--task", "clutter-removal", "--goal-height", "3", "--policy", "oracle"], "--goal-height does not apply"),
         (["--task", "block-stacking", "--goal-height", "9", "--policy", "oracle"], "goal height must be between"),
         (["--task", "clutter-removal", "--policy", "oracle", "--runs", "0"], "--runs must be >= 1"),
+        (["--task", "clutter-removal", "--policy", "oracle", "--seed-step", "0"], "--seed-step must be >= 1"),
     ],
 )
 def test_evaluate_refuses_bad_input_in_one_line(tmp_path, capsys, args, message):

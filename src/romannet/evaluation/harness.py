@@ -44,9 +44,11 @@ def run_trial(
     )
 
 
-def trial_plan(cases: list[str | None], runs: int, seed: int) -> list[tuple[str | None, int, int]]:
-    """(case, run, seed) of every trial: cases one after the other, ``runs`` each, seeds by trial index."""
-    return [(case, run, seed + index) for index, (case, run) in enumerate((c, r) for c in cases for r in range(runs))]
+def trial_plan(cases: list[str | None], runs: int, seed: int, step: int = 1) -> list[tuple[str | None, int, int]]:
+    """(case, run, seed) of every trial: cases one after the other, ``runs`` each; trial k has seed + k * step
+    (``seed=1, step=2``: the odd seeds, the Ravens protocol's test split)."""
+    trials = ((c, r) for c in cases for r in range(runs))
+    return [(case, run, seed + index * step) for index, (case, run) in enumerate(trials)]
 
 
 def evaluate(

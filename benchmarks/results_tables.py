@@ -33,6 +33,19 @@ PAPER_TABLE_II = {  # cases fully completed, completion, action efficiency
 PAPER_TABLE_III = {  # action efficiency at goal heights 2, 3, 4, 5
     "DVP": (35, None, None, None), "SSDA": (62, None, None, None), "VPG": (53, 32, 12, 4),
     "SPOT": (74, 61, 48, 35), "PAC-RoManNet (paper)": (99, 96, 94, 91)}
+# Table V (task success, mean %) at 1, 10, 100, 1000 demonstrations: the paper's PAC-RoManNet and Transporter rows.
+PAPER_TABLE_V = {
+    "align-box-corner": ((62.0, 91.0, 100, 100), (35.0, 85.0, 97.0, 98.3)),
+    "assembling-kits": ((56.8, 83.2, 99.4, 99.6), (28.4, 78.6, 90.4, 94.6)),
+    "block-insertion": ((100, 100, 100, 100), (100, 100, 100, 100)),
+    "manipulating-rope": ((25.7, 87.0, 99.9, 100), (21.9, 73.2, 85.4, 92.1)),
+    "packing-boxes": ((96.1, 99.9, 99.9, 100), (56.8, 58.3, 72.1, 81.3)),
+    "palletizing-boxes": ((84.2, 98.2, 100, 100), (63.2, 77.4, 91.7, 97.9)),
+    "place-red-in-green": ((92.3, 100, 100, 100), (84.5, 100, 100, 100)),
+    "stack-block-pyramid": ((23.5, 79.3, 94.6, 97.1), (13.3, 42.6, 56.2, 78.2)),
+    "sweeping-piles": ((98.2, 99.1, 99.2, 98.9), (52.4, 74.4, 71.5, 96.1)),
+    "towers-of-hanoi": ((98.2, 99.9, 99.9, 99.9), (73.1, 83.9, 97.3, 98.1)),
+}
 METHOD_LABELS = {"baseline": "baseline (X reward, epsilon-greedy)", "tpg": "TPG reward + epsilon-greedy",
                  "pac-romannet": "TPG + LAE (PAC-RoManNet)", "no-prev-q": "TPG + LAE, no previous-action Q"}
 
@@ -181,6 +194,35 @@ def group_window(groups: dict[str, list[dict]]) -> int:
     return next(r["results"]["curve_window"] for group in groups.values() for r in group)
 
 
+def _table_five() -> list[str]:
+    """Table V: test reward of the demonstration-trained policies (benchmarks/table5.py) beside the paper's."""
+    demos = (1, 10, 100, 1000)
+    lines = ["## Table V: Ravens-10 from demonstrations (mean test reward %, 100 test episodes on odd seeds)", "",
+             "The paper's rows are its task success (mean %) for PAC-RoManNet and Transporter; ours the mean test "
+             "reward (the episodes' partial-credit totals) of `romannet train-demos` policies at the ravens-cpu "
+             "preset (`python benchmarks/table5.py run`).", "",
+             "| task | row | 1 | 10 | 100 | 1000 |", "|---|---|---|---|---|---|"]
+    commands = []
+    for task, (ours_paper, transporter) in PAPER_TABLE_V.items():
+        lines.append(f"| {task} | PAC-RoManNet (paper) | " + " | ".join(str(v) for v in ours_paper) + " |")
+        lines.append(f"| {task} | Transporter (paper) | " + " | ".join(str(v) for v in transporter) + " |")
+        cells = []
+        for n in demos:
+            path = RESULTS / f"table5-{task}-{n}.json"
+            if path.exists():
+                record = json.loads(path.read_text())
+                cells.append(f"{100 * record['results']['mean_reward']:.1f}")
+                commands.append(f"- {task}, {n} demos ({record['results']['iterations']} iterations, "
+                                f"{record['date']}): `{record['results']['train_command']}`; "
+                                f"`{record['results']['evaluate_command']}`")
+            else:
+                cells.append("-")
+        lines.append(f"| {task} | **romannet, ravens-cpu** | " + " | ".join(cells) + " |")
+    if not commands:
+        lines += ["", "No cell recorded yet."]
+    return [*lines, "", *commands, ""]
+
+
 def _compute() -> list[str]:
     path = RESULTS / "compute.json"
     if not path.exists():
@@ -212,7 +254,8 @@ def write_tables() -> Path:
             "ch = 32, about 2,000 iterations on a GPU).", ""]
     if missing:
         text += [f"Not yet recorded ({len(missing)} runs): " + ", ".join(missing) + ".", ""]
-    text += [*_table_one(records), *_table_two(records), *_table_three(records), *_ablation(records), *_compute()]
+    text += [*_table_one(records), *_table_two(records), *_table_three(records), *_ablation(records),
+             *_table_five(), *_compute()]
     DOCS.mkdir(exist_ok=True)
     path = DOCS / "results.md"
     path.write_text("\n".join(text).rstrip() + "\n")

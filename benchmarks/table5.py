@@ -1,0 +1,95 @@
+"""The paper's Table V: PAC-RoManNet learned from 1, 10, 100 (and 1000) demonstrations on the Ravens-10 tasks.
+
+    python benchmarks/table5.py list
+    python benchmarks/table5.py run [--tasks T ...] [--demos 1 10 100] [--iterations K]
+
+For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
+seeds 0, 2, 4, ...; grown to the largest N asked for, the smaller cells use its first episodes), then per cell
+`romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
+interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
+(the 100 first odd seeds: the Ravens protocol's test split). Each cell writes benchmarks/results/table5-T-N.json
+with its commands, wall times, machine and test reward; `python benchmarks/paper_results.py tables` puts them in
+docs/results.md beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from record import RESULTS, write
+
+TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
+         "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
+DEMOS = (1, 10, 100, 1000)
+ITERATIONS = 1000
+TEST_EPISODES = 100
+
+
+def record_path(task: str, demos: int) -> Path:
+    return RESULTS / f"table5-{task}-{demos}.json"
+
+
+def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
+    started = time.monotonic()
+    done = subprocess.run(command, check=True, capture_output=capture, text=True)
+    return time.monotonic() - started, done.stdout if capture else ""
+
+
+def _checkpoint_iteration(run_dir: Path) -> int:
+    latest = run_dir / "checkpoints" / "latest"
+    return int(latest.read_text().strip().split("-")[-1]) if latest.exists() else 0
+
+
+def run_cell(task: str, demos: int, most_demos: int, iterations: int) -> None:
+    if record_path(task, demos).exists():
+        print(f"{task} / {demos} demos: done")
+        return
+    data = Path("demos") / f"{task}-train"
+    demos_command = ["romannet", "demos", "--task", task, "--episodes", str(most_demos), "--out", str(data)]
+    demos_s, _ = _timed(demos_command)  # continues a folder that holds fewer episodes; returns at once otherwise
+    run_dir = Path("runs/table5") / f"{task}-demos{demos}"
+    train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
+                     "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir)]
+    resume = ["--resume"] if _checkpoint_iteration(run_dir) > 0 else []
+    train_s, _ = _timed([*train_command, *resume]) if _checkpoint_iteration(run_dir) < iterations else (0.0, "")
+    evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
+                        str(TEST_EPISODES), "--seed", "1", "--seed-step", "2",
+                        "--out", str(Path("out/table5") / f"{task}-demos{demos}"), "--json"]
+    evaluate_s, printed = _timed(evaluate_command, capture=True)
+    metrics = json.loads(printed)
+    write(f"table5-{task}-{demos}", {
+        "task": task, "demos": demos, "iterations": iterations, "demos_command": " ".join(demos_command),
+        "train_command": " ".join(train_command), "evaluate_command": " ".join(evaluate_command),
+        "demos_wall_time_s": round(demos_s, 1), "training_wall_time_s": round(train_s, 1),
+        "evaluation_wall_time_s": round(evaluate_s, 1), "test_episodes": TEST_EPISODES,
+        "mean_reward": metrics["mean_reward"], "success_rate": metrics["success_rate"]})
+    print(f"{task} / {demos} demos: mean test reward {metrics['mean_reward']:.3f}", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("list", help="the cells and which are recorded")
+    run = commands.add_parser("run", help="record, train and evaluate the cells not yet recorded")
+    run.add_argument("--tasks", nargs="*", choices=TASKS, default=list(TASKS))
+    run.add_argument("--demos", nargs="*", type=int, choices=DEMOS, default=[1, 10, 100])
+    run.add_argument("--iterations", type=int, default=ITERATIONS)
+    args = parser.parse_args()
+    if args.command == "list":
+        for task in TASKS:
+            print(task, " ".join(f"{n}:{'done' if record_path(task, n).exists() else '-'}" for n in DEMOS))
+        return
+    if args.iterations < 1:
+        sys.exit("--iterations must be >= 1")
+    for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks
+        for task in args.tasks:
+            run_cell(task, demos, max(args.demos), args.iterations)
+
+
+if __name__ == "__main__":
+    main()

@@ -74,4 +74,6 @@ def export_pretrained(run_dir: Path, out_dir: Path) -> Path:
     safetensors.torch.save_file({k: v.contiguous() for k, v in weights.items() if isinstance(v, torch.Tensor)},
                                 out_dir / WEIGHTS)
     shutil.copyfile(run_dir / CONFIG, out_dir / CONFIG)
+    for name in (WEIGHTS, CONFIG):
+        (out_dir / name).chmod(0o644)  # package data, readable by everyone
     return out_dir

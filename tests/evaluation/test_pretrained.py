@@ -63,3 +63,17 @@ def test_evaluate_a_pretrained_policy_from_the_command_line(shipped, tmp_path, c
     assert saved["model"]["channels"] == 4 and saved["env"]["rotations"] == 4  # the policy's own settings
     assert main(["evaluate", "--task", "block-stacking", "--policy", "pretrained:nope", "--runs", "1"]) == 2
     assert "no pretrained policy 'nope'" in capsys.readouterr().err
+
+
+def test_the_shipped_block_stacking_policy_loads_and_acts():
+    assert "block-stacking" in pretrained.available()
+    folder = pretrained.pretrained_dir("pretrained:block-stacking")
+    assert (folder / "model.safetensors").stat().st_size < 10 * 2**20
+    config = load_config(str(folder / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    policy = pretrained.load_pretrained("pretrained:block-stacking", env)
+    observation, info = env.reset(seed=0)
+    policy.reset(0)
+    action = policy.act(observation, info)
+    assert env.action_space.contains(action) and action[0] == 1, "a pick first: nothing is held at the start"
+    env.close()

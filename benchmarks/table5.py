@@ -7,7 +7,7 @@ For each task: the oracle's training demonstrations (`romannet demos --task T --
 seeds 0, 2, 4, ...; grown to the largest N asked for, the smaller cells use its first episodes), then per cell
 `romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
 interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
-(the 100 first odd seeds: the Ravens protocol's test split). Each cell writes benchmarks/results/table5-T-N.json
+(the first 100 odd seeds, test variants: the Ravens test split). Each cell writes benchmarks/results/table5-T-N.json
 with its commands, wall times, machine and test reward; `python benchmarks/paper_results.py tables` puts them in
 docs/results.md beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
 """
@@ -58,7 +58,7 @@ def run_cell(task: str, demos: int, most_demos: int, iterations: int) -> None:
     resume = ["--resume"] if _checkpoint_iteration(run_dir) > 0 else []
     train_s, _ = _timed([*train_command, *resume]) if _checkpoint_iteration(run_dir) < iterations else (0.0, "")
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
-                        str(TEST_EPISODES), "--seed", "1", "--seed-step", "2",
+                        str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
                         "--out", str(Path("out/table5") / f"{task}-demos{demos}"), "--json"]
     evaluate_s, printed = _timed(evaluate_command, capture=True)
     metrics = json.loads(printed)

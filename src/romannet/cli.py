@@ -57,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--runs", type=int, default=30, help="trials per case (default 30, as the paper)")
     evaluate.add_argument("--case", help="only this case of the arrangement file")
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k * step")
+    evaluate.add_argument("--split", choices=["train", "test"], default="train",
+                          help="the task's training or test variant (assembling-kits: test shapes are unseen)")
     evaluate.add_argument("--seed-step", type=int, default=1,
                           help="seed stride (default 1; --seed 1 --seed-step 2 runs the odd seeds, Ravens' test split)")
     evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY)")
@@ -386,9 +388,10 @@ def _evaluate(args: argparse.Namespace) -> None:
             from romannet.evaluation.parallel import evaluate_parallel
 
             records = evaluate_parallel(config.task, config.sim, config.env, args.policy, plan, args.workers,
-                                        args.ray_address, trials_path, on_trial=lambda _: advance())
+                                        args.ray_address, trials_path, on_trial=lambda _: advance(), split=args.split)
         else:
-            records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance())
+            records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance(),
+                               split=args.split)
     env.close()
     summary = summarise(records, env.task.name, policy_name, partial_credit=env.task.partial_credit)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -41,6 +41,24 @@ def test_evaluate_a_ravens_task_reports_mean_reward_and_success_rate(tmp_path, c
     assert [t.seed for t in read_trials(out / "trials.jsonl")] == [1, 3], "the odd seeds: Ravens' test split"
 
 
+def test_evaluate_the_test_split_of_assembling_kits(tmp_path, capsys):
+    assert main(["evaluate", "--task", "assembling-kits", "--policy", "oracle", "--runs", "1", "--seed", "1",
+                 "--split", "test", "--out", str(tmp_path / "ev"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mean_reward"] == 1.0, "the oracle solves the unseen shapes too"
+    from romannet.config import load_config
+    from romannet.envs.policies import make_scripted_policy
+    from romannet.evaluation.factory import make_env
+    from romannet.evaluation.harness import run_trial
+    from romannet.tasks.ravens.assembling_kits import TEST_SHAPES
+
+    config = load_config("ravens-cpu", ["task.name='assembling-kits'"])
+    env = make_env(config.task, config.sim, config.env)
+    env.task.max_steps = 1  # the kinds are drawn at reset; one step is enough to see them
+    run_trial(env, make_scripted_policy("oracle", env), None, 0, 1, "oracle", "test")
+    assert set(env.task.kinds) <= set(TEST_SHAPES)
+    env.close()
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

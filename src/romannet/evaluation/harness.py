@@ -16,11 +16,13 @@ from romannet.evaluation.metrics import ActionRecord, TrialRecord, write_trials
 
 
 def run_trial(
-    env: ManipulationEnv, policy: Policy, case: str | None, run: int, seed: int, policy_name: str
+    env: ManipulationEnv, policy: Policy, case: str | None, run: int, seed: int, policy_name: str,
+    split: str = "train",
 ) -> TrialRecord:
-    """One trial from reset to its end (goal, cutoff or step cap)."""
+    """One trial from reset to its end (goal, cutoff or step cap); ``split`` "test" draws the task's test
+    variant (assembling-kits: the shapes unseen in training)."""
     start = time.perf_counter()
-    observation, info = env.reset(seed=seed, options={"case": case})
+    observation, info = env.reset(seed=seed, options={"case": case, "mode": split})
     policy.reset(seed)
     actions: list[ActionRecord] = []
     terminated = truncated = False
@@ -58,11 +60,13 @@ def evaluate(
     plan: Iterable[tuple[str | None, int, int]],
     trials_path: Path | None = None,
     on_trial: Callable[[TrialRecord], None] | None = None,
+    split: str = "train",
 ) -> list[TrialRecord]:
-    """Run every trial of ``plan``; each record is appended to ``trials_path`` as soon as it ends."""
+    """Run every trial of ``plan`` on the task's ``split``; each record is appended to ``trials_path`` as soon
+    as it ends."""
     records = []
     for case, run, seed in plan:
-        record = run_trial(env, policy, case, run, seed, policy_name)
+        record = run_trial(env, policy, case, run, seed, policy_name, split)
         if trials_path is not None:
             write_trials(trials_path, [record])
         if on_trial is not None:

@@ -31,10 +31,10 @@ class _Worker:
         self.policy = make_policy(policy, self.env)
         self.label = policy_label(policy)
 
-    def run(self, index: int, case: str | None, run: int, seed: int) -> tuple[int, dict[str, Any]]:
+    def run(self, index: int, case: str | None, run: int, seed: int, split: str) -> tuple[int, dict[str, Any]]:
         from romannet.evaluation.harness import run_trial
 
-        return index, run_trial(self.env, self.policy, case, run, seed, self.label).to_json()
+        return index, run_trial(self.env, self.policy, case, run, seed, self.label, split).to_json()
 
 
 def evaluate_parallel(
@@ -47,8 +47,10 @@ def evaluate_parallel(
     ray_address: str | None = None,
     trials_path: Path | None = None,
     on_trial: Callable[[TrialRecord], None] | None = None,
+    split: str = "train",
 ) -> list[TrialRecord]:
-    """Run ``plan`` on ``workers`` Ray workers; records are appended to ``trials_path`` as trials end."""
+    """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers; records are appended to ``trials_path``
+    as trials end."""
     with ray_session(workers, ray_address) as ray:
         from ray.util import ActorPool
 
@@ -56,7 +58,7 @@ def evaluate_parallel(
         pool = ActorPool([actor.remote(task, sim, env, policy) for _ in range(workers)])
         items = list(enumerate(plan))
         results: dict[int, TrialRecord] = {}
-        for index, data in pool.map_unordered(lambda a, item: a.run.remote(item[0], *item[1]), items):
+        for index, data in pool.map_unordered(lambda a, item: a.run.remote(item[0], *item[1], split), items):
             record = TrialRecord.from_json(data)
             results[index] = record
             if trials_path is not None:

@@ -66,10 +66,12 @@ class ManipulationEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
-        """A new trial; ``options={"case": name}`` picks an arrangement case. The seed fixes the whole trial."""
+        """A new trial; ``options={"case": name}`` picks an arrangement case, ``{"mode": "train" | "test"}`` the
+        split it is drawn from (default "train"; see :meth:`Task.set_mode`). The seed fixes the whole trial."""
         super().reset(seed=seed)
         trial_seed = seed if seed is not None else int(self.np_random.integers(2**31))
         self.bench.reset(trial_seed)
+        self.task.set_mode((options or {}).get("mode", "train"))
         self.case = self.task.reset(self.bench, (options or {}).get("case"))
         self._counters = {"steps": 0, "consecutive_failures": 0, "picks": 0, "successful_picks": 0}
         self._progress = self.task.progress(self.bench)

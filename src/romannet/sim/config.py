@@ -125,7 +125,9 @@ class WorkbenchConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     heightmap: HeightmapConfig = field(default_factory=HeightmapConfig)
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
-    gripper: Literal["parallel-jaw", "suction"] = "parallel-jaw"
+    #: The end effector: the paper's parallel-jaw gripper, Ravens's suction cup, or Ravens's spatula (a flat
+    #: blade that only pushes: sweeping-piles).
+    gripper: Literal["parallel-jaw", "suction", "spatula"] = "parallel-jaw"
 
 
 #: The Ravens workbench (Zeng et al. 2020): workspace x 0.25..0.75 m, y -0.5..0.5 m; three 640 x 480 RGB-D

@@ -1,4 +1,4 @@
-"""Floating end effectors: a parallel-jaw gripper like the RG2 (0.085 m opening) and a suction cup.
+"""Floating end effectors: a parallel-jaw gripper like the RG2 (0.085 m opening), a suction cup and a spatula.
 
 A gripper is a free body driven by a fixed constraint whose pivot is its tool point (the fingertips' or the
 cup's lowest centre); its yaw theta turns its x axis, the jaws' closing direction, to (cos theta, sin theta).
@@ -36,6 +36,8 @@ class FloatingGripper:
 
     #: Tool point in the body frame (m): the body origin is the palm centre, the tool point below it.
     tool_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: Height (m) of the tool point above the table while pushing; None: the workbench's default (fingertips).
+    push_height: float | None = None
 
     def __init__(self, scene: Scene) -> None:
         self.scene = scene
@@ -102,13 +104,18 @@ class FloatingGripper:
         self._drive_to(self._target)
 
     def park(self) -> None:
-        """Move out of the camera's view (teleport), keeping the held block."""
+        """Move out of the camera's view (teleport), keeping the held block; with a block joined to others (a
+        rope's bead), which cannot be teleported alone, stay where it is instead."""
+        if self.held is not None and self.scene.is_joined(self.held):
+            return
         self.teleport(PARK_POSITION, 0.0)
 
     def move(
-        self, target: tuple[float, float, float] | np.ndarray, speed: float, stop_on_contact: bool = False
+        self, target: tuple[float, float, float] | np.ndarray, speed: float, stop_on_contact: bool = False,
+        theta: float | None = None,
     ) -> bool:
-        """Drive the tool point in a straight line to ``target`` at ``speed`` m/s.
+        """Drive the tool point in a straight line to ``target`` at ``speed`` m/s, turning on the way to yaw
+        ``theta`` (rad; None: keep the yaw).
 
         With ``stop_on_contact`` the motion halts where the gripper (or the block it holds) first touches
         something, backing off 2 mm so that it rests on what it met instead of pressing into it (a finger
@@ -118,8 +125,11 @@ class FloatingGripper:
         goal = np.asarray(target, float)
         step_length = speed * self.physics.timestep
         count = max(1, math.ceil(np.linalg.norm(goal - start) / step_length))
+        start_yaw = self._yaw
+        turn = 0.0 if theta is None else (theta - start_yaw + math.pi) % (2 * math.pi) - math.pi  # the short way
         for k in range(1, count + 1):
             self._target = start + (goal - start) * (k / count)
+            self._yaw = start_yaw + turn * (k / count)
             self._drive_to(self._target)
             self.scene.step()
             if stop_on_contact and self.touching():
@@ -321,17 +331,65 @@ class SuctionCup(FloatingGripper):
         return body
 
     def grip(self) -> None:
-        """Hold the block just under the cup's face (within the 2 mm the descent backs off after a touch)."""
-        tip_z = self.tool_position()[2]
+        """Hold the block just under the cup's face (within the 2 mm the descent backs off after a touch); of
+        several (small ones side by side: a rope's beads), the one whose centre is nearest the cup's axis."""
+        tip = self.tool_position()
         c = self.client
-        for obj in self.scene.objects:
-            for point in pybullet.getClosestPoints(self.body, obj.body, _SUCTION_REACH, physicsClientId=c):
-                if point[5][2] < tip_z + 0.005:  # on the cup's face, not its side
-                    self.lock(obj)
-                    return
+        under = [
+            obj for obj in self.scene.objects
+            if any(point[5][2] < tip[2] + 0.005  # on the cup's face, not its side
+                   for point in pybullet.getClosestPoints(self.body, obj.body, _SUCTION_REACH, physicsClientId=c))
+        ]
+        if under:
+            self.lock(min(under, key=lambda obj: float(np.linalg.norm(self.scene.pose(obj)[0][:2] - tip[:2]))))
 
     def holding(self) -> SceneObject | None:
         return self.held
 
     def open(self) -> None:
         self.unlock()
+
+
+class Spatula(FloatingGripper):
+    """Ravens's spatula: a thin flat blade, its edge across the push direction (the gripper's x axis), held
+    upright on a shaft. It only pushes: it sweeps small objects along just above the table and never holds."""
+
+    blade_size = (0.004, 0.10, 0.03)  # thickness along the push, width across it, height (m)
+    shaft_size = (0.01, 0.01, 0.08)  # m, on top of the blade
+    tool_offset = (0.0, 0.0, -0.015)  # the middle of the blade's lower edge: half the blade's height below it
+    #: m: the edge's target; it lags 2.5 mm behind on the way down, so it slides about 3.5 mm above the table:
+    #: under the middle of a 1 cm cube, clear of the table.
+    push_height = 0.001
+
+    def _build(self) -> int:
+        c = self.client
+        blade_half = tuple(v / 2 for v in self.blade_size)
+        shaft_half = tuple(v / 2 for v in self.shaft_size)
+        shaft_offset = (0.0, 0.0, blade_half[2] + shaft_half[2])
+        collision = pybullet.createCollisionShapeArray(
+            [pybullet.GEOM_BOX] * 2, halfExtents=[blade_half, shaft_half],
+            collisionFramePositions=[(0, 0, 0), shaft_offset], physicsClientId=c,
+        )
+        visual = pybullet.createVisualShapeArray(
+            [pybullet.GEOM_BOX] * 2, halfExtents=[blade_half, shaft_half],
+            visualFramePositions=[(0, 0, 0), shaft_offset], physicsClientId=c,
+        )
+        body = pybullet.createMultiBody(0.2, collision, visual, PARK_POSITION, physicsClientId=c)
+        pybullet.changeVisualShape(body, -1, rgbaColor=(0.6, 0.6, 0.6, 1), physicsClientId=c)
+        pybullet.changeDynamics(body, -1, lateralFriction=0.5, physicsClientId=c)
+        return body
+
+    def touching(self) -> bool:
+        """Whether the blade touches something: contacts at no distance only, as it comes down to within
+        PyBullet's contact margin of the table (contact points a few millimetres apart) without touching it."""
+        contacts = pybullet.getContactPoints(bodyA=self.body, physicsClientId=self.client)
+        return any(contact[8] <= 0.0 for contact in contacts)
+
+    def grip(self) -> None:
+        """A spatula grasps nothing."""
+
+    def holding(self) -> SceneObject | None:
+        return None
+
+    def open(self) -> None:
+        """Nothing to let go."""

@@ -74,6 +74,7 @@ class Scene:
             physicsClientId=c,
         )
         self.objects, self.fixtures, self.removed, self._shape_cache = [], [], [], {}
+        self._joined: set[int] = set()  # bodies joined to another by :meth:`join` (a rope's beads)
         (cx, cy), (hx, hy) = self.workspace.center, self.workspace.half_extents
         table_half = (hx + _TABLE_MARGIN, hy + _TABLE_MARGIN, 0.02)
         table_collision = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=table_half, physicsClientId=c)
@@ -111,9 +112,13 @@ class Scene:
         rgb = color if color is not None else PALETTE[len(self.objects) % len(PALETTE)]
         return self._add(shape, position, rpy, rgb, fixture=False)
 
-    def add_fixture(self, shape: Shape, position: Vec3, rpy: Vec3, color: Vec3) -> SceneObject:
-        """Add a static body (mass 0) that blocks collide with but no gripper picks; placed as :meth:`spawn`."""
-        return self._add(shape, position, rpy, color, fixture=True)
+    def add_fixture(self, shape: Shape, position: Vec3, rpy: Vec3, color: Vec3, collides: bool = True) -> SceneObject:
+        """Add a static body (mass 0) that blocks collide with but no gripper picks; placed as :meth:`spawn`.
+        ``collides=False``: a mark drawn on the table (a goal zone), seen by the cameras, touched by nothing."""
+        fixture = self._add(shape, position, rpy, color, fixture=True)
+        if not collides:
+            pybullet.setCollisionFilterGroupMask(fixture.body, -1, 0, 0, physicsClientId=self.client)
+        return fixture
 
     def _add(self, shape: Shape, position: Vec3, rpy: Vec3, rgb: Vec3, fixture: bool) -> SceneObject:
         c = self.client
@@ -191,6 +196,26 @@ class Scene:
         self.objects.remove(obj)
         if record:
             self.removed.append(obj)
+
+    def join(self, a: SceneObject, b: SceneObject, pivot: Vec3, max_force: float) -> int:
+        """Join ``a`` and ``b`` by a point-to-point constraint at ``pivot`` (world frame, m; the bodies as they
+        are now), pulling with at most ``max_force`` N; they still collide, which keeps them from folding onto
+        each other. Returns the constraint id."""
+        c = self.client
+        frames = []
+        for obj in (a, b):
+            position, orientation = pybullet.getBasePositionAndOrientation(obj.body, physicsClientId=c)
+            inverse = pybullet.invertTransform(position, orientation)
+            frames.append(pybullet.multiplyTransforms(*inverse, pivot, (0, 0, 0, 1))[0])
+        joint = pybullet.createConstraint(a.body, -1, b.body, -1, pybullet.JOINT_POINT2POINT, (0, 0, 0),
+                                          frames[0], frames[1], physicsClientId=c)
+        pybullet.changeConstraint(joint, maxForce=max_force, physicsClientId=c)
+        self._joined.update((a.body, b.body))
+        return joint
+
+    def is_joined(self, obj: SceneObject) -> bool:
+        """Whether ``obj`` is joined to another object (see :meth:`join`): it cannot be teleported alone."""
+        return obj.body in self._joined
 
     def object_of(self, body: int) -> SceneObject | None:
         """The scene object with PyBullet body id ``body``, if it is one."""

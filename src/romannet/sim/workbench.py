@@ -10,6 +10,12 @@
   until its bottom is 1 cm above the surface height there (or it touches), and released. Success: it came to
   rest inside the workspace; the outcome says where it stands.
 
+A spatula (Ravens's sweeping tool, ``gripper = "spatula"``) pushes with its blade's edge about 3.5 mm above the
+table, so that it sweeps what lies there, and neither picks nor places. A block joined to others (a rope's bead, see
+:meth:`~romannet.sim.scene.Scene.join`) drags them along: a pick lifts it only 0.02 m (Ravens's rope lift), it is
+carried to the place at 0.1 m/s instead of jumping there, and the gripper holding it stays in view between the
+pick and the place.
+
 Poses are metres and radians in the world frame (see :mod:`romannet.sim.scene`); theta turns the gripper's x axis
 (the jaws' closing direction, the push direction) to (cos theta, sin theta). A pixel action (rotation r of R,
 row i, column j) maps to x, y of cell [i, j], theta = r * 2 pi / R, z from the height map.
@@ -31,7 +37,7 @@ from romannet.sim import PRIMITIVES
 from romannet.sim.arrangements import ArrangementCase
 from romannet.sim.camera import Camera, CameraImage
 from romannet.sim.config import WorkbenchConfig
-from romannet.sim.grippers import FloatingGripper, ParallelJawGripper, SuctionCup
+from romannet.sim.grippers import FloatingGripper, ParallelJawGripper, Spatula, SuctionCup
 from romannet.sim.heightmap import (
     MapGrid,
     change_threshold_cells,
@@ -46,6 +52,8 @@ PUSH_HEIGHT = 0.01  # fingertips above the table while pushing (m)
 PICK_DEPTH = 0.03  # fingertips below the surface height before closing (m)
 PICK_FLOOR = 0.005  # lowest fingertip height above the table for a pick (m)
 LIFT = 0.15  # m
+DRAG_LIFT = 0.02  # m a pick lifts a block joined to others: the rest of the rope stays on the table
+DRAG_SPEED = 0.1  # m/s a block joined to others is carried at: the rope follows without whipping
 PLACE_CLEARANCE = 0.01  # the held block's bottom above the surface when released (m)
 _APPROACH_MARGIN = 0.02  # m above everything under the gripper where a primitive starts
 _FOOTPRINT_RADIUS = 0.07  # m, covers the palm (0.105 m long) at any yaw
@@ -107,8 +115,8 @@ class Workbench:
         self.rng = np.random.default_rng(seed)
         self._noise_rng = np.random.default_rng([seed, 1])
         self.scene.reset()
-        gripper_type = ParallelJawGripper if self.config.gripper == "parallel-jaw" else SuctionCup
-        self.gripper = gripper_type(self.scene)
+        grippers = {"parallel-jaw": ParallelJawGripper, "suction": SuctionCup, "spatula": Spatula}
+        self.gripper = grippers[self.config.gripper](self.scene)
         self._observation: Observation | None = None
 
     def close(self) -> None:
@@ -182,7 +190,8 @@ class Workbench:
         gripper = self.gripper
         gripper.close_empty()
         gripper.teleport((x, y, self.clearance_height(x, y) + _APPROACH_MARGIN), theta)
-        gripper.move((x, y, PUSH_HEIGHT), self.config.physics.approach_speed, stop_on_contact=True)
+        push_height = PUSH_HEIGHT if gripper.push_height is None else gripper.push_height
+        gripper.move((x, y, push_height), self.config.physics.approach_speed, stop_on_contact=True)
         start = gripper.tool_position()
         end = start + PUSH_LENGTH * np.array([math.cos(theta), math.sin(theta), 0.0])
         gripper.move(end, self.config.physics.push_speed)
@@ -204,8 +213,9 @@ class Workbench:
         gripper.teleport((x, y, start_z), theta)
         gripper.move((x, y, grasp_z), self.config.physics.approach_speed, stop_on_contact=True)
         gripper.grip()
-        lifted = gripper.tool_position() + np.array([0.0, 0.0, LIFT])
-        gripper.move(lifted, self.config.physics.move_speed)
+        dragging = gripper.held is not None and self.scene.is_joined(gripper.held)
+        lifted = gripper.tool_position() + np.array([0.0, 0.0, DRAG_LIFT if dragging else LIFT])
+        gripper.move(lifted, DRAG_SPEED if dragging else self.config.physics.move_speed)
         held = gripper.holding()
         if held is not None:
             gripper.lock(held)
@@ -222,9 +232,15 @@ class Workbench:
         before = self.observe().height
         gripper = self.gripper
         drop = gripper.held_drop()
-        release_z = self.surface_height(x, y) + drop + PLACE_CLEARANCE
-        start_z = max(self.clearance_height(x, y) + drop + _APPROACH_MARGIN, release_z)
-        gripper.teleport((x, y, start_z), theta)
+        if self.scene.is_joined(gripper.held):
+            # A jump would tear the rope apart: carry it there, low. The map shows this gripper, still over the
+            # pick, so the block is let down towards the table, stopping on whatever it meets.
+            release_z = drop + PLACE_CLEARANCE
+            gripper.move((x, y, max(release_z, float(gripper.tool_position()[2]))), DRAG_SPEED, theta=theta)
+        else:
+            release_z = self.surface_height(x, y) + drop + PLACE_CLEARANCE
+            start_z = max(self.clearance_height(x, y) + drop + _APPROACH_MARGIN, release_z)
+            gripper.teleport((x, y, start_z), theta)
         gripper.move((x, y, release_z), self.config.physics.approach_speed, stop_on_contact=True)
         released = gripper.unlock()
         gripper.open()

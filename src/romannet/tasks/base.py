@@ -16,12 +16,15 @@ from typing import TypeVar
 import numpy as np
 import pybullet
 
+from romannet.errors import RomannetError
 from romannet.sim.config import WorkbenchConfig
 from romannet.sim.scene import SceneObject
 from romannet.sim.workbench import Outcome, Workbench
 
 #: The paper's cutoff: a trial ends after this many consecutive failed actions.
 CONSECUTIVE_FAILURES_CUTOFF = 10
+#: The splits a trial is drawn from (the Ravens protocol: training and test episodes).
+MODES = ("train", "test")
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,15 @@ class Task:
     #: Whether the environment's reward is the increment of P, so that P is the episode's partial-credit total
     #: (the Ravens tasks); otherwise the reward is X, the paper's baseline.
     partial_credit: bool = False
+    #: The split of the trials to come, one of ``MODES`` (see :meth:`set_mode`).
+    mode: str = "train"
+
+    def set_mode(self, mode: str) -> None:
+        """Draw the next trials from split ``mode`` ("train" or "test"). Only a task whose splits differ reads it
+        (assembling-kits keeps some shapes for test trials); the others draw both alike."""
+        if mode not in MODES:
+            raise RomannetError(f"unknown mode {mode!r} (expected one of {', '.join(MODES)})")
+        self.mode = mode
 
     def reset(self, bench: Workbench, case: str | None = None) -> str:
         """Set up a new trial on ``bench`` (already reset with the trial's seed); returns the case name."""

@@ -21,9 +21,9 @@ modulo the objects' symmetry, one object per target. Zone goals credit the fract
 (sample points) inside the zone.
 
 Oracle (Ravens's): of the current goal's unmatched objects, pick the one farthest from its nearest free target,
-at a cell drawn uniformly from its visible top (cells where the height map shows it); while holding, place at
-that target: the gripper turned and positioned so that the object lands at the target pose (target pose x pick
-offset), on the action grid's nearest cell and rotation.
+at a cell drawn uniformly from its visible top (cells where the height map shows it; a task may narrow them in
+:meth:`RavensTask.pick_cells`); while holding, place at that target: the gripper turned and positioned so that
+the object lands at the target pose (target pose x pick offset), on the action grid's nearest cell and rotation.
 """
 
 from __future__ import annotations
@@ -86,7 +86,8 @@ class Goal:
     """Objects to bring to targets, worth ``reward`` of the episode when met.
 
     ``allowed`` (objects x targets, bool) says which object may go to which target (None: any to any); each
-    target takes one object. ``symmetry`` (rad) is the objects' yaw symmetry (a cube: pi / 2; 0: any yaw).
+    target takes one object. ``symmetry`` (rad) is the objects' yaw symmetry (a cube: pi / 2; 0: any yaw);
+    ``symmetries``, one per object, replaces it where the objects differ (the shapes of a kit).
     """
 
     objects: list[SceneObject]
@@ -96,6 +97,7 @@ class Goal:
     symmetry: float = 2 * math.pi
     tolerance: float = 0.01
     yaw_tolerance: float = math.radians(15)
+    symmetries: tuple[float, ...] | None = None
     _allowed: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -103,16 +105,22 @@ class Goal:
         self._allowed = np.ones(shape, bool) if self.allowed is None else np.asarray(self.allowed, bool)
         if self._allowed.shape != shape or not self.objects or not 0 < self.reward <= 1:
             raise RomannetError(f"a goal needs objects, an allowed matrix of {shape} and a reward in (0, 1]")
+        if self.symmetries is not None and len(self.symmetries) != len(self.objects):
+            raise RomannetError(f"a goal of {len(self.objects)} objects needs as many symmetries")
 
     def credit(self, bench: Workbench) -> float:
         """The goal's partial credit now, in [0, reward]."""
         raise NotImplementedError
 
+    def symmetry_of(self, obj: SceneObject) -> float:
+        """The yaw symmetry (rad) of ``obj``, one of the goal's objects."""
+        return self.symmetry if self.symmetries is None else self.symmetries[self.objects.index(obj)]
+
     def at_target(self, bench: Workbench, obj: SceneObject, target: Target) -> bool:
         """Whether ``obj`` sits at ``target``: xy within the tolerance, yaw within it modulo the symmetry."""
         pose = planar_pose(bench, obj)
         return (math.hypot(pose.x - target.x, pose.y - target.y) <= self.tolerance
-                and yaw_difference(pose.yaw, target.yaw, self.symmetry) <= self.yaw_tolerance)
+                and yaw_difference(pose.yaw, target.yaw, self.symmetry_of(obj)) <= self.yaw_tolerance)
 
     def matching(self, bench: Workbench) -> dict[int, int]:
         """The most objects at distinct allowed targets: {object index: target index} (augmenting paths)."""
@@ -250,24 +258,36 @@ class RavensTask(Task):
             return None
         return bench.scene.spawn(shape, (pose.x, pose.y, 0.0), (0.0, 0.0, pose.yaw), color)
 
-    def add_fixture(self, bench: Workbench, shape: Shape, color: tuple[float, float, float]) -> SceneObject | None:
-        """A static ``shape`` (never picked) on the table at a random free pose; None when there is no room."""
+    def add_fixture(self, bench: Workbench, shape: Shape, color: tuple[float, float, float],
+                    collides: bool = True) -> SceneObject | None:
+        """A static ``shape`` (never picked) on the table at a random free pose; None when there is no room.
+        ``collides=False``: a mark drawn on the table (a goal zone)."""
         pose = self.free_pose(bench, footprint_radius(shape))
         if pose is None:
             return None
-        return bench.scene.add_fixture(shape, (pose.x, pose.y, 0.0), (0.0, 0.0, pose.yaw), color)
+        return bench.scene.add_fixture(shape, (pose.x, pose.y, 0.0), (0.0, 0.0, pose.yaw), color, collides)
 
-    def free_pose(self, bench: Workbench, radius: float) -> Target | None:
+    def free_pose(
+        self, bench: Workbench, radius: float, near: tuple[float, float, float] | None = None
+    ) -> Target | None:
         """A random pose whose disc of ``radius`` (m) lies inside the workspace, clear of everything spawned
-        this episode; the disc is then taken. None when none is found."""
+        this episode, and with ``near`` (x, y, distance in m) its centre within that distance of (x, y); the
+        disc is then taken. None when none is found."""
         low, high = bench.config.workspace.inner(radius)
         for _ in range(_FREE_POSE_TRIES):
             x, y = bench.rng.uniform(low, high)
             yaw = float(bench.rng.uniform(0.0, 2 * math.pi))
+            if near is not None and math.hypot(x - near[0], y - near[1]) > near[2]:
+                continue
             if all(math.hypot(x - ox, y - oy) >= radius + other + _SPAWN_GAP for ox, oy, other in self._occupied):
                 self._occupied.append((float(x), float(y), radius))
                 return Target(float(x), float(y), yaw)
         return None
+
+    def pick_cells(self, bench: Workbench, obj: SceneObject) -> np.ndarray:
+        """Map cells [i, j] (K, 2) the oracle may pick ``obj`` at: its visible top (a task narrows them where
+        the suction cup must keep clear of something, e.g. a rod through the object)."""
+        return visible_cells(bench, obj)
 
     # -- Task -----------------------------------------------------------------------------------------------
 
@@ -278,6 +298,9 @@ class RavensTask(Task):
                 f"task '{self.name}' needs the Ravens workspace (x {workspace.x[0]}..{workspace.x[1]}, "
                 f"y {workspace.y[0]}..{workspace.y[1]} m): use the ravens or ravens-cpu preset"
             )
+        if bench.config.gripper != self.default_workbench.gripper:
+            raise RomannetError(f"task '{self.name}' needs the {self.default_workbench.gripper} gripper, "
+                                f"not the {bench.config.gripper}")
         self._met, self._total, self._occupied = 0, 0.0, []
         self._oracle_rng = np.random.default_rng([bench.seed, 2])
         self.goals = self.build(bench)
@@ -309,13 +332,18 @@ class RavensTask(Task):
         """The ``max_steps``-th pick-and-place pair is over: that many picks, and nothing left in the gripper."""
         return picks >= self.max_steps and not holding
 
+    def oracle_goal(self, bench: Workbench) -> Goal:
+        """The goal the oracle works towards: the current one (a task narrows it where the order of the places
+        matters, e.g. a stack built layer by layer)."""
+        return self.goals[min(self._met, len(self.goals) - 1)]
+
     def oracle(self, bench: Workbench, snap: Snap) -> WorldAction:
         held = bench.held_object()
-        goal = self.goals[min(self._met, len(self.goals) - 1)]
+        goal = self.oracle_goal(bench)
         if held is not None:
             return self._place(bench, held, goal, snap)
         for obj, _, _ in sorted(goal.pending(bench), key=lambda entry: -entry[2]):
-            cells = visible_cells(bench, obj)
+            cells = self.pick_cells(bench, obj)
             if len(cells):
                 i, j = cells[int(self._oracle_rng.integers(len(cells)))]
                 x, y = bench.grid.cell_center(int(i), int(j))
@@ -339,13 +367,18 @@ class RavensTask(Task):
         return met, 1.0  # every goal met: the rewards sum to 1, exactly so
 
     def _place(self, bench: Workbench, held: SceneObject, goal: Goal, snap: Snap) -> WorldAction:
-        """Place ``held`` at its nearest free target: of the action grid's rotations that turn it within 2
-        degrees of the best reachable yaw, the one whose snapped cell lands it nearest the target."""
+        """Place ``held`` at its nearest free target (see :meth:`place_action`)."""
         options = [(distance, target) for obj, target, distance in goal.pending(bench) if obj is held]
         if not options:
             centre = bench.config.workspace.center
             return snap(WorldAction("place", centre[0], centre[1], 0.0))
         target = min(options, key=lambda option: option[0])[1]
+        return self.place_action(bench, target, goal.symmetry_of(held), snap)
+
+    def place_action(self, bench: Workbench, target: Target, symmetry: float, snap: Snap) -> WorldAction:
+        """The place that lands the held object at ``target`` (``symmetry``: its yaw symmetry, rad): of the
+        action grid's rotations that turn it within 2 degrees of the best reachable yaw, the one whose snapped
+        cell lands it nearest the target."""
         offset, relative_yaw = bench.gripper.held_offset()
         candidates = []
         for degrees in range(360):
@@ -354,7 +387,7 @@ class RavensTask(Task):
             tool = (target.x - (c * offset[0] - s * offset[1]), target.y - (s * offset[0] + c * offset[1]))
             action = snap(WorldAction("place", tool[0], tool[1], theta))
             landed = (action.x + c * offset[0] - s * offset[1], action.y + s * offset[0] + c * offset[1])
-            yaw_error = yaw_difference(theta + relative_yaw, target.yaw, goal.symmetry)
+            yaw_error = yaw_difference(theta + relative_yaw, target.yaw, symmetry)
             candidates.append((yaw_error, math.hypot(landed[0] - target.x, landed[1] - target.y), action))
         best_yaw = min(candidate[0] for candidate in candidates)
         return min((c for c in candidates if c[0] <= best_yaw + math.radians(2)), key=lambda c: c[1])[2]

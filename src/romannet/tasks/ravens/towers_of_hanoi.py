@@ -1,0 +1,87 @@
+"""towers-of-hanoi: a stand (a 0.12 x 0.36 x 0.01 m base with 3 rods 0.12 m apart along it) and 3 disks (rings
+of outer radius 0.03, 0.035 and 0.04 m across flats, 0.015 m thick) stacked on the first rod, the largest at
+the bottom; move the tower to the third rod, never a disk onto a smaller one.
+
+Credit (Ravens's): the 7 moves of the optimal solution, one after the other, 1/7 each; a move counts once its
+disk's centre is within 0.01 m in xy of its rod (a disk around a rod always is: the hole leaves 7 mm of play).
+14 pick-and-place pairs at most. The oracle makes the optimal moves, picking each disk beside its rod.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from romannet.errors import RomannetError
+from romannet.sim.grippers import SuctionCup
+from romannet.sim.scene import SceneObject
+from romannet.sim.shapes import COLORS, Part, Shape, box_shape
+from romannet.sim.workbench import Workbench
+from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, Target, planar_pose, visible_cells
+from romannet.tasks.ravens.objects import ring_shape
+
+_BASE = (0.12, 0.36, 0.01)  # m: x, y, thickness (Ravens's stand)
+_ROD_SPACING = 0.12  # m along the base's y axis
+_ROD_RADIUS = 0.005  # m
+_ROD_LENGTH = 0.055  # m above the base: 1 cm over the full tower
+_HOLE = 0.012  # m from a disk's centre to its hole's side (across flats)
+_DISK_THICKNESS = 0.015  # m
+#: Outer radii (m, across flats), smallest disk first.
+DISK_RADII = (0.03, 0.035, 0.04)
+_DISK_COLORS = ("red", "yellow", "blue")
+#: Picks stay this far (m) from every rod's axis and from the disk's centre: the cup comes down beside the rod
+#: now, and beside the next rod when the grid lands the disk there a few millimetres off.
+_CUP_CLEARANCE = SuctionCup.radius + _ROD_RADIUS + 0.005
+
+BASE = box_shape("hanoi-base", *_BASE)
+ROD = Shape("rod", (2 * _ROD_RADIUS, 2 * _ROD_RADIUS, _ROD_LENGTH),
+            (Part("cylinder", radius=_ROD_RADIUS, length=_ROD_LENGTH),))
+DISKS = tuple(ring_shape(f"disk-{k}", _HOLE, radius - _HOLE, _DISK_THICKNESS) for k, radius in enumerate(DISK_RADII))
+
+
+def hanoi_moves(disks: int, source: int, spare: int, goal: int) -> list[tuple[int, int]]:
+    """The optimal moves (disk, rod) that carry a tower of ``disks`` from rod ``source`` to rod ``goal``; disk 0
+    is the smallest."""
+    if disks == 0:
+        return []
+    before = hanoi_moves(disks - 1, source, goal, spare)  # the smaller disks out of the way, onto the spare rod
+    after = hanoi_moves(disks - 1, spare, source, goal)  # and back on top of the largest
+    return [*before, (disks - 1, goal), *after]
+
+
+class TowersOfHanoi(RavensTask):
+    """A tower of 3 disks from the first rod to the third."""
+
+    name = "towers-of-hanoi"
+    max_steps = 14
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rods: list[Target] = []  # this episode's rod axes, first to third
+
+    def build(self, bench: Workbench) -> list[Goal]:
+        stand = self.free_pose(bench, math.hypot(_BASE[0] / 2, _BASE[1] / 2))
+        if stand is None:
+            raise RomannetError(f"{self.name}: no room for the stand")
+        scene = bench.scene
+        scene.add_fixture(BASE, (stand.x, stand.y, 0.0), (0.0, 0.0, stand.yaw), COLORS["brown"])
+        self.rods = [stand.compose(0.0, (k - 1) * _ROD_SPACING) for k in range(3)]
+        for rod in self.rods:
+            scene.add_fixture(ROD, (rod.x, rod.y, _BASE[2]), (0.0, 0.0, 0.0), COLORS["grey"])
+        first = self.rods[0]
+        disks = [scene.spawn(shape, (first.x, first.y, _BASE[2] + (len(DISKS) - 1 - k) * _DISK_THICKNESS),
+                             (0.0, 0.0, stand.yaw), COLORS[color])
+                 for k, (shape, color) in enumerate(zip(DISKS, _DISK_COLORS, strict=True))]
+        moves = hanoi_moves(len(disks), 0, 1, 2)
+        return [PoseGoal([disks[disk]], [self.rods[rod]], reward=1 / len(moves), symmetry=0.0) for disk, rod in moves]
+
+    def pick_cells(self, bench: Workbench, obj: SceneObject) -> np.ndarray:
+        """The disk's visible top at least ``_CUP_CLEARANCE`` from every rod and from the disk's centre."""
+        cells = visible_cells(bench, obj)
+        xs, ys = bench.grid.cell_center(cells[:, 0], cells[:, 1])
+        centre = planar_pose(bench, obj)
+        keep = np.hypot(xs - centre.x, ys - centre.y) >= _CUP_CLEARANCE
+        for rod in self.rods:
+            keep &= np.hypot(xs - rod.x, ys - rod.y) >= _CUP_CLEARANCE
+        return cells[keep]

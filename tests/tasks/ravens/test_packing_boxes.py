@@ -1,0 +1,61 @@
+import math
+
+import numpy as np
+import pytest
+
+from romannet.tasks import make_task
+from romannet.tasks.ravens.base import planar_pose, yaw_difference
+from romannet.tasks.ravens.packing_boxes import INSIDE, kd_split
+
+
+def test_the_kd_split_tiles_the_inside_with_1_cm_between_pieces():
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        size = rng.uniform(*INSIDE, size=2)
+        pieces = kd_split(tuple(size), rng)
+        low = np.array([c - s / 2 for c, s in pieces])
+        high = np.array([c + s / 2 for c, s in pieces])
+        assert np.all(low >= -size / 2 + 0.01 - 1e-9) and np.all(high <= size / 2 - 0.01 + 1e-9)
+        sides = high - low
+        assert np.all(sides <= 0.1 + 1e-9) and np.all((sides >= 0.045 - 1e-9) | (sides == (size - 0.02)))
+        for i in range(len(pieces)):
+            for j in range(i):
+                gap = np.maximum(low[i] - high[j], low[j] - high[i])
+                assert gap.max() >= 0.01 - 1e-9, "pieces keep 1 cm apart"
+        covered = float(np.prod(sides, axis=1).sum())
+        assert covered <= float(np.prod(size - 0.02)) + 1e-9
+
+
+def test_a_container_and_its_boxes_turned_by_multiples_of_20_degrees(bench):
+    task = make_task("packing-boxes")
+    for seed in range(3):
+        bench.reset(seed)
+        assert task.reset(bench) == "packing-boxes" and task.progress(bench) == 0.0
+        (container,) = bench.scene.fixtures
+        (goal,) = task.goals
+        assert goal.objects == bench.scene.objects and len(goal.targets) == len(goal.objects)
+        inside = (container.shape.size[0] - 0.02, container.shape.size[1] - 0.02)
+        assert goal.size == pytest.approx(inside) and all(INSIDE[0] <= side <= INSIDE[1] for side in inside)
+        for box, slot in zip(goal.objects, goal.targets, strict=True):
+            turn = yaw_difference(planar_pose(bench, box).yaw, slot.yaw, math.radians(20))
+            assert turn == pytest.approx(0.0, abs=1e-4) and box.shape.size[2] == 0.05
+        assert task.max_steps == 20
+
+
+def test_credit_is_the_fraction_of_the_boxes_inside_the_container(bench, episode, teleport):
+    task = episode("packing-boxes", 1)
+    (goal,) = task.goals
+    assert len(goal.objects) >= 2
+    for box, slot in zip(goal.objects, goal.targets, strict=True):
+        teleport(box, slot.x, slot.y, 0.025, slot.yaw)
+    assert task.progress(bench) == pytest.approx(1.0)
+    teleport(goal.objects[0], 0.3, 0.45, 0.025)  # a corner of the workspace, out of the container
+    assert 0.0 < task.progress(bench) < 1.0
+    points = 64 * len(goal.objects)
+    assert task.progress(bench) == pytest.approx((points - 64) / points)
+
+
+def test_the_oracle_packs_every_box(oracle_episode):
+    judgements = oracle_episode("packing-boxes", 0)
+    assert all(judgement.sub_task_success for judgement in judgements)
+    assert judgements[-1].done and judgements[-1].progress == pytest.approx(1.0)

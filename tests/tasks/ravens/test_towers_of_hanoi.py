@@ -1,0 +1,72 @@
+import math
+
+import pytest
+
+from romannet.sim.grippers import SuctionCup
+from romannet.sim.workbench import Outcome
+from romannet.tasks.ravens.base import planar_pose
+from romannet.tasks.ravens.towers_of_hanoi import DISK_RADII, hanoi_moves
+
+
+def test_the_optimal_moves():
+    assert hanoi_moves(1, 0, 1, 2) == [(0, 2)]
+    assert hanoi_moves(3, 0, 1, 2) == [(0, 2), (1, 1), (0, 1), (2, 2), (0, 0), (1, 2), (0, 2)]
+
+
+def test_three_disks_stacked_on_the_first_of_three_rods(bench, episode):
+    task = episode("towers-of-hanoi", 0)
+    assert task.progress(bench) == 0.0
+    assert sorted(f.shape.name for f in bench.scene.fixtures) == ["hanoi-base", "rod", "rod", "rod"]
+    disks = bench.scene.objects
+    assert [disk.shape.size[0] / 2 for disk in disks] == pytest.approx(DISK_RADII)
+    first = task.rods[0]
+    heights = [bench.scene.pose(disk)[0][2] for disk in disks]
+    assert heights[0] > heights[1] > heights[2], "the smallest on top"
+    assert all(math.dist(bench.scene.pose(disk)[0][:2], (first.x, first.y)) < 0.002 for disk in disks)
+    assert math.dist((task.rods[0].x, task.rods[0].y), (task.rods[2].x, task.rods[2].y)) == pytest.approx(0.24)
+    assert len(task.goals) == 7 and all(goal.reward == pytest.approx(1 / 7) for goal in task.goals)
+    assert task.ideal_actions == 14 and task.max_steps == 14
+
+
+def test_moves_count_in_the_optimal_order_and_stay_counted(bench, episode, teleport):
+    task = episode("towers-of-hanoi", 1)
+    smallest, middle, largest = bench.scene.objects
+    rods = task.rods
+
+    def put(disk, rod, z, dx=0.0):
+        teleport(disk, rod.x + dx, rod.y, z)
+
+    def placed():
+        return task.judge(bench, Outcome("place", True, "released", 0)).progress
+
+    put(largest, rods[2], 0.02)
+    assert placed() == 0.0, "the largest disk's move is the fourth"
+    put(largest, rods[0], 0.02)
+    put(smallest, rods[2], 0.02, dx=0.007)  # resting against the rod
+    assert placed() == pytest.approx(1 / 7)
+    put(middle, rods[1], 0.02)
+    assert placed() == pytest.approx(2 / 7)
+    put(smallest, rods[1], 0.035, dx=-0.012)
+    assert placed() == pytest.approx(2 / 7), "1.2 cm off the rod's axis"
+    put(smallest, rods[1], 0.035)
+    assert placed() == pytest.approx(3 / 7), "the first move stays counted though the smallest disk left rod 3"
+
+
+def test_picks_keep_the_cup_clear_of_every_rod(bench, episode):
+    task = episode("towers-of-hanoi", 0)
+    smallest = bench.scene.objects[0]
+    centre = planar_pose(bench, smallest)
+    cells = task.pick_cells(bench, smallest)
+    assert len(cells) > 0
+    for i, j in cells:
+        x, y = bench.grid.cell_center(i, j)
+        assert math.hypot(x - centre.x, y - centre.y) > SuctionCup.radius + 0.005
+        assert all(math.hypot(x - rod.x, y - rod.y) > SuctionCup.radius + 0.005 for rod in task.rods)
+        assert math.hypot(x - centre.x, y - centre.y) < DISK_RADII[0]
+    assert len(task.pick_cells(bench, bench.scene.objects[1])) == 0, "covered by the smallest"
+
+
+def test_the_oracle_makes_the_optimal_moves(oracle_episode):
+    judgements = oracle_episode("towers-of-hanoi", 2)
+    assert [judgement.progress for judgement in judgements[1::2]] == pytest.approx([k / 7 for k in range(1, 8)])
+    assert judgements[-1].done

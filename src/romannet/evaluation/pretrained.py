@@ -55,7 +55,7 @@ def load_pretrained(name: str, env: ManipulationEnv) -> GreedyPolicy:
     saved = json.loads((folder / CONFIG).read_text())
     model = build(ModelConfig, saved.get("model", {}), "model")
     learning = build(LearningConfig, saved.get("learning", {}), "learning")
-    policy = GreedyPolicy(env, model, {}, learning.decision_norm)
+    policy = GreedyPolicy(env, model, {}, learning)
     try:
         weights = safetensors.torch.load_file(folder / WEIGHTS)
     except (SafetensorError, OSError) as exc:

@@ -64,6 +64,11 @@ class LearningConfig:
     decision_norm: Literal["batch", "running"] = "batch"
     #: Iterations over which the progress bar's success rates are taken.
     recent_window: int = 50
+    #: At evaluation the greedy policy goes on learning from each action's outcome within a trial (eq. 2 label,
+    #: one SGD step, no exploration, no replay), its weights and optimiser reset to the trained ones at every
+    #: trial: VPG's and the paper's evaluation. Without it a failed action that leaves the scene as it was is
+    #: chosen again until the cutoff.
+    learn_while_evaluating: bool = True
     #: Experience from this many Ray actor processes, each with its own environment, for one learner
     #: (``romannet train --actors N``, Ape-X style); 1 acts and learns in one process, without Ray.
     actors: int = 1

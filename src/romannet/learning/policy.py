@@ -8,6 +8,7 @@ run (greedy pick, then the place conditioned on the pick's map, both on the pre-
 from __future__ import annotations
 
 import json
+import tempfile
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -28,7 +29,8 @@ from romannet.learning.imitation import (
     pick_q_input,
     place_maps,
 )
-from romannet.learning.trainer import build_model, decide, decision_mode
+from romannet.learning.rewards import expected_reward
+from romannet.learning.trainer import Pending, Trainer, decide, decision_mode, make_optimizer
 from romannet.models import greedy_action
 from romannet.sim import PRIMITIVES
 from romannet.typed_config import build
@@ -37,37 +39,64 @@ T = TypeVar("T")
 
 
 class GreedyPolicy:
-    """arg max over the allowed networks' Q maps; ``last_q`` keeps the maps of the last decision."""
+    """arg max over the allowed networks' Q maps; ``last_q`` keeps the maps of the last decision.
+
+    With ``learning.learn_while_evaluating`` (the default) the policy also learns within a trial as the paper's
+    evaluation does: before each decision it trains once on the previous action's outcome, the label of eq. 2
+    bootstrapped with this state's greedy Q and spread as in training (the training run's method and settings;
+    no exploration, no replay); ``reset`` restores the trained weights, a fresh optimiser and the torch random
+    state from the trial's seed, so a trial's actions depend on its seed only, in any order or process.
+    """
 
     explored = False
 
     def __init__(self, env: ManipulationEnv, model: ModelConfig, weights: dict[str, torch.Tensor],
-                 decision_norm: str = "batch") -> None:
+                 learning: LearningConfig | None = None) -> None:
         self.env = env
-        self.decision_norm = decision_norm
-        self.model = build_model(model, env)
+        self.learning = learning or LearningConfig()
+        with tempfile.TemporaryDirectory() as nowhere:  # the learning step only: nothing is ever saved
+            self.learner = Trainer(env, model, self.learning, Path(nowhere))
+        self.model = self.learner.model
         self.weights = weights
         self.prev_q: np.ndarray | None = None
         self.last_q: dict[str, torch.Tensor] = {}
+        self.pending: Pending | None = None
 
     @classmethod
     def from_run(cls, run_dir: Path, env: ManipulationEnv) -> GreedyPolicy:
         """The latest checkpoint of a training run's folder (its config.json says the model)."""
         model, learning = _saved_sections(run_dir, "learning", LearningConfig)
-        policy = cls(env, model, {}, learning.decision_norm)
+        policy = cls(env, model, {}, learning)
         policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
         return policy
 
     def reset(self, seed: int) -> None:
-        """Restore the trained weights and forget the previous action."""
+        """Restore the trained weights and a fresh optimiser, seed the learning step's dropout by the trial,
+        and forget the previous action."""
         self.model.load_state_dict(self.weights)
+        self.learner.optimizer = make_optimizer(self.model, self.learning)
+        torch.manual_seed(seed)
         self.prev_q = None
+        self.pending = None
 
     def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        self.last_q = decide(self.model, observation, self.prev_q, self.env.allowed_primitives(), self.decision_norm)
-        primitive, rotation, row, col, _ = greedy_action(self.last_q)
+        self.last_q = decide(self.model, observation, self.prev_q, self.env.allowed_primitives(),
+                             self.learning.decision_norm)
+        primitive, rotation, row, col, q_value = greedy_action(self.last_q)
+        if self.pending is not None and self.learning.learn_while_evaluating:
+            self._learn_previous(info, next_max_q=q_value)
+        prev_q_input = self.prev_q if self.prev_q is not None else np.zeros_like(observation["height"])
+        self.pending = Pending(0, observation["color"], observation["height"], prev_q_input, primitive, rotation,
+                               row, col, 0.0, False, float(q_value))
         self.prev_q = self.last_q[primitive][rotation].numpy().astype(np.float32)
         return np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)
+
+    def _learn_previous(self, info: dict[str, Any], next_max_q: float) -> None:
+        """One learning step on the previous action, whose outcome (X, P) ``info`` reports."""
+        p, self.pending = self.pending, None
+        reward = self.learner.reward(p.primitive, bool(info["sub_task_success"]), float(info["progress"]))  # eq. 3
+        label = max(0.0, expected_reward(reward, next_max_q, self.learning.gamma))  # eq. 2
+        self.learner.learn(p.color, p.height, p.prev_q, p.primitive, p.rotation, p.row, p.col, label)
 
 
 class PickPlacePolicy:

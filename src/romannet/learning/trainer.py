@@ -95,6 +95,12 @@ def decide(model: PACRoManNet, observation: dict[str, Any], prev_q: np.ndarray |
     return {primitive: maps[0] for primitive, maps in q_maps.items()}
 
 
+def make_optimizer(model: PACRoManNet, learning: LearningConfig) -> torch.optim.SGD:
+    """SGD with momentum and weight decay, as RoManNet."""
+    return torch.optim.SGD(model.parameters(), lr=learning.learning_rate, momentum=learning.momentum,
+                           weight_decay=learning.weight_decay)
+
+
 def make_exploration(learning: LearningConfig) -> LossAdjustedExploration | DecayingEpsilonGreedy:
     """LAE (eq. 7-8) for PAC-RoManNet, decaying epsilon-greedy for the baseline and TPG methods."""
     if learning.method == "pac-romannet":
@@ -210,8 +216,7 @@ class Trainer(Agent, IterativeRun):
         super().__init__(env, learning, build_model(model, env), make_exploration(learning),
                          np.random.default_rng([learning.seed, 1]))
         self.run_dir = run_dir
-        self.optimizer = torch.optim.SGD(self.model.parameters(), lr=learning.learning_rate,
-                                         momentum=learning.momentum, weight_decay=learning.weight_decay)
+        self.optimizer = make_optimizer(self.model, learning)
         self.replay = RankBasedReplay(learning.replay_capacity)
         self.sigmas_px = learning.tpg.sigmas_px(env.bench.grid.resolution)
 

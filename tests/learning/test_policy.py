@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+import torch
+
+from romannet.cli import main
+from romannet.config import load_config
+from romannet.evaluation.factory import make_env
+from romannet.learning.policy import GreedyPolicy
+from romannet.typed_config import override
+
+TINY = ["--set", "model.channels=4", "--set", "env.rotations=4"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "run"
+    assert main(["train", "--task", "block-stacking", "--goal-height", "2", "--iterations", "2", "--preset", "cpu",
+                 "--out", str(out), *TINY]) == 0
+    return out
+
+
+def _episode(policy, env, seed, steps=3):
+    observation, info = env.reset(seed=seed)
+    policy.reset(seed)
+    actions = []
+    for _ in range(steps):
+        action = policy.act(observation, info)
+        actions.append(action.tolist())
+        observation, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    return actions
+
+
+def _parameters_equal_trained(policy):
+    """The learnable parameters as trained (batch norm's running statistics move at decisions in any case)."""
+    return all(torch.equal(value, policy.weights[name]) for name, value in policy.model.named_parameters())
+
+
+def test_the_greedy_policy_learns_within_a_trial_and_forgets_at_reset(run):
+    config = load_config(str(run / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    policy = GreedyPolicy.from_run(run, env)
+    first = _episode(policy, env, seed=3)
+    assert not _parameters_equal_trained(policy), "it learned"
+    _episode(policy, env, seed=8)
+    assert _episode(policy, env, seed=3) == first, "a trial depends on its seed only"
+    policy.reset(0)
+    assert _parameters_equal_trained(policy)
+    env.close()
+
+
+def test_evaluation_without_learning_keeps_the_weights(run):
+    config = load_config(str(run / "config.json"))
+    config = override(config, "learning.learn_while_evaluating=false")
+    env = make_env(config.task, config.sim, config.env)
+    policy = GreedyPolicy.from_run(run, env)
+    policy.learning = config.learning
+    _episode(policy, env, seed=3)
+    assert _parameters_equal_trained(policy)
+    assert np.isfinite(policy.last_q["pick"].numpy()).all()
+    env.close()

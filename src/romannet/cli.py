@@ -63,9 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="seed stride (default 1; --seed 1 --seed-step 2 runs the odd seeds, Ravens' test split)")
     evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY)")
     evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
-    evaluate.add_argument("--workers", type=int, default=1,
-                          help="trials in parallel Ray workers, each with its own simulator (default 1: no Ray)")
-    evaluate.add_argument("--ray-address", help="join this Ray cluster (host:port) instead of starting a local one")
+    _add_worker_options(evaluate, "trials")
     _add_config_options(evaluate)
     evaluate.set_defaults(handler=_evaluate)
 
@@ -213,6 +211,7 @@ def _add_demo_commands(commands) -> None:
     demos.add_argument("--split", choices=["train", "test"], default="train",
                        help="train: seeds 0, 2, 4, ...; test: seeds 1, 3, 5, ... (default train)")
     demos.add_argument("--out", type=Path, help="the demonstrations folder (default demos/TASK-SPLIT)")
+    _add_worker_options(demos, "episodes")
     _add_config_options(demos)
     demos.set_defaults(handler=_demos)
 
@@ -234,20 +233,32 @@ def _add_demo_commands(commands) -> None:
 
 
 def _demos(args: argparse.Namespace) -> None:
+    from functools import partial
+
     from romannet.envs.policies import make_scripted_policy
-    from romannet.learning.demos import DemoFolder, record_demos
+    from romannet.evaluation.factory import make_env
+    from romannet.learning.demos import DemoFolder, record_demos, record_demos_parallel
     from romannet.typed_config import as_dict
 
     if args.episodes < 1:
         raise RomannetError(f"--episodes must be >= 1, got {args.episodes}")
+    parallel = _parallel(args)
     config = _resolve_config(args)
     out = args.out or Path("demos") / f"{config.task.name}-{args.split}"
     env = _make_env(config)
     demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env)
     already = len(demos)
     with _progress(args.episodes, f"{config.task.name} demos", False, already, "episodes") as advance:
-        record_demos(env, make_scripted_policy("oracle", env), demos, args.episodes,
-                     on_episode=lambda _, kept: advance() if kept else None)
+        def on_episode(_episode: object, kept: bool) -> None:
+            if kept:
+                advance()
+
+        if parallel:
+            record_demos_parallel(partial(make_env, config.task, config.sim, config.env),
+                                  partial(make_scripted_policy, "oracle"), demos, args.episodes, args.workers,
+                                  args.ray_address, on_episode)
+        else:
+            record_demos(env, make_scripted_policy("oracle", env), demos, args.episodes, on_episode)
     env.close()
     print(f"{len(demos)} episodes kept ({len(demos) - already} new), {len(demos.index['rejected'])} seeds rejected "
           f"in all; written to {out}")
@@ -298,6 +309,26 @@ def _show(args: argparse.Namespace) -> None:
     env.close()
     write_video(frames, args.out, args.fps)
     print(f"{len(frames) - 2} actions, written to {args.out}")
+
+
+def _add_worker_options(parser: argparse.ArgumentParser, work: str) -> None:
+    """``--workers`` and ``--ray-address``: ``work`` ("trials", "episodes") in parallel Ray workers."""
+    parser.add_argument("--workers", type=int, default=1,
+                        help=f"{work} in parallel Ray workers, each with its own simulator (default 1: no Ray)")
+    parser.add_argument("--ray-address", help="join this Ray cluster (host:port) instead of starting a local one")
+
+
+def _parallel(args: argparse.Namespace) -> bool:
+    """Whether ``--workers``/``--ray-address`` ask for Ray; refuses, in one line, a bad count, a missing Ray or an
+    unreachable address before any work."""
+    if args.workers < 1:
+        raise RomannetError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers == 1 and args.ray_address is None:
+        return False
+    from romannet.distributed import check_ray
+
+    check_ray(args.workers, args.ray_address)
+    return True
 
 
 def _add_task_options(parser: argparse.ArgumentParser) -> None:
@@ -355,14 +386,9 @@ def _evaluate(args: argparse.Namespace) -> None:
 
     if args.runs < 1:
         raise RomannetError(f"--runs must be >= 1, got {args.runs}")
-    if args.workers < 1:
-        raise RomannetError(f"--workers must be >= 1, got {args.workers}")
     if args.seed_step < 1:
         raise RomannetError(f"--seed-step must be >= 1, got {args.seed_step}")
-    if args.workers > 1 or args.ray_address:
-        from romannet.distributed import check_ray
-
-        check_ray(args.workers, args.ray_address)
+    parallel = _parallel(args)
     config = _resolve_config(args, _policy_base(args.policy))
     from romannet.evaluation.factory import make_policy, policy_label
 
@@ -384,7 +410,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     save_json(config, out / "config.json")
     plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
     with _progress(len(plan), f"{args.task} / {policy_name}", quiet=args.json) as advance:
-        if args.workers > 1 or args.ray_address:
+        if parallel:
             from romannet.evaluation.parallel import evaluate_parallel
 
             records = evaluate_parallel(config.task, config.sim, config.env, args.policy, plan, args.workers,

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
+from romannet.distributed import ray_session
 from romannet.learning.checkpoint import load_checkpoint
 
 H, W, R = 12, 10, 4
@@ -93,6 +94,14 @@ class SyntheticOracle:
 def synthetic():
     """(make_env(layout, reward_key), SyntheticOracle)."""
     return SyntheticEnv, SyntheticOracle
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray of 2 CPUs for the module's runs (each run uses it and leaves it running)."""
+    pytest.importorskip("ray")
+    with ray_session(2) as ray:
+        yield ray
 
 
 @pytest.fixture

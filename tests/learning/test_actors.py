@@ -7,7 +7,6 @@ import torch
 
 from romannet.cli import main
 from romannet.config import load_config
-from romannet.distributed import ray_session
 from romannet.evaluation.factory import make_env
 from romannet.learning.actors import ActorLearner, actor_trial_seed
 from romannet.learning.checkpoint import load_checkpoint
@@ -16,14 +15,6 @@ from romannet.learning.trainer import LOG_NAME, TRAINING_SEED_BASE, build_model
 
 TINY = ["model.channels=4", "env.rotations=4", "learning.checkpoint_every=3"]
 TRAIN = ["train", "--task", "block-stacking", "--goal-height", "2", *[a for s in TINY for a in ("--set", s)]]
-
-
-@pytest.fixture(scope="module")
-def local_ray():
-    """One local Ray of 2 CPUs for the module's runs (each run uses it and leaves it running)."""
-    pytest.importorskip("ray")
-    with ray_session(2) as ray:
-        yield ray
 
 
 def _rows(run_dir):

@@ -1,7 +1,8 @@
 """Trials in parallel Ray workers, each with its own simulator; ``ray_address`` joins an existing cluster.
 
 Each trial is seeded by its index in the plan, never by the worker that runs it, so the records (and the
-metrics) are those of a one-process run whatever the number of workers; they come back in plan order.
+metrics) are those of a one-process run whatever the number of workers; they come back, and are written, in plan
+order.
 Ray is an optional extra: ``pip install 'romannet[ray]'``.
 """
 
@@ -11,7 +12,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from romannet.distributed import ray_session
+from romannet.distributed import ordered_map, ray_session
 from romannet.envs.config import EnvConfig
 from romannet.evaluation.metrics import TrialRecord, write_trials
 from romannet.sim.config import WorkbenchConfig
@@ -31,10 +32,10 @@ class _Worker:
         self.policy = make_policy(policy, self.env)
         self.label = policy_label(policy)
 
-    def run(self, index: int, case: str | None, run: int, seed: int, split: str) -> tuple[int, dict[str, Any]]:
+    def run(self, case: str | None, run: int, seed: int, split: str) -> dict[str, Any]:
         from romannet.evaluation.harness import run_trial
 
-        return index, run_trial(self.env, self.policy, case, run, seed, self.label, split).to_json()
+        return run_trial(self.env, self.policy, case, run, seed, self.label, split).to_json()
 
 
 def evaluate_parallel(
@@ -50,19 +51,16 @@ def evaluate_parallel(
     split: str = "train",
 ) -> list[TrialRecord]:
     """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers; records are appended to ``trials_path``
-    as trials end."""
+    in plan order, each as soon as it and those before it have ended."""
     with ray_session(workers, ray_address) as ray:
-        from ray.util import ActorPool
-
         actor = ray.remote(num_cpus=1)(_Worker)
-        pool = ActorPool([actor.remote(task, sim, env, policy) for _ in range(workers)])
-        items = list(enumerate(plan))
-        results: dict[int, TrialRecord] = {}
-        for index, data in pool.map_unordered(lambda a, item: a.run.remote(item[0], *item[1], split), items):
+        actors = [actor.remote(task, sim, env, policy) for _ in range(workers)]
+        records = []
+        for data in ordered_map(actors, lambda a, trial: a.run.remote(*trial, split), plan):
             record = TrialRecord.from_json(data)
-            results[index] = record
+            records.append(record)
             if trials_path is not None:
                 write_trials(trials_path, [record])
             if on_trial is not None:
                 on_trial(record)
-        return [results[index] for index in sorted(results)]
+        return records

@@ -32,8 +32,13 @@ is scored by its task progress ``info["progress"]`` (P, which is 1 exactly when 
 too only completed episodes are kept. The seeds are tried in order, rejected ones included, so ``N`` episodes
 are those of the first seeds of the split on which the oracle succeeds, whatever N.
 
+``record_demos_parallel`` (``romannet demos --workers N``) runs the episodes in N Ray workers, each with its own
+simulator: the seeds are handed out in order and the driver adds the episodes in seed order, so the folder is
+that of a one-process recording, byte for byte (episodes the workers finished beyond the last one needed are
+dropped).
+
 Recording again into the same folder continues after the last seed tried (an interrupted recording loses at most
-the episode in progress); a folder of another task, split or configuration is refused. Reading checks each
+the episodes in progress); a folder of another task, split or configuration is refused. Reading checks each
 episode's size and sha256 against the index when it is loaded: a missing, truncated or corrupt file is reported
 in one line, never skipped.
 """
@@ -42,8 +47,9 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from itertools import count
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +57,7 @@ import gymnasium as gym
 import numpy as np
 import safetensors.numpy
 
+from romannet.distributed import ordered_map, ray_session
 from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import file_sha256, fsync_dir, one_line
@@ -242,10 +249,10 @@ class DemoFolder:
         demos._write_index()
         return demos
 
-    def next_seed(self) -> int:
-        """The split's first seed after every seed tried so far."""
+    def seeds(self) -> Iterator[int]:
+        """The split's seeds, endless, from the first after every seed tried so far."""
         tried = len(self.index["episodes"]) + len(self.index["rejected"])
-        return split_seed(self.index["split"], tried)
+        return (split_seed(self.index["split"], k) for k in count(tried))
 
     def add(self, episode: Episode) -> bool:
         """Keep ``episode`` (total above ``keep_above``) as the next file, or note its seed as rejected."""
@@ -273,9 +280,48 @@ class DemoFolder:
 def record_demos(env: gym.Env, oracle: Policy, demos: DemoFolder, episodes: int,
                  on_episode: Callable[[Episode, bool], None] | None = None) -> None:
     """Record oracle episodes into ``demos`` until it keeps ``episodes`` of them."""
+    split = demos.index["split"]
+    _add_until(demos, (run_episode(env, oracle, seed, split) for seed in demos.seeds()), episodes, on_episode)
+
+
+class _Recorder:
+    """One simulator and its oracle in a Ray worker process."""
+
+    def __init__(self, make_env: Callable[[], gym.Env], make_oracle: Callable[[gym.Env], Policy]) -> None:
+        import torch
+
+        torch.set_num_threads(1)  # one core per worker
+        self.env = make_env()
+        self.oracle = make_oracle(self.env)
+
+    def run(self, seed: int, split: str) -> Episode:
+        return run_episode(self.env, self.oracle, seed, split)
+
+
+def record_demos_parallel(make_env: Callable[[], gym.Env], make_oracle: Callable[[gym.Env], Policy],
+                          demos: DemoFolder, episodes: int, workers: int, ray_address: str | None = None,
+                          on_episode: Callable[[Episode, bool], None] | None = None) -> None:
+    """``record_demos`` in ``workers`` Ray workers, each with the environment of ``make_env()`` and the oracle of
+    ``make_oracle(env)`` (both picklable); ``ray_address`` joins an existing cluster. The folder is the one
+    ``record_demos`` writes."""
+    if len(demos) >= episodes:
+        return  # nothing to record: no cluster to start
+    split = demos.index["split"]
+    with ray_session(workers, ray_address) as ray:
+        recorder = ray.remote(num_cpus=1)(_Recorder)
+        actors = [recorder.remote(make_env, make_oracle) for _ in range(workers)]
+        _add_until(demos, ordered_map(actors, lambda a, seed: a.run.remote(seed, split), demos.seeds()), episodes,
+                   on_episode)
+
+
+def _add_until(demos: DemoFolder, candidates: Iterable[Episode], episodes: int,
+               on_episode: Callable[[Episode, bool], None] | None) -> None:
+    """Add ``candidates`` (the episodes of the folder's next seeds, in order, endless) to ``demos`` until it keeps
+    ``episodes`` of them; no candidate is drawn beyond the last one needed."""
+    pending = iter(candidates)
     rejected_in_a_row = 0
     while len(demos) < episodes:
-        episode = run_episode(env, oracle, demos.next_seed(), demos.index["split"])
+        episode = next(pending)
         kept = demos.add(episode)
         rejected_in_a_row = 0 if kept else rejected_in_a_row + 1
         if on_episode is not None:

@@ -6,6 +6,7 @@ from romannet.tasks.ravens.align_box_corner import AlignBoxCorner
 from romannet.tasks.ravens.assembling_kits import AssemblingKits
 from romannet.tasks.ravens.base import RavensTask
 from romannet.tasks.ravens.block_insertion import BlockInsertion
+from romannet.tasks.ravens.manipulating_rope import ManipulatingRope
 from romannet.tasks.ravens.packing_boxes import PackingBoxes
 from romannet.tasks.ravens.palletizing_boxes import PalletizingBoxes
 from romannet.tasks.ravens.place_red_in_green import PlaceRedInGreen
@@ -17,6 +18,6 @@ from romannet.tasks.ravens.towers_of_hanoi import TowersOfHanoi
 RAVENS_TASKS: tuple[type[RavensTask], ...] = (PlaceRedInGreen, StackBlockPyramid, AlignBoxCorner, BlockInsertion,
                                               PalletizingBoxes, TowersOfHanoi,
                                               SweepingPiles, PackingBoxes,
-                                              AssemblingKits)
+                                              AssemblingKits, ManipulatingRope)
 
 __all__ = ["RAVENS_TASKS", "RavensTask"]

@@ -22,6 +22,7 @@ from paper_results import ABLATION_GOAL, ABLATIONS, ITERATIONS, RUNS, experiment
 from record import RESULTS
 
 DOCS = Path(__file__).parent.parent / "docs"
+FINDINGS = Path(__file__).parent / "results_findings.md"
 
 # The paper's tables (mean %): approach -> figures.
 PAPER_TABLE_I = {  # completion, pick success, action efficiency; 30 objects
@@ -76,7 +77,10 @@ def _stat(values: list[float | None]) -> str:
 
 
 def _metric(group: list[dict], label: str, key: str) -> str:
-    return _stat([r["results"]["evaluations"][label][key] for r in group])
+    """A metric over the seeds; action efficiency counts completed trials only, so it is left out of a run that
+    completed none."""
+    evaluations = [r["results"]["evaluations"][label] for r in group]
+    return _stat([e[key] if key != "action_efficiency" or e["completion_rate"] > 0 else None for e in evaluations])
 
 
 def _provenance(group: list[dict]) -> list[str]:
@@ -256,6 +260,8 @@ def write_tables() -> Path:
         text += [f"Not yet recorded ({len(missing)} runs): " + ", ".join(missing) + ".", ""]
     text += [*_table_one(records), *_table_two(records), *_table_three(records), *_ablation(records),
              *_table_five(), *_compute()]
+    if FINDINGS.exists():  # what the evidence says where we fall short, written by whoever ran the experiments
+        text += [FINDINGS.read_text().rstrip(), ""]
     DOCS.mkdir(exist_ok=True)
     path = DOCS / "results.md"
     path.write_text("\n".join(text).rstrip() + "\n")

@@ -1,10 +1,12 @@
+import json
+
 import numpy as np
 import pytest
 import torch
 
 from romannet.cli import main
 from romannet.config import load_config
-from romannet.evaluation.factory import make_env
+from romannet.evaluation.factory import make_env, make_policy
 from romannet.learning.policy import GreedyPolicy
 from romannet.typed_config import override
 
@@ -54,9 +56,23 @@ def test_evaluation_without_learning_keeps_the_weights(run):
     config = load_config(str(run / "config.json"))
     config = override(config, "learning.learn_while_evaluating=false")
     env = make_env(config.task, config.sim, config.env)
-    policy = GreedyPolicy.from_run(run, env)
-    policy.learning = config.learning
+    policy = GreedyPolicy.from_run(run, env, config.learning)
     _episode(policy, env, seed=3)
     assert _parameters_equal_trained(policy)
     assert np.isfinite(policy.last_q["pick"].numpy()).all()
+    env.close()
+
+
+def test_evaluate_with_fixed_weights_from_the_command_line(run, tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", str(run), "--runs", "1",
+                 "--set", "learning.learn_while_evaluating=false", "--out", str(out), "--json"]) == 0
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["learning"]["learn_while_evaluating"] is False
+    config = load_config(str(out / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    policy = make_policy(str(run), env, config.learning)
+    assert policy.learning.learn_while_evaluating is False
+    _episode(policy, env, seed=3)
+    assert _parameters_equal_trained(policy)
     env.close()

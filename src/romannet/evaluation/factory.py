@@ -7,6 +7,7 @@ from pathlib import Path
 from romannet.envs.config import EnvConfig
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy, make_scripted_policy
+from romannet.learning.config import LearningConfig
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks import make_task
 from romannet.tasks.config import TaskConfig
@@ -20,19 +21,21 @@ def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> Manipula
     return ManipulationEnv(make_task(task.name, **task.options()), sim=sim, rotations=env.rotations)
 
 
-def make_policy(name: str, env: ManipulationEnv) -> Policy:
+def make_policy(name: str, env: ManipulationEnv, learning: LearningConfig | None = None) -> Policy:
     """``random``, ``oracle``, ``pretrained:NAME`` (shipped with the package), or the greedy policy of a training
-    run's folder (of the kind its config.json says)."""
+    run's folder (of the kind its config.json says). ``learning``: the settings a trial-and-error policy evaluates
+    with (the run's own with the command line's overrides, e.g. ``learning.learn_while_evaluating``); None: the
+    run's own."""
     if name.startswith(PRETRAINED):
         from romannet.evaluation.pretrained import load_pretrained
 
-        return load_pretrained(name, env)
+        return load_pretrained(name, env, learning)
     if Path(name).is_dir():
         from romannet.learning.policy import GreedyPolicy, PickPlacePolicy, read_run_config
 
-        learner = read_run_config(Path(name)).get("learner", "trial-and-error")
-        policy = PickPlacePolicy if learner == "demonstrations" else GreedyPolicy
-        return policy.from_run(Path(name), env)
+        if read_run_config(Path(name)).get("learner", "trial-and-error") == "demonstrations":
+            return PickPlacePolicy.from_run(Path(name), env)
+        return GreedyPolicy.from_run(Path(name), env, learning)
     return make_scripted_policy(name, env)
 
 

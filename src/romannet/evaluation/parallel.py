@@ -15,6 +15,7 @@ from typing import Any
 from romannet.distributed import ordered_map, ray_session
 from romannet.envs.config import EnvConfig
 from romannet.evaluation.metrics import TrialRecord, write_trials
+from romannet.learning.config import LearningConfig
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks.config import TaskConfig
 
@@ -22,14 +23,15 @@ from romannet.tasks.config import TaskConfig
 class _Worker:
     """One simulator and one policy in a Ray worker process."""
 
-    def __init__(self, task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig, policy: str) -> None:
+    def __init__(self, task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig, policy: str,
+                 learning: LearningConfig | None) -> None:
         import torch
 
         from romannet.evaluation.factory import make_env, make_policy, policy_label
 
         torch.set_num_threads(1)  # one core per worker
         self.env = make_env(task, sim, env)
-        self.policy = make_policy(policy, self.env)
+        self.policy = make_policy(policy, self.env, learning)
         self.label = policy_label(policy)
 
     def run(self, case: str | None, run: int, seed: int, split: str) -> dict[str, Any]:
@@ -49,12 +51,13 @@ def evaluate_parallel(
     trials_path: Path | None = None,
     on_trial: Callable[[TrialRecord], None] | None = None,
     split: str = "train",
+    learning: LearningConfig | None = None,
 ) -> list[TrialRecord]:
-    """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers; records are appended to ``trials_path``
-    in plan order, each as soon as it and those before it have ended."""
+    """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers (``learning``: as ``make_policy``'s);
+    records are appended to ``trials_path`` in plan order, each as soon as it and those before it have ended."""
     with ray_session(workers, ray_address) as ray:
         actor = ray.remote(num_cpus=1)(_Worker)
-        actors = [actor.remote(task, sim, env, policy) for _ in range(workers)]
+        actors = [actor.remote(task, sim, env, policy, learning) for _ in range(workers)]
         records = []
         for data in ordered_map(actors, lambda a, trial: a.run.remote(*trial, split), plan):
             record = TrialRecord.from_json(data)

@@ -49,13 +49,13 @@ def pretrained_dir(name: str) -> Path:
     return folder
 
 
-def load_pretrained(name: str, env: ManipulationEnv) -> GreedyPolicy:
-    """The greedy policy of ``pretrained:NAME`` on ``env`` (built from the policy's own config.json)."""
+def load_pretrained(name: str, env: ManipulationEnv, learning: LearningConfig | None = None) -> GreedyPolicy:
+    """The greedy policy of ``pretrained:NAME`` on ``env`` (built from the policy's own config.json; ``learning``
+    replaces its learning settings)."""
     folder = pretrained_dir(name)
     saved = json.loads((folder / CONFIG).read_text())
     model = build(ModelConfig, saved.get("model", {}), "model")
-    learning = build(LearningConfig, saved.get("learning", {}), "learning")
-    policy = GreedyPolicy(env, model, {}, learning)
+    policy = GreedyPolicy(env, model, {}, learning or build(LearningConfig, saved.get("learning", {}), "learning"))
     try:
         weights = safetensors.torch.load_file(folder / WEIGHTS)
     except (SafetensorError, OSError) as exc:

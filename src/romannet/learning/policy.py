@@ -63,10 +63,11 @@ class GreedyPolicy:
         self.pending: Pending | None = None
 
     @classmethod
-    def from_run(cls, run_dir: Path, env: ManipulationEnv) -> GreedyPolicy:
-        """The latest checkpoint of a training run's folder (its config.json says the model)."""
-        model, learning = _saved_sections(run_dir, "learning", LearningConfig)
-        policy = cls(env, model, {}, learning)
+    def from_run(cls, run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None) -> GreedyPolicy:
+        """The latest checkpoint of a training run's folder (its config.json says the model, and the learning
+        settings unless ``learning`` is given)."""
+        model, saved = _saved_sections(run_dir, "learning", LearningConfig)
+        policy = cls(env, model, {}, learning or saved)
         policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
         return policy
 

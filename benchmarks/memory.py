@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from record import write
+from romannet.learning.checkpoint import checkpoint_iteration
 
 SAMPLE_EVERY_S = 30
 TARGET_MIB = 4096
@@ -41,11 +42,6 @@ def iterations_logged(run: Path) -> int:
         return 0
     with log.open("rb") as handle:
         return sum(1 for _ in handle)
-
-
-def checkpoint_iteration(run: Path) -> int:
-    latest = run / "checkpoints" / "latest"
-    return int(latest.read_text().strip().split("-")[-1]) if latest.exists() else 0
 
 
 def main() -> None:

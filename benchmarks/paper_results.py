@@ -24,6 +24,7 @@ from pathlib import Path
 
 from learning_curve import curves
 from record import RESULTS, write
+from romannet.learning.checkpoint import checkpoint_iteration
 
 ITERATIONS = 2500  # the issue's budget per training run (the paper trained for about 2,000)
 RUNS = 30  # evaluation runs per case, as in the paper
@@ -80,11 +81,6 @@ def experiments() -> list[Experiment]:
     return found
 
 
-def _checkpoint_iteration(run_dir: Path) -> int:
-    latest = run_dir / "checkpoints" / "latest"
-    return int(latest.read_text().strip().split("-")[-1]) if latest.exists() else 0
-
-
 def _train(experiment: Experiment) -> tuple[str, float]:
     """Train to ITERATIONS (resuming a stopped run); returns the command and the wall time summed over parts."""
     run_dir = experiment.run_dir
@@ -92,9 +88,9 @@ def _train(experiment: Experiment) -> tuple[str, float]:
                "--seed", str(experiment.seed), "--out", str(run_dir)]
     clock = run_dir / "wall_time.json"  # training seconds of the parts run so far
     spent = json.loads(clock.read_text())["training_s"] if clock.exists() else 0.0
-    if _checkpoint_iteration(run_dir) < ITERATIONS:
+    if checkpoint_iteration(run_dir) < ITERATIONS:
         run_dir.mkdir(parents=True, exist_ok=True)
-        resume = ["--resume"] if _checkpoint_iteration(run_dir) > 0 else []
+        resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else []
         started = time.monotonic()
         process = subprocess.Popen([*command, *resume])
         while True:  # the clock survives a kill between checkpoints, to the minute
@@ -107,7 +103,7 @@ def _train(experiment: Experiment) -> tuple[str, float]:
             sys.exit(f"{experiment.name}: training stopped with exit code {process.returncode}")
         spent += time.monotonic() - started
         clock.write_text(json.dumps({"training_s": spent}))
-    if _checkpoint_iteration(run_dir) < ITERATIONS:
+    if checkpoint_iteration(run_dir) < ITERATIONS:
         sys.exit(f"{experiment.name}: training stopped before {ITERATIONS} iterations; run again to resume")
     return " ".join(command), spent
 
@@ -173,7 +169,7 @@ def main() -> None:
     known = {e.name: e for e in experiments()}
     if args.command == "list":
         for e in known.values():
-            state = "recorded" if e.record.exists() else f"trained to {_checkpoint_iteration(e.run_dir)}"
+            state = "recorded" if e.record.exists() else f"trained to {checkpoint_iteration(e.run_dir)}"
             print(f"{e.name:28s} {state}")
     elif args.command == "run":
         unknown = [n for n in args.names if n not in known]

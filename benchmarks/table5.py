@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from record import RESULTS, write
+from romannet.learning.checkpoint import checkpoint_iteration
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
@@ -40,11 +41,6 @@ def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
     return time.monotonic() - started, done.stdout if capture else ""
 
 
-def _checkpoint_iteration(run_dir: Path) -> int:
-    latest = run_dir / "checkpoints" / "latest"
-    return int(latest.read_text().strip().split("-")[-1]) if latest.exists() else 0
-
-
 def run_cell(task: str, demos: int, most_demos: int, iterations: int) -> None:
     if record_path(task, demos).exists():
         print(f"{task} / {demos} demos: done")
@@ -55,8 +51,8 @@ def run_cell(task: str, demos: int, most_demos: int, iterations: int) -> None:
     run_dir = Path("runs/table5") / f"{task}-demos{demos}"
     train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
                      "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir)]
-    resume = ["--resume"] if _checkpoint_iteration(run_dir) > 0 else []
-    train_s, _ = _timed([*train_command, *resume]) if _checkpoint_iteration(run_dir) < iterations else (0.0, "")
+    resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else []
+    train_s, _ = _timed([*train_command, *resume]) if checkpoint_iteration(run_dir) < iterations else (0.0, "")
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
                         str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
                         "--out", str(Path("out/table5") / f"{task}-demos{demos}"), "--json"]

@@ -18,6 +18,7 @@ from romannet.learning.checkpoint import (
     FORMAT,
     MANIFEST,
     Checkpoint,
+    checkpoint_iteration,
     has_checkpoint,
     load_checkpoint,
     save_checkpoint,
@@ -532,3 +533,13 @@ def test_contents_json_cannot_hold_exactly_are_refused_before_writing(tmp_path: 
     with pytest.raises(TypeError, match="'o' has dtype object"):
         save_checkpoint(tmp_path, bad_arrays)
     assert not (tmp_path / "checkpoints").exists()
+
+
+def test_checkpoint_iteration_reads_how_far_a_run_got(tmp_path: Path) -> None:
+    assert checkpoint_iteration(tmp_path) == 0
+    save_checkpoint(tmp_path, _small_checkpoint(7))
+    assert checkpoint_iteration(tmp_path) == 7
+    save_checkpoint(tmp_path, _small_checkpoint(1234))
+    assert checkpoint_iteration(tmp_path) == 1234
+    (tmp_path / "checkpoints" / "latest").write_text("garbage\n")
+    assert checkpoint_iteration(tmp_path) == 0

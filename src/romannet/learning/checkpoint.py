@@ -96,6 +96,14 @@ def has_checkpoint(run_dir: Path) -> bool:
     return (Path(run_dir) / CHECKPOINTS / LATEST).is_file()
 
 
+def checkpoint_iteration(run_dir: Path) -> int:
+    """The iteration of the checkpoint `run_dir/checkpoints/latest` names (0 when there is none), read from its
+    name without loading it: how far a run has got, for scripts that resume or skip runs."""
+    name = _read_latest_name(Path(run_dir) / CHECKPOINTS)
+    match = _ANY_NAME.fullmatch(name) if name else None
+    return int(match.group(1)) if match else 0
+
+
 def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Path:
     """Write `checkpoint` atomically as `run_dir/checkpoints/ckpt-<iteration:08d>` and point `latest` at it.
 

@@ -45,6 +45,12 @@ def test_unknown_or_broken_pretrained_policies_are_refused(shipped):
         pretrained.pretrained_dir("pretrained:nope")
     config = load_config(str(folder / "config.json"))
     env = make_env(config.task, config.sim, config.env)
+    saved = json.loads((folder / "config.json").read_text())
+    wider = {**saved, "model": {**saved["model"], "channels": 8}}
+    (folder / "config.json").write_text(json.dumps(wider))
+    with pytest.raises(RomannetError, match="does not fit the model its config.json describes: .* has shape"):
+        pretrained.load_pretrained("pretrained:tiny", env)
+    (folder / "config.json").write_text(json.dumps(saved))
     (folder / "model.safetensors").write_bytes(b"not weights")
     with pytest.raises(RomannetError, match="does not load"):
         pretrained.load_pretrained("pretrained:tiny", env)

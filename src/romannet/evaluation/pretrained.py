@@ -20,7 +20,7 @@ from safetensors import SafetensorError
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
 from romannet.evaluation.factory import PRETRAINED
-from romannet.learning.checkpoint import load_checkpoint
+from romannet.learning.checkpoint import load_checkpoint, model_difference
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.learning.policy import GreedyPolicy
 from romannet.typed_config import build
@@ -60,9 +60,9 @@ def load_pretrained(name: str, env: ManipulationEnv, learning: LearningConfig | 
         weights = safetensors.torch.load_file(folder / WEIGHTS)
     except (SafetensorError, OSError) as exc:
         raise RomannetError(f"{folder / WEIGHTS} does not load: {exc}") from None
-    expected = policy.model.state_dict()
-    if set(weights) != set(expected) or any(weights[k].shape != expected[k].shape for k in expected):
-        raise RomannetError(f"{folder / WEIGHTS} does not fit the model its config.json describes")
+    problem = model_difference(weights, policy.model.state_dict())
+    if problem is not None:
+        raise RomannetError(f"{folder / WEIGHTS} does not fit the model its config.json describes: {problem}")
     policy.weights = weights
     return policy
 

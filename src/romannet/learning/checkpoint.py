@@ -214,7 +214,7 @@ def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | Non
     if rng is None or rng.dtype != torch.uint8 or rng.dim() != 1:
         raise fail(f"{RNG_FILE} holds no 1-d uint8 tensor {_RNG_KEY!r}")
     if expected_model is not None:
-        problem = _model_difference(model, expected_model)
+        problem = model_difference(model, expected_model)
         if problem is not None:
             raise fail(f"was saved for a different model: {problem}")
     return Checkpoint(iteration=iteration, model=model, optimizer=optimizer, arrays=arrays, state=state, torch_rng=rng)
@@ -519,7 +519,7 @@ def _decode(obj: Any, tensors: dict[str, torch.Tensor], fail: Callable[[str], Ro
     return out
 
 
-def _model_difference(model: dict[str, torch.Tensor], expected: dict[str, torch.Tensor]) -> str | None:
+def model_difference(model: dict[str, torch.Tensor], expected: dict[str, torch.Tensor]) -> str | None:
     """The first difference in names, shapes or dtypes (with a count of the others), or None."""
     problems = []
     for name, want in expected.items():

@@ -18,15 +18,20 @@ from romannet.learning.rewards import (
 
 
 def test_task_progress_reward_is_weight_times_success_times_progress():
-    assert task_progress_reward(0.5, True, 1.0) == 0.5
-    assert task_progress_reward(1.0, True, 0.75) == 0.75
-    assert task_progress_reward(1.0, False, 0.75) == 0.0
+    assert task_progress_reward(0.5, True, 1.0, 0.75) == 0.5
+    assert task_progress_reward(1.0, True, 0.75, 0.75) == 0.75, "progress kept, not reversed"
+    assert task_progress_reward(1.0, False, 0.75, 0.5) == 0.0
 
 
-@pytest.mark.parametrize(("weight", "progress"), [(-0.1, 0.5), (1.0, -0.01), (1.0, 1.01)])
-def test_task_progress_reward_rejects_bad_inputs(weight, progress):
+def test_task_progress_reward_is_zero_when_progress_is_reversed():
+    assert task_progress_reward(1.0, True, 0.25, 0.5) == 0.0, "a successful pick off the stack earns nothing"
+
+
+@pytest.mark.parametrize(("weight", "progress", "previous"), [(-0.1, 0.5, 0.0), (1.0, -0.01, 0.0), (1.0, 1.01, 0.0),
+                                                            (1.0, 0.5, 1.2)])
+def test_task_progress_reward_rejects_bad_inputs(weight, progress, previous):
     with pytest.raises(ValueError):
-        task_progress_reward(weight, True, progress)
+        task_progress_reward(weight, True, progress, previous)
 
 
 def test_gaussian_peak_normalisation_is_one_at_the_centre():

@@ -24,11 +24,13 @@ def make_trainer(tmp_path, method="pac-romannet", use_prev_q=True, **learning):
 
 def test_rewards_follow_the_method(tmp_path):
     trainer = make_trainer(tmp_path)
-    assert trainer.reward("push", True, 0.5) == pytest.approx(0.5 * 0.5), "W(push) X P"
-    assert trainer.reward("place", True, 1.0) == pytest.approx(1.0)
-    assert trainer.reward("pick", False, 1.0) == 0.0
+    assert trainer.reward("push", True, 0.5, 0.5) == pytest.approx(0.5 * 0.5), "W(push) X P"
+    assert trainer.reward("place", True, 1.0, 0.5) == pytest.approx(1.0)
+    assert trainer.reward("pick", False, 1.0, 1.0) == 0.0
+    assert trainer.reward("pick", True, 0.5, 1.0) == 0.0, "progress reversal earns nothing"
     baseline = make_trainer(tmp_path / "b", method="baseline")
-    assert baseline.reward("push", True, 0.0) == 1.0, "the baseline's reward is X alone"
+    assert baseline.reward("push", True, 0.0, 0.0) == 1.0, "the baseline's reward is X alone"
+    assert baseline.reward("pick", True, 0.5, 1.0) == 1.0, "and blind to reversal"
 
 
 def test_label_region_tpg_spreads_along_the_gripper_and_baseline_is_one_pixel(tmp_path):
@@ -57,6 +59,22 @@ def test_previous_action_q_input_starts_at_zero_and_follows_the_executed_map(tmp
     assert trainer.pending is not None and not trainer.pending.prev_q.any(), "zeros at the start of a trial"
     assert trainer.prev_q is not None and trainer.prev_q.shape == (64, 64)
     assert row["prediction"] == pytest.approx(float(trainer.prev_q[row["row"], row["col"]]), abs=1e-5)
+
+
+def test_an_iteration_that_reverses_progress_is_rewarded_zero(tmp_path, monkeypatch):
+    trainer = make_trainer(tmp_path)
+    trainer.start_trial(0)
+    assert trainer.progress == 0.5, "P of the starting scene: one cube of a stack of 2"
+    real_step = trainer.env.step
+
+    def stack_taken_apart(action):
+        observation, reward, terminated, truncated, info = real_step(action)
+        return observation, reward, terminated, truncated, {**info, "sub_task_success": True, "progress": 0.25}
+
+    monkeypatch.setattr(trainer.env, "step", stack_taken_apart)
+    row = trainer.step()
+    assert row["X"] and row["P"] == 0.25 and row["reward"] == 0.0
+    assert trainer.progress == 0.25, "the next iteration compares with this state's P"
 
 
 def test_only_the_allowed_networks_run(tmp_path, monkeypatch):

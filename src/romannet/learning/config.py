@@ -45,10 +45,13 @@ class LearningConfig:
     #: The labelled region around the executed pixel: where the TPG Gaussian is at least exp(-k^2 / 2) of its
     #: peak, k standard deviations (the baseline labels the executed pixel only, as VPG).
     label_sigmas: float = 2.0
-    # LAE (eq. 7-9) and the epsilon-greedy baselines.
+    # LAE (eq. 7-9) and the epsilon-greedy baselines. RoManNet's code uses sigma = 0.33; our loss, a mean over
+    # the labelled region, settles near 0.02 (stacking) and 0.005-0.02 (clutter), where 0.33 drove epsilon to
+    # 0.01-0.05 within 250 iterations and pick success on clutter stalled at 10%. sigma = 0.03 keeps
+    # f(L) = tanh(L / 2 sigma) near 0.3 at those losses (chosen on training logs: benchmarks/results_findings.md).
     initial_epsilon: float = 0.5
     lae_beta: float = 0.25
-    lae_sigma: float = 0.33
+    lae_sigma: float = 0.03
     lae_alpha: float = 1.0
     lae_window: int = 10
     epsilon_decay: float = 0.99994

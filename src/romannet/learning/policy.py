@@ -61,6 +61,7 @@ class GreedyPolicy:
         self.prev_q: np.ndarray | None = None
         self.last_q: dict[str, torch.Tensor] = {}
         self.pending: Pending | None = None
+        self.progress = 0.0  # P of the state the pending action was chosen in
 
     @classmethod
     def from_run(cls, run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None) -> GreedyPolicy:
@@ -79,6 +80,7 @@ class GreedyPolicy:
         torch.manual_seed(seed)
         self.prev_q = None
         self.pending = None
+        self.progress = 0.0
 
     def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         self.last_q = decide(self.model, observation, self.prev_q, self.env.allowed_primitives(),
@@ -86,6 +88,7 @@ class GreedyPolicy:
         primitive, rotation, row, col, q_value = greedy_action(self.last_q)
         if self.pending is not None and self.learning.learn_while_evaluating:
             self._learn_previous(info, next_max_q=q_value)
+        self.progress = float(info["progress"])
         prev_q_input = self.prev_q if self.prev_q is not None else np.zeros_like(observation["height"])
         self.pending = Pending(0, observation["color"], observation["height"], prev_q_input, primitive, rotation,
                                row, col, 0.0, False, float(q_value))
@@ -95,7 +98,8 @@ class GreedyPolicy:
     def _learn_previous(self, info: dict[str, Any], next_max_q: float) -> None:
         """One learning step on the previous action, whose outcome (X, P) ``info`` reports."""
         p, self.pending = self.pending, None
-        reward = self.learner.reward(p.primitive, bool(info["sub_task_success"]), float(info["progress"]))  # eq. 3
+        reward = self.learner.reward(p.primitive, bool(info["sub_task_success"]), float(info["progress"]),
+                                     self.progress)  # eq. 3
         label = max(0.0, expected_reward(reward, next_max_q, self.learning.gamma))  # eq. 2
         self.learner.learn(p.color, p.height, p.prev_q, p.primitive, p.rotation, p.row, p.col, label)
 

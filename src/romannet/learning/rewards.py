@@ -30,17 +30,22 @@ Normalisation = Literal["paper", "peak"]
 Primitive = Literal["push", "pick", "place"]
 
 
-def task_progress_reward(weight: float, sub_task_success: bool, progress: float) -> float:
-    """The task-progress reward R_tp = W(Phi) X P (eq. 3), a scalar.
+def task_progress_reward(weight: float, sub_task_success: bool, progress: float, previous_progress: float) -> float:
+    """The task-progress reward R_tp = W(Phi) X P (eq. 3), a scalar; 0 for an action that reverses progress.
 
     weight: W(Phi), the weight of the executed primitive (>= 0, unitless).
     sub_task_success: X, whether the primitive succeeded.
     progress: P in [0, 1], the progress towards the overall goal after the action.
+    previous_progress: P before the action, in [0, 1]. The paper (section III-C): "actions which reverse the
+    progress receive 0 reward", so a successful pick of a cube off the stack being built earns nothing.
     """
     if weight < 0.0:
         raise ValueError(f"weight must be >= 0, got {weight}")
-    if not 0.0 <= progress <= 1.0:
-        raise ValueError(f"progress must be in [0, 1], got {progress}")
+    for name, value in (("progress", progress), ("previous progress", previous_progress)):
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"{name} must be in [0, 1], got {value}")
+    if progress < previous_progress:  # progress reversal
+        return 0.0
     return weight * float(sub_task_success) * progress  # eq. 3
 
 

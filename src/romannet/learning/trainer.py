@@ -129,6 +129,7 @@ class Agent:
         self.prev_q: np.ndarray | None = None
         self.recent: dict[str, deque[bool]] = {p: deque(maxlen=learning.recent_window) for p in PRIMITIVES}
         self.observation: dict[str, Any] = {}
+        self.progress = 0.0  # P of the current state, for the reversal rule of the TPG reward
 
     # -- the paper's algorithm ---------------------------------------------------------------------------
 
@@ -146,7 +147,8 @@ class Agent:
         action = np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)
         next_observation, _, terminated, truncated, info = self.env.step(action)
         success, progress = bool(info["sub_task_success"]), float(info["progress"])
-        reward = self.reward(primitive, success, progress)
+        reward = self.reward(primitive, success, progress, self.progress)
+        self.progress = progress
         self.pending = Pending(self.iteration, observation["color"], observation["height"], self._prev_q_input(),
                                primitive, rotation, row, col, reward, success, float(q_value))
         self.prev_q = q_maps[primitive][rotation].numpy().astype(np.float32)  # the previous-action Q input
@@ -169,11 +171,12 @@ class Agent:
             self.observation = next_observation
         return row_log
 
-    def reward(self, primitive: str, success: bool, progress: float) -> float:
-        """R_tp = W(Phi) X P (eq. 3) for TPG methods; X for the baseline."""
+    def reward(self, primitive: str, success: bool, progress: float, previous_progress: float) -> float:
+        """R_tp = W(Phi) X P (eq. 3), 0 on progress reversal, for TPG methods; X for the baseline (VPG's,
+        blind to reversal)."""
         if self.config.method == "baseline":
             return float(success)
-        return task_progress_reward(self.config.tpg.weight(primitive), success, progress)  # eq. 3
+        return task_progress_reward(self.config.tpg.weight(primitive), success, progress, previous_progress)
 
     def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
         """Learn on the pending transition (if any), now that s_{t+1}'s greedy Q ``next_max_q`` is known."""
@@ -188,7 +191,8 @@ class Agent:
     def start_trial(self, trial: int) -> None:
         """Reset the environment for trial number ``trial``; the previous-action Q input starts at zeros."""
         self.trial = trial
-        self.observation, _ = self.env.reset(seed=self.trial_seed(trial))
+        self.observation, info = self.env.reset(seed=self.trial_seed(trial))
+        self.progress = float(info["progress"])
         self.trial_actions = []
         self.prev_q = None
 
@@ -331,7 +335,8 @@ class Trainer(Agent, IterativeRun):
         state = checkpoint.state
         self.start_trial(int(state["trial"]))
         for action in state["trial_actions"]:  # the simulator is deterministic: this rebuilds the scene
-            self.observation, *_ = self.env.step(np.array(action, dtype=np.int64))
+            self.observation, _, _, _, info = self.env.step(np.array(action, dtype=np.int64))
+            self.progress = float(info["progress"])
         self.trial_actions = [list(a) for a in state["trial_actions"]]
         self.prev_q = checkpoint.arrays.get("prev_q")
         if state["pending"] is not None:

@@ -52,6 +52,20 @@ def test_the_greedy_policy_learns_within_a_trial_and_forgets_at_reset(run):
     env.close()
 
 
+def test_the_greedy_policy_rewards_progress_reversal_zero(run, monkeypatch):
+    config = load_config(str(run / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    policy = GreedyPolicy.from_run(run, env)
+    labels = []
+    monkeypatch.setattr(policy.learner, "learn", lambda *args: labels.append(args[-1]))
+    observation, info = env.reset(seed=3)
+    policy.reset(3)
+    policy.act(observation, {**info, "progress": 1.0})
+    policy.act(observation, {**info, "sub_task_success": True, "progress": 0.5})
+    assert labels == [0.0], "the previous action took P from 1 to 0.5: no reward, and no future term (eta = 0)"
+    env.close()
+
+
 def test_evaluation_without_learning_keeps_the_weights(run):
     config = load_config(str(run / "config.json"))
     config = override(config, "learning.learn_while_evaluating=false")

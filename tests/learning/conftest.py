@@ -1,5 +1,6 @@
 """A synthetic pick-and-place environment (no simulator): tiny rectangular maps, a red block and a green target
-at cells drawn from the seed, in either action layout, with a scripted oracle that fails on some seeds."""
+at cells drawn from the seed, actions as the tasks' environments take them, with a scripted oracle that fails on
+some seeds."""
 
 from __future__ import annotations
 
@@ -19,15 +20,16 @@ H, W, R = 12, 10, 4
 
 
 class SyntheticEnv(gym.Env):
-    """``layout`` "primitive": (primitive, rotation, row, col), pick then place, "holding" observed; "pick-place":
-    (pick_row, pick_col, place_row, place_col, rotation) in one step. Placing the block on the target at rotation
-    ``seed % R`` (relative to the pick's) scores 1; the total is reported under ``reward_key``."""
+    """Actions (primitive, rotation, row, col), a pick then a place, "holding" observed; two steps at most. Placing
+    the block on the target at rotation ``seed % R`` (relative to the pick's) scores 1; the total is reported under
+    ``reward_key``."""
 
-    def __init__(self, layout: str = "pick-place", reward_key: str = "total_reward") -> None:
-        self.layout, self.reward_key = layout, reward_key
-        boxes = {"color": spaces.Box(0, 255, (H, W, 3), np.uint8), "height": spaces.Box(0, 1, (H, W), np.float32)}
+    def __init__(self, reward_key: str = "total_reward") -> None:
+        self.reward_key = reward_key
+        boxes = {"color": spaces.Box(0, 255, (H, W, 3), np.uint8), "height": spaces.Box(0, 1, (H, W), np.float32),
+                 "holding": spaces.Discrete(2)}
         self.observation_space = spaces.Dict(boxes)
-        self.action_space = spaces.MultiDiscrete([3, R, H, W] if layout == "primitive" else [H, W, H, W, R])
+        self.action_space = spaces.MultiDiscrete([3, R, H, W])
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -43,9 +45,7 @@ class SyntheticEnv(gym.Env):
     def step(self, action):
         a = [int(v) for v in np.asarray(action).reshape(-1)]
         self.steps += 1
-        if self.layout == "pick-place":
-            placed = (a[0], a[1]) == self.block and (a[2], a[3]) == self.target and a[4] == self.turn
-        elif a[0] == 1:
+        if a[0] == 1:
             self.held = a[1] if (a[2], a[3]) == self.block else None
             placed = None
         else:
@@ -53,7 +53,7 @@ class SyntheticEnv(gym.Env):
         if placed:
             self.total = 1.0
         done = self.total > 0.99
-        truncated = not done and self.steps >= (1 if self.layout == "pick-place" else 2)
+        truncated = not done and self.steps >= 2
         return self._observation(), 0.0, done, truncated, {self.reward_key: self.total}
 
     def _observation(self) -> dict[str, Any]:
@@ -62,10 +62,7 @@ class SyntheticEnv(gym.Env):
         color[self.target] = (0, 200, 0)
         if self.held is None and self.total < 1:
             color[self.block], height[self.block] = (200, 0, 0), 0.04
-        observation = {"color": color, "height": height}
-        if self.layout == "primitive":
-            observation["holding"] = int(self.held is not None)
-        return observation
+        return {"color": color, "height": height, "holding": int(self.held is not None)}
 
 
 class SyntheticOracle:
@@ -82,8 +79,6 @@ class SyntheticOracle:
     def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
         env = self.env
         target = (env.target[0], (env.target[1] + 1) % W) if self.fails else env.target
-        if env.layout == "pick-place":
-            return np.array([*env.block, *target, env.turn])
         pick_rotation = 1
         if not observation["holding"]:
             return np.array([1, pick_rotation, *env.block])
@@ -92,7 +87,7 @@ class SyntheticOracle:
 
 @pytest.fixture
 def synthetic():
-    """(make_env(layout, reward_key), SyntheticOracle)."""
+    """(make_env(reward_key), SyntheticOracle)."""
     return SyntheticEnv, SyntheticOracle
 
 

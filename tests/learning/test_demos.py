@@ -2,17 +2,26 @@ import json
 
 import numpy as np
 import pytest
+from gymnasium import spaces
 
 from romannet.errors import RomannetError
 from romannet.learning import demos as demos_module
-from romannet.learning.demos import INDEX, DemoFolder, action_layout, record_demos, split_seed, total_reward
+from romannet.learning.demos import (
+    FORMAT,
+    INDEX,
+    DemoFolder,
+    action_rotations,
+    record_demos,
+    split_seed,
+    total_reward,
+)
 
 CONFIG = {"preset": "cpu", "task": {"name": "synthetic"}, "env": {"rotations": 4}, "model": {"channels": 4}}
 
 
-def record(synthetic, folder, episodes, split="train", layout="pick-place", reward_key="total_reward", config=CONFIG):
+def record(synthetic, folder, episodes, split="train", reward_key="total_reward", config=CONFIG):
     make_env, oracle = synthetic
-    env = make_env(layout, reward_key)
+    env = make_env(reward_key)
     demos = DemoFolder.create_or_continue(folder, "synthetic", split, config, env)
     record_demos(env, oracle(env), demos, episodes)
     return demos
@@ -35,10 +44,11 @@ def test_only_episodes_above_0_99_are_kept_and_round_trip(synthetic, tmp_path, r
     demos = record(synthetic, tmp_path / "d", 4, reward_key=reward_key)
     index = json.loads((tmp_path / "d" / INDEX).read_text())
     assert [e["seed"] for e in index["episodes"]] == [0, 2, 6, 8], "seed 4 fails (4 % 6 == 4) and is skipped"
-    assert index["rejected"] == [{"seed": 4, "steps": 1, "total": 0.0}]
-    assert index["action_layout"] == "pick-place" and index["rotations"] == 4 and index["map_shape"] == [12, 10]
+    assert index["rejected"] == [{"seed": 4, "steps": 2, "total": 0.0}]
+    assert index["format"] == FORMAT == "romannet-demos/2" and "action_layout" not in index
+    assert index["rotations"] == 4 and index["map_shape"] == [12, 10]
     assert index["config"] == {"task": {"name": "synthetic"}, "env": {"rotations": 4}}, "the learners' sections go"
-    assert all(e["total"] == 1.0 for e in index["episodes"])
+    assert all(e["total"] == 1.0 and e["primitives"] == ["pick", "place"] for e in index["episodes"])
     episode = DemoFolder.open(tmp_path / "d").episode(2)
     make_env, _ = synthetic
     env = make_env()
@@ -46,19 +56,18 @@ def test_only_episodes_above_0_99_are_kept_and_round_trip(synthetic, tmp_path, r
     assert episode.seed == 6 and episode.color.dtype == np.uint8 and episode.height.dtype == np.float32
     np.testing.assert_array_equal(episode.color[0], first["color"])
     np.testing.assert_array_equal(episode.height[0], first["height"])
-    assert episode.actions.shape == (1, 5) and episode.actions.dtype == np.int64
-    assert tuple(episode.actions[0, :4]) == (*env.block, *env.target) and episode.actions[0, 4] == 6 % 4
-    np.testing.assert_array_equal(episode.rewards, [1.0])
+    assert episode.actions.shape == (2, 4) and episode.actions.dtype == np.int64
+    assert tuple(episode.actions[0]) == (1, 1, *env.block), "the pick"
+    assert tuple(episode.actions[1]) == (2, (1 + 6 % 4) % 4, *env.target), "the place, turned by seed % R"
+    np.testing.assert_array_equal(episode.rewards, [0.0, 1.0])
     assert len(demos) == 4
 
 
-def test_the_test_split_uses_odd_seeds_and_the_primitive_layout_names_its_steps(synthetic, tmp_path):
-    record(synthetic, tmp_path / "t", 2, split="test", layout="primitive")
+def test_the_test_split_uses_odd_seeds(synthetic, tmp_path):
+    record(synthetic, tmp_path / "t", 2, split="test")
     index = json.loads((tmp_path / "t" / INDEX).read_text())
-    assert [e["seed"] for e in index["episodes"]] == [1, 3]
-    assert index["action_layout"] == "primitive" and index["episodes"][0]["primitives"] == ["pick", "place"]
-    episode = DemoFolder.open(tmp_path / "t").episode(1)
-    assert episode.actions.shape == (2, 4) and list(episode.actions[:, 0]) == [1, 2]
+    assert index["split"] == "test" and [e["seed"] for e in index["episodes"]] == [1, 3]
+    assert DemoFolder.open(tmp_path / "t").episode(1).seed == 3
 
 
 def test_episodes_load_lazily_one_by_one(synthetic, tmp_path, monkeypatch):
@@ -127,12 +136,32 @@ def test_a_bad_episode_file_is_reported_in_one_line(synthetic, tmp_path, damage,
 def test_a_missing_or_corrupt_index_is_refused(tmp_path):
     with pytest.raises(RomannetError, match="holds no demonstrations"):
         DemoFolder.open(tmp_path)
-    (tmp_path / INDEX).write_text('{"format": "romannet-demos/1", "task"')
+    (tmp_path / INDEX).write_text('{"format": "romannet-demos/2", "task"')
     with pytest.raises(RomannetError, match="truncated or corrupt"):
         DemoFolder.open(tmp_path)
+    for text in ('{"format": "romannet-demos/2", "task": "synthetic"}', "[]"):
+        (tmp_path / INDEX).write_text(text)
+        with pytest.raises(RomannetError, match="is not a romannet-demos/2 index"):
+            DemoFolder.open(tmp_path)
 
 
-def test_action_layouts_are_read_from_the_action_space(synthetic):
+def test_a_folder_of_the_old_format_is_refused_in_one_line_with_advice_to_record_it_again(synthetic, tmp_path):
+    record(synthetic, tmp_path / "d", 1)
+    index = json.loads((tmp_path / "d" / INDEX).read_text())
+    old = {**index, "format": "romannet-demos/1", "action_layout": "pick-place"}
+    (tmp_path / "d" / INDEX).write_text(json.dumps(old))
+    for attempt in (lambda: DemoFolder.open(tmp_path / "d"), lambda: record(synthetic, tmp_path / "d", 2)):
+        with pytest.raises(RomannetError) as error:
+            attempt()
+        message = str(error.value)
+        assert "\n" not in message and 'is of format "romannet-demos/1", not romannet-demos/2' in message
+        assert "record the demonstrations again with `romannet demos`" in message
+
+
+def test_the_rotations_are_read_from_the_action_space_and_other_action_spaces_are_refused(synthetic):
     make_env, _ = synthetic
-    assert action_layout(make_env("primitive").action_space) == ("primitive", 4)
-    assert action_layout(make_env("pick-place").action_space) == ("pick-place", 4)
+    assert action_rotations(make_env().action_space) == 4
+    for space in (spaces.MultiDiscrete([12, 10, 12, 10, 4]), spaces.MultiDiscrete([2, 4, 12, 10]), spaces.Discrete(3)):
+        with pytest.raises(RomannetError, match="is not MultiDiscrete \\[3, R, H, W\\]") as error:
+            action_rotations(space)
+        assert "\n" not in str(error.value) and " ".join(str(space).split()) in str(error.value), "names the space"

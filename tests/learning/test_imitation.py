@@ -24,9 +24,9 @@ from romannet.learning.runs import LOG_NAME
 MODEL = ModelConfig(channels=4, dropout=0.0)
 
 
-def make_demos(synthetic, folder, episodes, layout="pick-place"):
+def make_demos(synthetic, folder, episodes):
     make_env, oracle = synthetic
-    env = make_env(layout)
+    env = make_env()
     demos = DemoFolder.create_or_continue(folder, "synthetic", "train", {"task": {"name": "synthetic"}}, env)
     record_demos(env, oracle(env), demos, episodes)
     return demos
@@ -67,22 +67,25 @@ def test_translation_moves_the_maps_and_both_labels_together_within_the_map():
         assert moved.height.sum() == 3.0, "nothing wraps around"
 
 
-@pytest.mark.parametrize("layout", ["pick-place", "primitive"])
-def test_samples_are_the_pick_and_place_of_each_layout(synthetic, tmp_path, layout):
-    demos = make_demos(synthetic, tmp_path / "d", 2, layout)
+def test_samples_are_a_pick_step_and_the_place_step_after_it(synthetic, tmp_path):
+    demos = make_demos(synthetic, tmp_path / "d", 2)
     assert pick_place_steps(demos, 2) == [(0, 0), (1, 0)]
     episode = demos.episode(1)
-    sample = pick_place_sample(episode, 0, layout)
+    sample = pick_place_sample(episode, 0)
     make_env, _ = synthetic
-    env = make_env(layout)
+    env = make_env()
     env.reset(seed=2)
     turn = 2 % 4
-    if layout == "pick-place":
-        assert sample.pick == (0, *env.block) and sample.place == (turn, *env.target)
-    else:
-        assert sample.pick == (1, *env.block) and sample.place == ((1 + turn) % 4, *env.target)
-    assert labels(sample, 4, rotate_pick=False)[1][0] == turn, "both layouts learn the same relative turn"
+    assert sample.pick == (1, *env.block) and sample.place == ((1 + turn) % 4, *env.target)
+    assert labels(sample, 4, rotate_pick=False)[1][0] == turn, "the place's turn relative to the pick"
     np.testing.assert_array_equal(sample.color, episode.color[0])
+
+
+def test_only_picks_followed_by_a_place_are_learned(tmp_path):
+    index = {"episodes": [{"primitives": ["push", "pick", "pick", "place", "place"]}, {"primitives": ["pick"]},
+                          {"primitives": ["place", "pick", "place"]}]}
+    assert pick_place_steps(DemoFolder(tmp_path, index), 3) == [(0, 2), (2, 1)]
+    assert pick_place_steps(DemoFolder(tmp_path, index), 2) == [(0, 2)], "the first demonstrations only"
 
 
 def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path):
@@ -93,18 +96,21 @@ def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(s
     losses = [json.loads(line)["loss"] for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]
     assert len(losses) == 40 and np.mean(losses[-5:]) < 0.5 * np.mean(losses[:5])
     make_env, _ = synthetic
-    env = make_env("pick-place")
-    policy = PickPlacePolicy(MODEL, config, "pick-place", 4, trainer.model.state_dict())
+    env = make_env()
+    policy = PickPlacePolicy(MODEL, config, 4, trainer.model.state_dict())
     policy.reset(0)
     observation, info = env.reset(seed=0)
-    action = policy.act(observation, info)
-    assert tuple(action) == (*env.block, *env.target, 0), "the one demonstration, reproduced"
+    pick = policy.act(observation, info)
+    observation, _, _, _, info = env.step(pick)
+    place = policy.act(observation, info)
+    assert tuple(pick) == (1, 0, *env.block) and tuple(place) == (2, 0, *env.target), "the demonstration's turn"
+    assert env.step(place)[2], "the one demonstration, reproduced"
 
 
-def test_the_primitive_layout_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp_path):
+def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp_path):
     make_env, _ = synthetic
-    env = make_env("primitive")
-    policy = PickPlacePolicy(MODEL, ImitationConfig(), "primitive", 4, {})
+    env = make_env()
+    policy = PickPlacePolicy(MODEL, ImitationConfig(), 4, {})
     policy.weights = policy.model.state_dict()
     policy.reset(0)
     observation, info = env.reset(seed=0)

@@ -10,7 +10,7 @@ def test_record_train_resume_and_evaluate_a_demonstration_run(tmp_path, capsys):
     data, out = tmp_path / "demos", tmp_path / "run"
     assert main(["demos", *TASK, "--episodes", "2", "--out", str(data)]) == 0
     index = json.loads((data / "index.json").read_text())
-    assert [e["seed"] for e in index["episodes"]] == [0, 2] and index["action_layout"] == "primitive"
+    assert [e["seed"] for e in index["episodes"]] == [0, 2] and index["rotations"] == 4
     train = ["train-demos", *TASK, *TINY, "--demos", "2", "--data", str(data), "--iterations", "3", "--out", str(out)]
     assert main(train) == 0
     config = json.loads((out / "config.json").read_text())

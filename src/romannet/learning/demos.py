@@ -1,30 +1,26 @@
 """Demonstrations: the oracle's episodes of a task, recorded once, read back lazily episode by episode.
 
-On disk (``romannet demos --out DIR``), format ``romannet-demos/1``:
+On disk (``romannet demos --out DIR``), format ``romannet-demos/2``:
 
     DIR/
         index.json                  what the folder holds (written atomically after every episode)
         episode-000000.safetensors  one kept episode of T steps, the arrays (safetensors, no pickle):
             color    (T, H, W, 3) uint8    the colour map each action was chosen from
             height   (T, H, W) float32     its height map, metres above the table
-            actions  (T, A) int64          the executed actions, as the environment takes them (see below)
+            actions  (T, 4) int64          the executed actions, as the environment takes them (see below)
             rewards  (T,) float32          the increment of the episode's total that each step brought
         episode-000001.safetensors  ...
 
-The actions come in one of two layouts, which ``index.json`` names:
-
-* ``"primitive"`` (the paper's tasks, A = 4): (primitive, rotation, row, column), primitive indexing ("push",
-  "pick", "place"), the gripper's yaw theta = rotation * 2 pi / R; a pick and its place are two steps.
-* ``"pick-place"`` (the Ravens tasks, A = 5): (pick_row, pick_col, place_row, place_col, rotation), one step:
-  suction at the pick cell, the carried object turned by rotation * 2 pi / R and placed at the place cell.
+An action is (primitive, rotation, row, column), as every task's environment takes it (MultiDiscrete
+[3, R, H, W]): primitive indexes ("push", "pick", "place"), the gripper's yaw is theta = rotation * 2 pi / R, and
+a pick and its place are two steps (the paper's tasks and the Ravens tasks alike).
 
 ``index.json`` holds ``format``; ``task``; ``split`` ("train": seeds 0, 2, 4, ...; "test": 1, 3, 5, ..., the
 Ravens protocol; each episode is reset with ``options={"mode": split}``, which the Ravens tasks read);
-``keep_above`` (0.99); ``map_shape`` [H, W]; ``action_layout``; ``rotations`` R; ``config`` (the resolved
-configuration sections that shape the episodes: everything but the learners' sections); ``episodes``, the kept
-ones in order, each ``{"file", "seed", "steps", "total", "primitives", "bytes", "sha256"}`` (``primitives``: the
-name of each step's primitive, in the "primitive" layout only); and ``rejected``, the seeds tried whose episode
-was not kept, each ``{"seed", "steps", "total"}``.
+``keep_above`` (0.99); ``map_shape`` [H, W]; ``rotations`` R; ``config`` (the resolved configuration sections
+that shape the episodes: everything but the learners' sections); ``episodes``, the kept ones in order, each
+``{"file", "seed", "steps", "total", "primitives", "bytes", "sha256"}`` (``primitives``: the name of each step's
+primitive); and ``rejected``, the seeds tried whose episode was not kept, each ``{"seed", "steps", "total"}``.
 
 An episode is kept only when its total reward exceeds ``keep_above``. The total is the environment's
 ``info["total_reward"]`` (the Ravens tasks' partial credit, 0 to 1); a task without one (the paper's own tasks)
@@ -38,9 +34,10 @@ that of a one-process recording, byte for byte (episodes the workers finished be
 dropped).
 
 Recording again into the same folder continues after the last seed tried (an interrupted recording loses at most
-the episodes in progress); a folder of another task, split or configuration is refused. Reading checks each
-episode's size and sha256 against the index when it is loaded: a missing, truncated or corrupt file is reported
-in one line, never skipped.
+the episodes in progress); a folder of another task, split or configuration is refused, and so is one of another
+format (e.g. ``romannet-demos/1``, whose index also named an action layout), with the advice to record it again.
+Reading checks each episode's size and sha256 against the index when it is loaded: a missing, truncated or
+corrupt file is reported in one line, never skipped.
 """
 
 from __future__ import annotations
@@ -63,7 +60,7 @@ from romannet.errors import RomannetError
 from romannet.learning.checkpoint import file_sha256, fsync_dir, one_line
 from romannet.sim import PRIMITIVES
 
-FORMAT = "romannet-demos/1"
+FORMAT = "romannet-demos/2"
 INDEX = "index.json"
 SPLITS = ("train", "test")
 #: Episodes are kept only when their total reward exceeds this (the Ravens protocol).
@@ -73,8 +70,8 @@ LEARNER_SECTIONS = ("preset", "learner", "model", "learning", "imitation")
 #: Recording gives up after this many rejected episodes in a row: the oracle is not solving the task.
 MAX_REJECTED_IN_A_ROW = 20
 ARRAYS = {"color": np.uint8, "height": np.float32, "actions": np.int64, "rewards": np.float32}
-#: Action layout -> the length A of an action.
-LAYOUTS = {"primitive": 4, "pick-place": 5}
+#: The length of an action: (primitive, rotation, row, column).
+ACTION_LENGTH = 4
 
 
 @dataclass(frozen=True)
@@ -85,7 +82,7 @@ class Episode:
     total: float
     color: np.ndarray  # (T, H, W, 3) uint8
     height: np.ndarray  # (T, H, W) float32 metres
-    actions: np.ndarray  # (T, A) int64
+    actions: np.ndarray  # (T, 4) int64
     rewards: np.ndarray  # (T,) float32
 
 
@@ -96,17 +93,14 @@ def split_seed(split: str, k: int) -> int:
     return 2 * k + (split == "test")
 
 
-def action_layout(action_space: Any) -> tuple[str, int]:
-    """The layout of an environment's MultiDiscrete actions and its R rotations.
-
-    ``[3, R, H, W]``: "primitive"; ``[H, W, H, W, R]``: "pick-place" (see the module docstring).
-    """
+def action_rotations(action_space: Any) -> int:
+    """R of an environment's MultiDiscrete [3, R, H, W] actions; any other action space is refused."""
     nvec = [int(v) for v in getattr(action_space, "nvec", ())]
-    if len(nvec) == LAYOUTS["primitive"]:
-        return "primitive", nvec[1]
-    if len(nvec) == LAYOUTS["pick-place"]:
-        return "pick-place", nvec[4]
-    raise RomannetError(f"the environment's actions {nvec} are neither [3, R, H, W] nor [H, W, H, W, R]")
+    if len(nvec) != ACTION_LENGTH or nvec[0] != len(PRIMITIVES):
+        space = " ".join(str(action_space).split())
+        raise RomannetError(f"the environment's action space {space} is not MultiDiscrete [3, R, H, W] "
+                            "(primitive, rotation, row, column)")
+    return nvec[1]
 
 
 def total_reward(info: Mapping[str, Any]) -> float:
@@ -162,8 +156,13 @@ class DemoFolder:
             index = json.loads(path.read_bytes())
         except (OSError, ValueError) as exc:
             raise RomannetError(f"{path} cannot be read (truncated or corrupt): {one_line(exc)}") from None
-        keys = ("task", "split", "map_shape", "action_layout", "rotations", "config", "episodes", "rejected")
-        if not isinstance(index, dict) or index.get("format") != FORMAT or any(key not in index for key in keys):
+        if not isinstance(index, dict):
+            raise RomannetError(f"{path} is not a {FORMAT} index")
+        if index.get("format") != FORMAT:  # not converted (romannet-demos/1 could hold 5-long actions): recorded anew
+            raise RomannetError(f"{path} is of format {json.dumps(index.get('format'))}, not {FORMAT}: record the "
+                                "demonstrations again with `romannet demos` (into another --out)")
+        keys = ("task", "split", "map_shape", "rotations", "config", "episodes", "rejected")
+        if any(key not in index for key in keys):
             raise RomannetError(f"{path} is not a {FORMAT} index")
         return cls(Path(folder), index)
 
@@ -174,11 +173,6 @@ class DemoFolder:
     def rotations(self) -> int:
         """R of the actions' rotation index."""
         return int(self.index["rotations"])
-
-    @property
-    def layout(self) -> str:
-        """The actions' layout, "primitive" or "pick-place"."""
-        return self.index["action_layout"]
 
     def check_files(self, count: int) -> None:
         """Refuse, in one line, a first-``count`` episode whose file is missing or of the wrong size (no hashing)."""
@@ -197,7 +191,7 @@ class DemoFolder:
             raise RomannetError(f"demonstration {path} cannot be read as safetensors: {one_line(exc)}") from None
         h, w = self.index["map_shape"]
         t = entry["steps"]
-        shapes = {"color": (t, h, w, 3), "height": (t, h, w), "actions": (t, LAYOUTS[self.layout]), "rewards": (t,)}
+        shapes = {"color": (t, h, w, 3), "height": (t, h, w), "actions": (t, ACTION_LENGTH), "rewards": (t,)}
         for name, dtype in ARRAYS.items():
             array = arrays.get(name)
             if array is None or array.dtype != dtype or array.shape != shapes[name]:
@@ -239,10 +233,9 @@ class DemoFolder:
             demos.check_files(len(demos))
             return demos
         split_seed(split, 0)  # refuses an unknown split before anything is written
-        layout, rotations = action_layout(env.action_space)
         index = {"format": FORMAT, "task": task, "split": split, "keep_above": KEEP_ABOVE,
-                 "map_shape": [int(v) for v in env.observation_space["height"].shape], "action_layout": layout,
-                 "rotations": rotations,
+                 "map_shape": [int(v) for v in env.observation_space["height"].shape],
+                 "rotations": action_rotations(env.action_space),
                  "config": episode_config(config), "episodes": [], "rejected": []}
         demos = cls(Path(folder), index)
         demos.folder.mkdir(parents=True, exist_ok=True)
@@ -264,10 +257,8 @@ class DemoFolder:
         path = self.folder / f"episode-{len(self):06d}.safetensors"
         arrays = {name: getattr(episode, name) for name in ARRAYS}
         _atomically(path, lambda tmp: safetensors.numpy.save_file(arrays, tmp, metadata={"format": FORMAT}))
-        entry["file"] = path.name
-        if self.layout == "primitive":
-            entry["primitives"] = [PRIMITIVES[int(p)] for p in episode.actions[:, 0]]
-        entry.update(bytes=path.stat().st_size, sha256=file_sha256(path))
+        entry.update(file=path.name, primitives=[PRIMITIVES[int(p)] for p in episode.actions[:, 0]],
+                     bytes=path.stat().st_size, sha256=file_sha256(path))
         self.index["episodes"].append(entry)
         self._write_index()
         return True

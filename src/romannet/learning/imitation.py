@@ -1,9 +1,9 @@
 """Learning PAC-RoManNet from demonstrations (the paper's Ravens-10 study, Table V), one iteration at a time.
 
 The policy is two of PAC-RoManNet's GR-ConvNets: PickNet and PlaceNet. Each training sample is one pick-and-place
-of the oracle: a step of a Ravens task (its actions are pick-and-place), or, in the paper's tasks (one primitive a
-step), a pick step that the oracle followed with a place. Samples are drawn uniformly over all those of the first
-N demonstrations. Each iteration, top to bottom:
+of the oracle: a pick step that the oracle followed with a place step (the Ravens tasks' actions, like the
+paper's tasks', are one primitive a step). Samples are drawn uniformly over all those of the first N
+demonstrations. Each iteration, top to bottom:
 
 1. draw ``batch_size`` samples (and, with ``shift_px``, translate each one's maps and both labels together);
 2. PickNet scores every pixel of the pre-pick observation (every rotation too with ``rotate_pick``); the loss is
@@ -33,8 +33,8 @@ Choices the paper leaves open, made here:
   rotates; the maps here may be rectangular, which rotation by anything but 180 degrees would not keep.
 * Batch norm: the learning step runs in training mode (batch 1: the statistics of the one observation, across
   its rotations); decisions use ``decision_norm`` as the trial-and-error learner does.
-* In the paper's tasks only pick-then-place pairs are learned; pushes, and picks that the oracle did not follow
-  with a place, are not. A Ravens sweep (start and end cells) is learned as a pick-and-place, as Transporter does.
+* Only pick-then-place pairs are learned; pushes (sweeping-piles' sweeps among them), and picks that the oracle
+  did not follow with a place, are not.
 
 Checkpoints hold the weights, Adam's state and the random generators, so a resumed run continues exactly as an
 uninterrupted one (the samples are drawn from a generator whose state is checkpointed).
@@ -130,25 +130,17 @@ def translate(sample: PickPlaceSample, shift_px: int, rng: np.random.Generator) 
 
 
 def pick_place_steps(demos: DemoFolder, count: int) -> list[tuple[int, int]]:
-    """(episode, step) of every pick-and-place in the first ``count`` demonstrations: each step of the
-    "pick-place" layout; each pick followed by a place in the "primitive" layout."""
+    """(episode, step) of every pick followed by a place in the first ``count`` demonstrations."""
     steps = []
     for k, entry in enumerate(demos.index["episodes"][:count]):
-        if demos.layout == "pick-place":
-            steps += [(k, t) for t in range(entry["steps"])]
-        else:
-            primitives = entry["primitives"]
-            steps += [(k, t) for t in range(len(primitives) - 1) if primitives[t : t + 2] == ["pick", "place"]]
+        primitives = entry["primitives"]
+        steps += [(k, t) for t in range(len(primitives) - 1) if primitives[t : t + 2] == ["pick", "place"]]
     return steps
 
 
-def pick_place_sample(episode: Episode, t: int, layout: str) -> PickPlaceSample:
-    """The pick-and-place that starts at step ``t``; a Ravens pick has rotation 0 and its place the turn."""
-    if layout == "pick-place":
-        pick_row, pick_col, place_row, place_col, rotation = (int(v) for v in episode.actions[t])
-        pick, place = (0, pick_row, pick_col), (rotation, place_row, place_col)
-    else:
-        pick, place = (tuple(int(v) for v in episode.actions[s, 1:]) for s in (t, t + 1))
+def pick_place_sample(episode: Episode, t: int) -> PickPlaceSample:
+    """The pick at step ``t`` and the place at step t + 1, each (rotation, row, column), on the pre-pick maps."""
+    pick, place = (tuple(int(v) for v in episode.actions[s, 1:]) for s in (t, t + 1))
     return PickPlaceSample(episode.color[t], episode.height[t], pick, place)
 
 
@@ -174,7 +166,7 @@ class ImitationTrainer(IterativeRun):
     def sample(self) -> tuple[tuple[int, int], PickPlaceSample]:
         """A uniformly drawn pick-and-place, (episode, step), and its (augmented) sample."""
         k, t = self.steps[int(self.rng.integers(len(self.steps)))]
-        sample = pick_place_sample(self.demos.episode(k), t, self.demos.layout)
+        sample = pick_place_sample(self.demos.episode(k), t)
         if self.config.shift_px:
             sample = translate(sample, self.config.shift_px, self.rng)
         return (k, t), sample

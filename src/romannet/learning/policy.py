@@ -20,7 +20,7 @@ from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import load_checkpoint
 from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
-from romannet.learning.demos import action_layout
+from romannet.learning.demos import action_rotations
 from romannet.learning.imitation import (
     PICK,
     PLACE,
@@ -105,23 +105,22 @@ class GreedyPolicy:
 
 
 class PickPlacePolicy:
-    """A demonstration-trained PickNet and PlaceNet, greedy. Ravens' actions (pick-and-place in one step): the
-    pick, then the place on the same observation, fed the pick's map. The paper's tasks (one primitive a step):
-    with nothing held, the pick; holding, the place on the observation the pick was chosen from, fed its map."""
+    """A demonstration-trained PickNet and PlaceNet, greedy, one primitive a step: with nothing held, the pick;
+    holding, the place on the observation the pick was chosen from, fed its map."""
 
     explored = False
 
-    def __init__(self, model: ModelConfig, imitation: ImitationConfig, layout: str, rotations: int,
+    def __init__(self, model: ModelConfig, imitation: ImitationConfig, rotations: int,
                  weights: dict[str, torch.Tensor]) -> None:
         self.model = build_pick_place_model(model, rotations)
-        self.imitation, self.layout, self.rotations, self.weights = imitation, layout, rotations, weights
+        self.imitation, self.rotations, self.weights = imitation, rotations, weights
         self.pick: tuple[dict[str, Any], torch.Tensor, int] | None = None
 
     @classmethod
     def from_run(cls, run_dir: Path, env: gym.Env) -> PickPlacePolicy:
-        """The latest checkpoint of a ``train-demos`` run's folder; the action layout and R from the environment."""
+        """The latest checkpoint of a ``train-demos`` run's folder; R from the environment's actions."""
         model, imitation = _saved_sections(run_dir, "imitation", ImitationConfig)
-        policy = cls(model, imitation, *action_layout(env.action_space), {})
+        policy = cls(model, imitation, action_rotations(env.action_space), {})
         policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
         return policy
 
@@ -134,11 +133,7 @@ class PickPlacePolicy:
         mode = self.model.training
         decision_mode(self.model, self.imitation.decision_norm)
         with torch.no_grad():
-            if self.layout == "pick-place":
-                (pick_rotation, *pick), pick_q = self._pick(observation)
-                place_rotation, *place = self._place(observation, pick_q, pick_rotation)
-                action = [*pick, *place, (place_rotation - pick_rotation) % self.rotations]  # the object's turn
-            elif observation.get("holding") and self.pick is not None:
+            if observation["holding"] and self.pick is not None:
                 seen, pick_q, pick_rotation = self.pick
                 action, self.pick = [PLACE, *self._place(seen, pick_q, pick_rotation)], None
             else:

@@ -3,6 +3,7 @@
     python benchmarks/paper_results.py list                      # the experiments and which are done
     python benchmarks/paper_results.py run [NAME ...]            # train (resuming), evaluate, record; skips done
     python benchmarks/paper_results.py tables                    # docs/results.md and docs/*.png from the records
+    python benchmarks/paper_results.py export                    # the package's pretrained models from their runs
 
 Every experiment is one training run (`romannet train ... --preset cpu --iterations 2500 --seed S`, in
 runs/paper/NAME; an interrupted run resumes from its checkpoint the next time) followed by greedy evaluations
@@ -24,6 +25,7 @@ from pathlib import Path
 
 from learning_curve import curves
 from record import RESULTS, write
+from romannet.evaluation.pretrained import export_pretrained, pretrained_root
 from romannet.learning.checkpoint import checkpoint_iteration
 
 ITERATIONS = 2500  # the issue's budget per training run (the paper trained for about 2,000)
@@ -32,6 +34,8 @@ SEEDS = (0, 1, 2)
 RUN_ROOT = Path("runs/paper")
 EVAL_ROOT = Path("out/paper")
 CURVE_WINDOW = 250  # iterations per point of the learning curves
+#: The shipped ``pretrained:NAME`` policies and the experiments behind them (the tables' seed-0 runs).
+PRETRAINED = {"block-stacking": "stack4-s0", "clutter-removal": "clutter-s0"}
 
 
 @dataclass(frozen=True)
@@ -165,6 +169,7 @@ def main() -> None:
     run_parser = commands.add_parser("run", help="train, evaluate and record experiments not yet recorded")
     run_parser.add_argument("names", nargs="*", help="experiments to run (default: all, in order)")
     commands.add_parser("tables", help="write docs/results.md and the ablation plots from the records")
+    commands.add_parser("export", help="write the package's pretrained policies from their recorded runs")
     args = parser.parse_args()
     known = {e.name: e for e in experiments()}
     if args.command == "list":
@@ -177,6 +182,12 @@ def main() -> None:
             sys.exit(f"unknown experiments {unknown}; see `python benchmarks/paper_results.py list`")
         for name in args.names or known:
             run(known[name])
+    elif args.command == "export":
+        for name, experiment in PRETRAINED.items():
+            if not known[experiment].record.exists():
+                sys.exit(f"pretrained:{name}: its experiment {experiment} is not recorded yet")
+            print(f"pretrained:{name} <- {experiment}:", export_pretrained(known[experiment].run_dir,
+                                                                      pretrained_root() / name))
     else:
         from results_tables import write_tables
 

@@ -267,7 +267,8 @@ def _demos(args: argparse.Namespace) -> None:
 def _train_demos(args: argparse.Namespace) -> None:
     from romannet.learning.checkpoint import has_checkpoint
     from romannet.learning.demos import DemoFolder
-    from romannet.learning.imitation import ImitationTrainer
+    from romannet.learning.imitation import ImitationTrainer, task_kind
+    from romannet.tasks import TASKS
     from romannet.typed_config import as_dict, override, save_json
 
     extra = ['learner="demonstrations"']
@@ -284,7 +285,7 @@ def _train_demos(args: argparse.Namespace) -> None:
     out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"
     if not args.resume and has_checkpoint(out):
         raise RomannetError(f"{out} already holds a training run: pass --resume, or another --out")
-    trainer = ImitationTrainer(demos, config.model, imitation, out)
+    trainer = ImitationTrainer(demos, config.model, imitation, out, task_kind(TASKS[config.task.name].primitives))
     out.mkdir(parents=True, exist_ok=True)
     save_json(config, out / "config.json")
     if args.resume:

@@ -1,11 +1,12 @@
-"""A synthetic pick-and-place environment (no simulator): tiny rectangular maps, a red block and a green target
-at cells drawn from the seed, actions as the tasks' environments take them, with a scripted oracle that fails on
-some seeds."""
+"""Synthetic environments (no simulator): tiny rectangular maps, actions as the tasks' environments take them, each
+with a scripted oracle. A pick-and-place one (a red block and a green target at cells drawn from the seed; the
+oracle fails on some seeds) and a push one (two blocks to push in turn)."""
 
 from __future__ import annotations
 
 import os
 import signal
+from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
@@ -23,6 +24,8 @@ class SyntheticEnv(gym.Env):
     """Actions (primitive, rotation, row, col), a pick then a place, "holding" observed; two steps at most. Placing
     the block on the target at rotation ``seed % R`` (relative to the pick's) scores 1; the total is reported under
     ``reward_key``."""
+
+    task = SimpleNamespace(primitives=("pick", "place"))  # what a policy reads of the environment's task
 
     def __init__(self, reward_key: str = "total_reward") -> None:
         self.reward_key = reward_key
@@ -85,10 +88,75 @@ class SyntheticOracle:
         return np.array([2, (pick_rotation + env.turn) % R, *target])
 
 
+class SyntheticPushEnv(gym.Env):
+    """Actions (primitive, rotation, row, col), pushes only, "holding" always 0; three steps at most. A red and a
+    blue block at cells drawn from the seed; a push at rotation ``seed % R`` from a block's cell sweeps it away
+    (any other action does nothing), and each one swept adds 0.5 to ``total_reward``."""
+
+    task = SimpleNamespace(primitives=("push",))
+    colors = ((200, 0, 0), (0, 0, 200))
+
+    def __init__(self) -> None:
+        boxes = {"color": spaces.Box(0, 255, (H, W, 3), np.uint8), "height": spaces.Box(0, 1, (H, W), np.float32),
+                 "holding": spaces.Discrete(2)}
+        self.observation_space = spaces.Dict(boxes)
+        self.action_space = spaces.MultiDiscrete([3, R, H, W])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        cells = rng.choice(H * W, 2, replace=False)
+        self.blocks: list[tuple[int, int] | None] = [divmod(int(cell), W) for cell in cells]
+        self.turn = int(seed) % R
+        self.steps = 0
+        return self._observation(), self._info()
+
+    def step(self, action):
+        a = [int(v) for v in np.asarray(action).reshape(-1)]
+        self.steps += 1
+        if a[0] == 0 and a[1] == self.turn and (a[2], a[3]) in self.blocks:
+            self.blocks[self.blocks.index((a[2], a[3]))] = None
+        done = self.blocks == [None, None]
+        return self._observation(), 0.0, done, not done and self.steps >= 3, self._info()
+
+    def _info(self) -> dict[str, Any]:
+        return {"total_reward": 0.5 * self.blocks.count(None)}
+
+    def _observation(self) -> dict[str, Any]:
+        color = np.zeros((H, W, 3), np.uint8)
+        height = np.zeros((H, W), np.float32)
+        for block, rgb in zip(self.blocks, self.colors, strict=True):
+            if block is not None:
+                color[block], height[block] = rgb, 0.04
+        return {"color": color, "height": height, "holding": 0}
+
+
+class SyntheticPushOracle:
+    """Pushes the red block, then the blue one, each at the seed's rotation from its cell."""
+
+    explored = False
+
+    def __init__(self, env: SyntheticPushEnv) -> None:
+        self.env = env
+
+    def reset(self, seed: int) -> None:
+        pass
+
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        block = next(block for block in self.env.blocks if block is not None)
+        return np.array([0, self.env.turn, *block])
+
+
 @pytest.fixture
 def synthetic():
     """(make_env(reward_key), SyntheticOracle)."""
     return SyntheticEnv, SyntheticOracle
+
+
+@pytest.fixture
+def synthetic_push():
+    """(make_env(), SyntheticPushOracle)."""
+    return SyntheticPushEnv, SyntheticPushOracle
 
 
 @pytest.fixture(scope="module")

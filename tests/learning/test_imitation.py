@@ -9,17 +9,20 @@ from romannet.errors import RomannetError
 from romannet.learning.config import ImitationConfig, ModelConfig
 from romannet.learning.demos import DemoFolder, record_demos
 from romannet.learning.imitation import (
+    DemoSample,
     ImitationTrainer,
-    PickPlaceSample,
+    demo_sample,
+    demo_steps,
     labels,
-    pick_place_sample,
-    pick_place_steps,
+    learnable_steps,
     pick_q_input,
     pixel_cross_entropy,
+    task_kind,
     translate,
 )
-from romannet.learning.policy import PickPlacePolicy
+from romannet.learning.policy import DemonstrationPolicy
 from romannet.learning.runs import LOG_NAME
+from romannet.typed_config import as_dict
 
 MODEL = ModelConfig(channels=4, dropout=0.0)
 
@@ -30,6 +33,21 @@ def make_demos(synthetic, folder, episodes):
     demos = DemoFolder.create_or_continue(folder, "synthetic", "train", {"task": {"name": "synthetic"}}, env)
     record_demos(env, oracle(env), demos, episodes)
     return demos
+
+
+def kind_of(synthetic):
+    """The kind of the synthetic environment's task."""
+    make_env, _ = synthetic
+    return task_kind(make_env().task.primitives)
+
+
+def trained_run(synthetic, folder, iterations=2):
+    """A ``train-demos`` run folder (config.json and checkpoint) learned from 1 synthetic demonstration."""
+    demos = make_demos(synthetic, folder / "d", 1)
+    config = ImitationConfig(demos=1, iterations=iterations)
+    ImitationTrainer(demos, MODEL, config, folder / "run", kind_of(synthetic)).run(iterations)
+    (folder / "run" / "config.json").write_text(json.dumps({"model": as_dict(MODEL), "imitation": as_dict(config)}))
+    return folder / "run"
 
 
 def test_the_loss_is_softmax_cross_entropy_over_every_rotation_and_pixel():
@@ -49,7 +67,7 @@ def test_the_place_is_conditioned_on_the_pick_map_rescaled_to_peak_one():
 
 
 def test_labels_take_the_place_relative_to_the_pick_unless_the_pick_is_rotated():
-    sample = PickPlaceSample(np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), np.float32), (3, 1, 2), (1, 0, 3))
+    sample = DemoSample(np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), np.float32), ((3, 1, 2), (1, 0, 3)))
     assert labels(sample, 4, rotate_pick=False) == ((0, 1, 2), (2, 0, 3)), "(1 - 3) mod 4"
     assert labels(sample, 4, rotate_pick=True) == ((3, 1, 2), (1, 0, 3))
 
@@ -57,26 +75,40 @@ def test_labels_take_the_place_relative_to_the_pick_unless_the_pick_is_rotated()
 def test_translation_moves_the_maps_and_both_labels_together_within_the_map():
     height = np.zeros((6, 5), np.float32)
     height[1, 1], height[4, 3] = 1.0, 2.0
-    sample = PickPlaceSample(np.zeros((6, 5, 3), np.uint8), height, (0, 1, 1), (2, 4, 3))
+    sample = DemoSample(np.zeros((6, 5, 3), np.uint8), height, ((0, 1, 1), (2, 4, 3)))
     rng = np.random.default_rng(0)
     for _ in range(20):
         moved = translate(sample, 3, rng)
-        (_, pi, pj), (qr, qi, qj) = moved.pick, moved.place
+        (_, pi, pj), (qr, qi, qj) = moved.actions
         assert min(pi, qi) >= 0 and min(pj, qj) >= 0 and max(pi, qi) < 6 and max(pj, qj) < 5 and qr == 2
         assert moved.height[pi, pj] == 1.0 and moved.height[qi, qj] == 2.0
         assert moved.height.sum() == 3.0, "nothing wraps around"
 
 
+def test_translation_moves_a_push_and_its_single_label_together():
+    height = np.zeros((6, 5), np.float32)
+    height[0, 4] = 1.0
+    sample = DemoSample(np.zeros((6, 5, 3), np.uint8), height, ((3, 0, 4),))
+    rng = np.random.default_rng(0)
+    moves = set()
+    for _ in range(20):
+        moved = translate(sample, 2, rng)
+        ((r, i, j),) = moved.actions
+        assert r == 3 and 0 <= i <= 2 and 2 <= j <= 4 and moved.height[i, j] == 1.0 and moved.height.sum() == 1.0
+        moves.add((i, j))
+    assert len(moves) > 1
+
+
 def test_samples_are_a_pick_step_and_the_place_step_after_it(synthetic, tmp_path):
     demos = make_demos(synthetic, tmp_path / "d", 2)
-    assert pick_place_steps(demos, 2) == [(0, 0), (1, 0)]
+    assert learnable_steps(demos, 2, "pick-place") == [(0, 0), (1, 0)]
     episode = demos.episode(1)
-    sample = pick_place_sample(episode, 0)
+    sample = demo_sample(episode, 0, "pick-place")
     make_env, _ = synthetic
     env = make_env()
     env.reset(seed=2)
     turn = 2 % 4
-    assert sample.pick == (1, *env.block) and sample.place == ((1 + turn) % 4, *env.target)
+    assert sample.actions == ((1, *env.block), ((1 + turn) % 4, *env.target))
     assert labels(sample, 4, rotate_pick=False)[1][0] == turn, "the place's turn relative to the pick"
     np.testing.assert_array_equal(sample.color, episode.color[0])
 
@@ -84,20 +116,47 @@ def test_samples_are_a_pick_step_and_the_place_step_after_it(synthetic, tmp_path
 def test_only_picks_followed_by_a_place_are_learned(tmp_path):
     index = {"episodes": [{"primitives": ["push", "pick", "pick", "place", "place"]}, {"primitives": ["pick"]},
                           {"primitives": ["place", "pick", "place"]}]}
-    assert pick_place_steps(DemoFolder(tmp_path, index), 3) == [(0, 2), (2, 1)]
-    assert pick_place_steps(DemoFolder(tmp_path, index), 2) == [(0, 2)], "the first demonstrations only"
+    assert learnable_steps(DemoFolder(tmp_path, index), 3, "pick-place") == [(0, 2), (2, 1)], "pushes unlearned"
+    assert learnable_steps(DemoFolder(tmp_path, index), 2, "pick-place") == [(0, 2)], "the first demonstrations only"
+
+
+def test_the_push_kind_learns_every_push_step(synthetic_push, tmp_path):
+    index = {"episodes": [{"primitives": ["push", "pick", "push"]}, {"primitives": ["place"]}]}
+    assert learnable_steps(DemoFolder(tmp_path, index), 2, "push") == [(0, 0), (0, 2)], "lone picks unlearned"
+    demos = make_demos(synthetic_push, tmp_path / "d", 2)
+    assert learnable_steps(demos, 2, "push") == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert demo_steps(demos, 2, "pick-place") == []
+    make_env, _ = synthetic_push
+    env = make_env()
+    env.reset(seed=2)
+    episode = demos.episode(1)
+    sample = demo_sample(episode, 1, "push")
+    assert sample.actions == ((2 % 4, *env.blocks[1]),), "the second push: the blue block, at the seed's rotation"
+    np.testing.assert_array_equal(sample.color, episode.color[1])
+
+
+def test_the_task_decides_the_kind_and_demonstrations_without_its_samples_are_refused_in_one_line(tmp_path):
+    assert task_kind(("push", "pick")) == "pick-place" and task_kind(("pick", "place")) == "pick-place"
+    assert task_kind(("push",)) == "push"
+    clutter = {"episodes": [{"primitives": ["push", "pick", "pick"]}]}  # the clutter oracle: no place
+    for kind, index, wanted in (("pick-place", clutter, "hold no pick followed by a place"),
+                                ("push", {"episodes": [{"primitives": ["pick", "place"]}]}, "hold no push")):
+        with pytest.raises(RomannetError) as refused:
+            learnable_steps(DemoFolder(tmp_path, index), 1, kind)
+        message = str(refused.value)
+        assert "\n" not in message and wanted in message and f"the {kind} kind" in message
 
 
 def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path):
     demos = make_demos(synthetic, tmp_path / "d", 1)
     config = ImitationConfig(demos=1, iterations=40, learning_rate=0.01, checkpoint_every=100)
-    trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run")
+    trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place")
     trainer.run(40)
     losses = [json.loads(line)["loss"] for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]
     assert len(losses) == 40 and np.mean(losses[-5:]) < 0.5 * np.mean(losses[:5])
     make_env, _ = synthetic
     env = make_env()
-    policy = PickPlacePolicy(MODEL, config, 4, trainer.model.state_dict())
+    policy = DemonstrationPolicy(MODEL, config, "pick-place", 4, trainer.model.state_dict())
     policy.reset(0)
     observation, info = env.reset(seed=0)
     pick = policy.act(observation, info)
@@ -110,7 +169,7 @@ def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(s
 def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp_path):
     make_env, _ = synthetic
     env = make_env()
-    policy = PickPlacePolicy(MODEL, ImitationConfig(), 4, {})
+    policy = DemonstrationPolicy(MODEL, ImitationConfig(), "pick-place", 4, {})
     policy.weights = policy.model.state_dict()
     policy.reset(0)
     observation, info = env.reset(seed=0)
@@ -122,16 +181,63 @@ def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp
     assert place[0] == 2 and policy.pick is None and seen["color"] is not observation["color"]
 
 
-def test_a_resumed_run_matches_an_uninterrupted_one(synthetic, tmp_path):
-    demos = make_demos(synthetic, tmp_path / "d", 3)
+def test_the_push_kind_learns_the_demonstrations_pushes(synthetic_push, tmp_path):
+    demos = make_demos(synthetic_push, tmp_path / "d", 2)
+    config = ImitationConfig(demos=2, iterations=100, learning_rate=0.002, checkpoint_every=100)
+    trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "push")
+    trainer.run(100)
+    rows = [json.loads(line) for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]
+    assert set(rows[0]) == {"iteration", "samples", "push_loss", "loss"} and rows[0]["loss"] == rows[0]["push_loss"]
+    losses = [row["loss"] for row in rows]
+    assert np.mean(losses[-5:]) < 0.5 * np.mean(losses[:5])
+    assert trainer.summary(rows[-1]).startswith("push loss ") and set(trainer.scalars(rows[-1])) == {
+        "train/loss", "train/push_loss"}
+    make_env, oracle = synthetic_push
+    env = make_env()
+    policy = DemonstrationPolicy(MODEL, config, "push", 4, trainer.model.state_dict())
+    for seed in (0, 2):  # the training seeds, of rotations 0 and 2
+        policy.reset(seed)
+        observation, info = env.reset(seed=seed)
+        expert, done = oracle(env), False
+        while not done:
+            action = policy.act(observation, info)
+            assert action.tolist() == expert.act(observation, info).tolist(), (seed, action)
+            observation, _, done, _, info = env.step(action)
+        assert info["total_reward"] == 1.0
+
+
+def test_the_policy_acts_as_its_tasks_kind_and_refuses_the_other_in_one_line(synthetic, synthetic_push, tmp_path):
+    push_run = trained_run(synthetic_push, tmp_path / "push")
+    pick_place_run = trained_run(synthetic, tmp_path / "pick-place")
+    env = synthetic_push[0]()
+    policy = DemonstrationPolicy.from_run(push_run, env)
+    policy.reset(0)
+    observation, info = env.reset(seed=0)
+    for _ in range(2):
+        action = policy.act(observation, info)
+        assert action.dtype == np.int64 and action[0] == 0 and env.action_space.contains(action), "a push"
+        observation, *_, info = env.step(action)
+    assert DemonstrationPolicy.from_run(pick_place_run, synthetic[0]()).kind == "pick-place"
+    for run, env, learned, wanted in ((push_run, synthetic[0](), "push", "pick-place"),
+                                      (pick_place_run, synthetic_push[0](), "pick-place", "push")):
+        with pytest.raises(RomannetError) as refused:
+            DemonstrationPolicy.from_run(run, env)
+        message = str(refused.value)
+        assert "\n" not in message and f"learned the {learned} kind" in message and f"the {wanted} kind" in message
+
+
+@pytest.mark.parametrize("env", ["synthetic", "synthetic_push"])
+def test_a_resumed_run_matches_an_uninterrupted_one(env, request, tmp_path):
+    synthetic = request.getfixturevalue(env)
+    demos, kind = make_demos(synthetic, tmp_path / "d", 3), kind_of(synthetic)
     config = ImitationConfig(demos=3, iterations=6, shift_px=2, checkpoint_every=3)
     model = ModelConfig(channels=4, dropout=0.1)  # dropout draws from torch's generator, which is checkpointed
-    straight = ImitationTrainer(demos, model, config, tmp_path / "straight")
+    straight = ImitationTrainer(demos, model, config, tmp_path / "straight", kind)
     straight.run(6)
-    first = ImitationTrainer(demos, model, config, tmp_path / "resumed")
+    first = ImitationTrainer(demos, model, config, tmp_path / "resumed", kind)
     first.run(3)
     torch.manual_seed(123)  # a fresh process would start elsewhere
-    resumed = ImitationTrainer(demos, model, config, tmp_path / "resumed")
+    resumed = ImitationTrainer(demos, model, config, tmp_path / "resumed", kind)
     resumed.resume()
     resumed.run(6)
     rows_a = (tmp_path / "straight" / LOG_NAME).read_text().splitlines()
@@ -144,4 +250,4 @@ def test_a_resumed_run_matches_an_uninterrupted_one(synthetic, tmp_path):
 def test_too_few_demonstrations_are_refused(synthetic, tmp_path):
     demos = make_demos(synthetic, tmp_path / "d", 1)
     with pytest.raises(RomannetError, match="holds 1 demonstrations, fewer than the 5"):
-        ImitationTrainer(demos, MODEL, ImitationConfig(demos=5), tmp_path / "run")
+        ImitationTrainer(demos, MODEL, ImitationConfig(demos=5), tmp_path / "run", "pick-place")

@@ -31,10 +31,10 @@ def make_policy(name: str, env: ManipulationEnv, learning: LearningConfig | None
 
         return load_pretrained(name, env, learning)
     if Path(name).is_dir():
-        from romannet.learning.policy import GreedyPolicy, PickPlacePolicy, read_run_config
+        from romannet.learning.policy import DemonstrationPolicy, GreedyPolicy, read_run_config
 
         if read_run_config(Path(name)).get("learner", "trial-and-error") == "demonstrations":
-            return PickPlacePolicy.from_run(Path(name), env)
+            return DemonstrationPolicy.from_run(Path(name), env)
         return GreedyPolicy.from_run(Path(name), env, learning)
     return make_scripted_policy(name, env)
 

@@ -87,7 +87,8 @@ class LearningConfig:
 
 @dataclass(frozen=True)
 class ImitationConfig:
-    """Learning pick-then-place from the oracle's demonstrations (``romannet train-demos``; the Ravens-10 study)."""
+    """Learning from the oracle's demonstrations (``romannet train-demos``; the Ravens-10 study): pick-then-place,
+    or pushes for a task that only pushes."""
 
     #: The demonstrations folder (``romannet demos --out``); "" = ``demos/<task>-train``.
     data: str = ""
@@ -97,12 +98,12 @@ class ImitationConfig:
     seed: int = 0
     #: Adam, as Transporter Networks and the Ravens protocol.
     learning_rate: float = 1e-4
-    #: Samples (one pick-place pair each) whose mean loss makes one optimiser step.
+    #: Samples (one pick-place pair, or one push, each) whose mean loss makes one optimiser step.
     batch_size: int = 1
     #: Score every rotation of the pick too (a parallel-jaw gripper); False: one rotation, yaw 0, which a suction
     #: cup needs, and the place's rotation is learned relative to the pick's.
     rotate_pick: bool = False
-    #: Augmentation: a random translation of the observation and both labels by up to this many cells (0 = none).
+    #: Augmentation: a random translation of the observation and its labels by up to this many cells (0 = none).
     shift_px: int = 0
     checkpoint_every: int = 100
     #: Batch norm at decisions, as ``LearningConfig.decision_norm``.

@@ -1,21 +1,31 @@
 """Learning PAC-RoManNet from demonstrations (the paper's Ravens-10 study, Table V), one iteration at a time.
 
-The policy is two of PAC-RoManNet's GR-ConvNets: PickNet and PlaceNet. Each training sample is one pick-and-place
-of the oracle: a pick step that the oracle followed with a place step (the Ravens tasks' actions, like the
-paper's tasks', are one primitive a step). Samples are drawn uniformly over all those of the first N
-demonstrations. Each iteration, top to bottom:
+A task is learned as one of two kinds, which its primitives decide (``task_kind``):
 
-1. draw ``batch_size`` samples (and, with ``shift_px``, translate each one's maps and both labels together);
-2. PickNet scores every pixel of the pre-pick observation (every rotation too with ``rotate_pick``); the loss is
-   the softmax cross-entropy over all (rotation x row x column) logits against the oracle's pick as a one-hot
-   label, as Transporter Networks train theirs;
-3. PlaceNet scores every pixel and rotation of the same pre-pick observation, fed PickNet's map at the picked
-   rotation as its previous-action Q input (the paper's conditioning on the previous action); the same
-   cross-entropy against the oracle's place;
-4. one Adam step on the mean over the samples of the sum of the two losses.
+* **pick-place**, a task that picks: two of PAC-RoManNet's GR-ConvNets, PickNet and PlaceNet, and a sample is one
+  pick that the oracle followed with a place (the Ravens tasks' actions, like the paper's tasks', are one
+  primitive a step);
+* **push**, a task that only pushes (sweeping-piles): one GR-ConvNet, PushNet, and a sample is one push step, the
+  observation it was chosen from and its (rotation, row, column).
+
+Samples are drawn uniformly over all those of the first N demonstrations. Each iteration, top to bottom:
+
+1. draw ``batch_size`` samples (and, with ``shift_px``, translate each one's maps and labels together);
+2. pick-place: PickNet scores every pixel of the pre-pick observation (every rotation too with ``rotate_pick``);
+   the loss is the softmax cross-entropy over all (rotation x row x column) logits against the oracle's pick as a
+   one-hot label, as Transporter Networks train theirs; PlaceNet scores every pixel and rotation of the same
+   pre-pick observation, fed PickNet's map at the picked rotation as its previous-action Q input (the paper's
+   conditioning on the previous action); the same cross-entropy against the oracle's place.
+   push: PushNet scores every pixel and rotation of the push's observation; the same cross-entropy against the
+   oracle's push;
+3. one Adam step on the mean over the samples of the sum of the kind's losses.
 
 Choices the paper leaves open, made here:
 
+* The push kind: the paper learns only picks and places from demonstrations, and a task solved by pushes alone has
+  none. Transporter Networks learn a sweep like any other action, by imitation; here PushNet does, with the same
+  loss, optimiser and batches. Its previous-action input is zeros (as at the start of a trial): the push is
+  conditioned on nothing. A pick-place task's pushes and lone picks (the clutter oracle's) are not learned.
 * The place network sees the pre-pick observation, as Transporter's transport module: the picked object is still
   in view there (after the pick it is in the gripper, out of the height map or lifted), and it is what PickNet
   scored, so the two maps are aligned.
@@ -27,24 +37,25 @@ Choices the paper leaves open, made here:
   Ravens tasks; Transporter's attention module is unrotated too). The held object then turns with the gripper, so
   the place is learned at the rotation relative to the oracle's pick, ``(r_place - r_pick) mod R``, and placing
   at that rotation after a yaw-0 pick leaves the object as the oracle left it. ``rotate_pick = True`` scores and
-  labels every rotation of both (a parallel-jaw gripper, e.g. block stacking), with absolute rotations.
-* Augmentation: none by default; ``shift_px`` translates the observation and both labels by up to that many
+  labels every rotation of both (a parallel-jaw gripper, e.g. block stacking), with absolute rotations. A push is
+  always scored and labelled at every rotation, absolute: its rotation is the direction it slides.
+* Augmentation: none by default; ``shift_px`` translates the observation and the labels by up to that many
   cells each way, within the map (the uncovered band reads as empty: colour 0 and height 0 m). Transporter also
   rotates; the maps here may be rectangular, which rotation by anything but 180 degrees would not keep.
 * Batch norm: the learning step runs in training mode (batch 1: the statistics of the one observation, across
   its rotations); decisions use ``decision_norm`` as the trial-and-error learner does.
-* Only pick-then-place pairs are learned; pushes (sweeping-piles' sweeps among them), and picks that the oracle
-  did not follow with a place, are not.
 
-Checkpoints hold the weights, Adam's state and the random generators, so a resumed run continues exactly as an
-uninterrupted one (the samples are drawn from a generator whose state is checkpointed).
+Checkpoints hold the weights, Adam's state, the random generators and the kind, so a resumed run continues exactly
+as an uninterrupted one (the samples are drawn from a generator whose state is checkpointed), and evaluating a run
+on a task of the other kind is refused.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -58,23 +69,28 @@ from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
 from romannet.models import PACRoManNet
 from romannet.sim import PRIMITIVES
 
-PICK, PLACE = PRIMITIVES.index("pick"), PRIMITIVES.index("place")
+PUSH, PICK, PLACE = (PRIMITIVES.index(name) for name in ("push", "pick", "place"))
+
+Kind = Literal["pick-place", "push"]
+#: Each kind's networks, which are also the primitives of the consecutive demonstration steps one sample is made
+#: of.
+NETWORKS: dict[Kind, tuple[str, ...]] = {"pick-place": ("pick", "place"), "push": ("push",)}
 
 
 @dataclass(frozen=True)
-class PickPlaceSample:
-    """One pick-then-place of a demonstration: the pre-pick observation and the two executed actions."""
+class DemoSample:
+    """One sample of a demonstration: the observation of its first step and the actions it is learned from, each
+    (rotation, row, column): (pick, place) on the pre-pick maps for the pick-place kind, (push,) for the push kind."""
 
     color: np.ndarray  # (H, W, 3) uint8
     height: np.ndarray  # (H, W) float32 metres
-    pick: tuple[int, int, int]  # (rotation, row, column)
-    place: tuple[int, int, int]
+    actions: tuple[tuple[int, int, int], ...]
 
 
-def build_pick_place_model(model: ModelConfig, rotations: int) -> PACRoManNet:
-    """PickNet and PlaceNet, R rotations as the environment's action grid."""
+def build_model(model: ModelConfig, rotations: int, kind: Kind) -> PACRoManNet:
+    """The kind's networks (PickNet and PlaceNet, or PushNet), R rotations as the environment's action grid."""
     return PACRoManNet(channels=model.channels, rotations=rotations, use_prev_q=model.use_prev_q,
-                       primitives=("pick", "place"), dropout=model.dropout)
+                       primitives=NETWORKS[kind], dropout=model.dropout)
 
 
 def pixel_cross_entropy(logits: Tensor, rotation: int, row: int, col: int) -> Tensor:
@@ -104,18 +120,24 @@ def place_maps(model: PACRoManNet, color: Tensor, height: Tensor, pick_q: Tensor
     return model(color, height, pick_q, ("place",))["place"]
 
 
-def labels(sample: PickPlaceSample, rotations: int, rotate_pick: bool) -> tuple[tuple[int, ...], tuple[int, ...]]:
+def push_maps(model: PACRoManNet, color: Tensor, height: Tensor) -> Tensor:
+    """PushNet's logits (B, R, H, W) for (B, H, W, 3) colour and (B, H, W) height, its previous-action input zeros."""
+    return model(color, height, None, ("push",))["push"]
+
+
+def labels(sample: DemoSample, rotations: int, rotate_pick: bool) -> tuple[tuple[int, ...], tuple[int, ...]]:
     """The (rotation, row, column) labels of PickNet's and PlaceNet's maps (see the module's rotation choice)."""
+    pick, place = sample.actions
     if rotate_pick:
-        return sample.pick, sample.place
-    (pick_rotation, *pick_cell), (place_rotation, *place_cell) = sample.pick, sample.place
+        return pick, place
+    (pick_rotation, *pick_cell), (place_rotation, *place_cell) = pick, place
     return (0, *pick_cell), ((place_rotation - pick_rotation) % rotations, *place_cell)
 
 
-def translate(sample: PickPlaceSample, shift_px: int, rng: np.random.Generator) -> PickPlaceSample:
+def translate(sample: DemoSample, shift_px: int, rng: np.random.Generator) -> DemoSample:
     """The sample moved by a uniform random (rows, columns) offset of at most ``shift_px``, labels kept in the map."""
     h, w = sample.height.shape
-    rows, cols = (sample.pick[1], sample.place[1]), (sample.pick[2], sample.place[2])
+    rows, cols = [row for _, row, _ in sample.actions], [col for _, _, col in sample.actions]
     dy = int(rng.integers(max(-shift_px, -min(rows)), min(shift_px, h - 1 - max(rows)) + 1))
     dx = int(rng.integers(max(-shift_px, -min(cols)), min(shift_px, w - 1 - max(cols)) + 1))
 
@@ -125,89 +147,121 @@ def translate(sample: PickPlaceSample, shift_px: int, rng: np.random.Generator) 
                                                                           max(-dx, 0) : w - max(dx, 0)]
         return out
 
-    (pr, pi, pj), (qr, qi, qj) = sample.pick, sample.place
-    return PickPlaceSample(move(sample.color), move(sample.height), (pr, pi + dy, pj + dx), (qr, qi + dy, qj + dx))
+    moved = tuple((rotation, row + dy, col + dx) for rotation, row, col in sample.actions)
+    return DemoSample(move(sample.color), move(sample.height), moved)
 
 
-def pick_place_steps(demos: DemoFolder, count: int) -> list[tuple[int, int]]:
-    """(episode, step) of every pick followed by a place in the first ``count`` demonstrations."""
+def demo_steps(demos: DemoFolder, count: int, kind: Kind) -> list[tuple[int, int]]:
+    """(episode, step) of every sample of ``kind`` in the first ``count`` demonstrations: each pick followed by a
+    place (the pick's step), or each push."""
+    pattern = list(NETWORKS[kind])
+    n = len(pattern)
     steps = []
     for k, entry in enumerate(demos.index["episodes"][:count]):
         primitives = entry["primitives"]
-        steps += [(k, t) for t in range(len(primitives) - 1) if primitives[t : t + 2] == ["pick", "place"]]
+        steps += [(k, t) for t in range(len(primitives) - n + 1) if primitives[t : t + n] == pattern]
     return steps
 
 
-def pick_place_sample(episode: Episode, t: int) -> PickPlaceSample:
-    """The pick at step ``t`` and the place at step t + 1, each (rotation, row, column), on the pre-pick maps."""
-    pick, place = (tuple(int(v) for v in episode.actions[s, 1:]) for s in (t, t + 1))
-    return PickPlaceSample(episode.color[t], episode.height[t], pick, place)
+def learnable_steps(demos: DemoFolder, count: int, kind: Kind) -> list[tuple[int, int]]:
+    """(episode, step) of the samples of ``kind`` in the first ``count`` demonstrations; none is refused."""
+    steps = demo_steps(demos, count, kind)
+    if not steps:
+        wanted = "pick followed by a place" if kind == "pick-place" else "push"
+        raise RomannetError(f"the first {count} demonstrations in {demos.folder} hold no {wanted}, which a task of "
+                            f"the {kind} kind learns from")
+    return steps
+
+
+def task_kind(primitives: Sequence[str]) -> Kind:
+    """The kind a task is learned and evaluated as, from its primitives: pick-place where it picks, push where it
+    only pushes."""
+    if "pick" in primitives:
+        return "pick-place"
+    if tuple(primitives) == ("push",):
+        return "push"
+    raise RomannetError(f"a task of primitives ({', '.join(primitives)}) is neither of the kinds learned from "
+                        "demonstrations (it must pick, or only push)")
+
+
+def learned_kind(checkpoint: Checkpoint) -> Kind:
+    """The kind a ``train-demos`` checkpoint learned (checkpoints from before the push kind hold pick-place)."""
+    return checkpoint.state.get("kind", "pick-place")
+
+
+def demo_sample(episode: Episode, t: int, kind: Kind) -> DemoSample:
+    """The sample of ``kind`` at step ``t``: the actions of steps t, t + 1, ... (one a network, each (rotation, row,
+    column)) on step t's maps."""
+    actions = tuple(tuple(int(v) for v in episode.actions[s, 1:]) for s in range(t, t + len(NETWORKS[kind])))
+    return DemoSample(episode.color[t], episode.height[t], actions)
 
 
 class ImitationTrainer(IterativeRun):
-    """Learning PickNet and PlaceNet from the first ``config.demos`` demonstrations of ``demos``, into ``run_dir``."""
+    """Learning the networks of the task's ``kind`` from the first ``config.demos`` demonstrations of ``demos``,
+    into ``run_dir``."""
 
-    def __init__(self, demos: DemoFolder, model: ModelConfig, config: ImitationConfig, run_dir: Path) -> None:
+    def __init__(self, demos: DemoFolder, model: ModelConfig, config: ImitationConfig, run_dir: Path,
+                 kind: Kind) -> None:
         if len(demos) < config.demos:
             raise RomannetError(f"{demos.folder} holds {len(demos)} demonstrations, fewer than the {config.demos} "
                                 f"asked for: record more with `romannet demos --episodes {config.demos}`")
         demos.check_files(config.demos)
         self.demos, self.config, self.run_dir = demos, config, run_dir
-        self.steps = pick_place_steps(demos, config.demos)
-        if not self.steps:
-            raise RomannetError(f"the first {config.demos} demonstrations in {demos.folder} hold no pick followed "
-                                "by a place, which is all this learner learns from")
+        self.kind, self.steps = kind, learnable_steps(demos, config.demos, kind)
         torch.manual_seed(config.seed)
-        self.model = build_pick_place_model(model, demos.rotations)
+        self.model = build_model(model, demos.rotations, self.kind)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
         self.rng = np.random.default_rng([config.seed, 2])
         self.iteration = 0
 
-    def sample(self) -> tuple[tuple[int, int], PickPlaceSample]:
-        """A uniformly drawn pick-and-place, (episode, step), and its (augmented) sample."""
+    def sample(self) -> tuple[tuple[int, int], DemoSample]:
+        """A uniformly drawn sample's (episode, step), and the (augmented) sample."""
         k, t = self.steps[int(self.rng.integers(len(self.steps)))]
-        sample = pick_place_sample(self.demos.episode(k), t)
+        sample = demo_sample(self.demos.episode(k), t, self.kind)
         if self.config.shift_px:
             sample = translate(sample, self.config.shift_px, self.rng)
         return (k, t), sample
 
-    def losses(self, sample: PickPlaceSample) -> tuple[Tensor, Tensor]:
-        """PickNet's and PlaceNet's cross-entropy on one sample, with gradients."""
+    def losses(self, sample: DemoSample) -> dict[str, Tensor]:
+        """Each network's cross-entropy on one sample, with gradients: {"pick", "place"} or {"push"}."""
         color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
+        if self.kind == "push":
+            return {"push": pixel_cross_entropy(push_maps(self.model, color, height)[0], *sample.actions[0])}
         pick_label, place_label = labels(sample, self.demos.rotations, self.config.rotate_pick)
         picks = pick_maps(self.model, color, height, self.config.rotate_pick)[0]
         places = place_maps(self.model, color, height, pick_q_input(picks[pick_label[0]])[None])[0]
-        return pixel_cross_entropy(picks, *pick_label), pixel_cross_entropy(places, *place_label)
+        return {"pick": pixel_cross_entropy(picks, *pick_label), "place": pixel_cross_entropy(places, *place_label)}
 
     def step(self) -> dict[str, Any]:
-        """One Adam step on ``batch_size`` samples; returns the iteration's log row."""
+        """One Adam step on ``batch_size`` samples; returns the iteration's log row (``<network>_loss`` each, and
+        their sum ``loss``, means over the samples)."""
         self.model.train()
         self.optimizer.zero_grad()
-        drawn, pick_total, place_total = [], 0.0, 0.0
+        drawn, totals = [], dict.fromkeys(NETWORKS[self.kind], 0.0)
         for _ in range(self.config.batch_size):
             where, sample = self.sample()
-            pick_loss, place_loss = self.losses(sample)
-            ((pick_loss + place_loss) / self.config.batch_size).backward()
+            losses = self.losses(sample)
+            (sum(losses.values()) / self.config.batch_size).backward()
             drawn.append(list(where))
-            pick_total, place_total = pick_total + float(pick_loss.detach()), place_total + float(place_loss.detach())
+            totals = {name: total + float(losses[name].detach()) for name, total in totals.items()}
         self.optimizer.step()
         n = self.config.batch_size
-        row = {"iteration": self.iteration, "samples": drawn, "pick_loss": pick_total / n,
-               "place_loss": place_total / n, "loss": (pick_total + place_total) / n}
+        means = {f"{name}_loss": total / n for name, total in totals.items()}
+        row = {"iteration": self.iteration, "samples": drawn, **means, "loss": sum(totals.values()) / n}
         self.iteration += 1
         return row
 
     def scalars(self, row: dict[str, Any]) -> dict[str, float]:
         """The TensorBoard scalars of one iteration's log row."""
-        return {f"train/{key}": row[key] for key in ("loss", "pick_loss", "place_loss")}
+        return {f"train/{key}": row[key] for key in ("loss", *(f"{name}_loss" for name in NETWORKS[self.kind]))}
 
     def summary(self, row: dict[str, Any]) -> str:
         """The progress bar's text after one iteration."""
-        return f"pick loss {row['pick_loss']:.2f}  place loss {row['place_loss']:.2f}"
+        return "  ".join(f"{name} loss {row[f'{name}_loss']:.2f}" for name in NETWORKS[self.kind])
 
     def save(self) -> Path:
         """Write a checkpoint of everything needed to continue exactly."""
-        state = {"iteration": self.iteration, "rng": self.rng.bit_generator.state}
+        state = {"iteration": self.iteration, "rng": self.rng.bit_generator.state, "kind": self.kind}
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
                                 optimizer=self.optimizer.state_dict(), arrays={}, state=state,
                                 torch_rng=torch.get_rng_state())

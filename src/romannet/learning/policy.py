@@ -1,8 +1,9 @@
 """A trained PAC-RoManNet as a policy: greedy, deterministic, its weights restored for every trial (the paper's
 evaluation), the previous action's Q map fed back as during training.
 
-``GreedyPolicy`` runs a ``romannet train`` run (trial and error); ``PickPlacePolicy`` a ``romannet train-demos``
-run (greedy pick, then the place conditioned on the pick's map, both on the pre-pick observation).
+``GreedyPolicy`` runs a ``romannet train`` run (trial and error); ``DemonstrationPolicy`` a ``romannet
+train-demos`` run (the pick-place kind: greedy pick, then the place conditioned on the pick's map, both on the
+pre-pick observation; the push kind: greedy push).
 """
 
 from __future__ import annotations
@@ -18,16 +19,21 @@ import torch
 
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
-from romannet.learning.checkpoint import load_checkpoint
+from romannet.learning.checkpoint import load_checkpoint, model_difference
 from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
 from romannet.learning.demos import action_rotations
 from romannet.learning.imitation import (
     PICK,
     PLACE,
-    build_pick_place_model,
+    PUSH,
+    Kind,
+    build_model,
+    learned_kind,
     pick_maps,
     pick_q_input,
     place_maps,
+    push_maps,
+    task_kind,
 )
 from romannet.learning.rewards import expected_reward
 from romannet.learning.trainer import Pending, Trainer, decide, decision_mode, make_optimizer
@@ -104,24 +110,36 @@ class GreedyPolicy:
         self.learner.learn(p.color, p.height, p.prev_q, p.primitive, p.rotation, p.row, p.col, label)
 
 
-class PickPlacePolicy:
-    """A demonstration-trained PickNet and PlaceNet, greedy, one primitive a step: with nothing held, the pick;
-    holding, the place on the observation the pick was chosen from, fed its map."""
+class DemonstrationPolicy:
+    """A demonstration-trained PAC-RoManNet, greedy, one primitive a step. The pick-place kind: with nothing held,
+    PickNet's pick; holding, PlaceNet's place on the observation the pick was chosen from, fed its map. The push
+    kind: PushNet's push."""
 
     explored = False
 
-    def __init__(self, model: ModelConfig, imitation: ImitationConfig, rotations: int,
+    def __init__(self, model: ModelConfig, imitation: ImitationConfig, kind: Kind, rotations: int,
                  weights: dict[str, torch.Tensor]) -> None:
-        self.model = build_pick_place_model(model, rotations)
-        self.imitation, self.rotations, self.weights = imitation, rotations, weights
+        self.model = build_model(model, rotations, kind)
+        self.kind, self.imitation, self.rotations, self.weights = kind, imitation, rotations, weights
         self.pick: tuple[dict[str, Any], torch.Tensor, int] | None = None
 
     @classmethod
-    def from_run(cls, run_dir: Path, env: gym.Env) -> PickPlacePolicy:
-        """The latest checkpoint of a ``train-demos`` run's folder; R from the environment's actions."""
+    def from_run(cls, run_dir: Path, env: gym.Env) -> DemonstrationPolicy:
+        """The latest checkpoint of a ``train-demos`` run's folder; R from the environment's actions, the kind from
+        its task's primitives, which must be the kind the run learned."""
         model, imitation = _saved_sections(run_dir, "imitation", ImitationConfig)
-        policy = cls(model, imitation, action_rotations(env.action_space), {})
-        policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
+        primitives = env.unwrapped.task.primitives
+        kind = task_kind(primitives)
+        checkpoint = load_checkpoint(run_dir)
+        learned = learned_kind(checkpoint)
+        if learned != kind:  # checked before the weights, whose differences would not name the kinds
+            raise RomannetError(f"{run_dir} learned the {learned} kind from its demonstrations, but this task's "
+                                f"primitives ({', '.join(primitives)}) call for the {kind} kind: evaluate it on a "
+                                "task of its own kind")
+        policy = cls(model, imitation, kind, action_rotations(env.action_space), checkpoint.model)
+        problem = model_difference(checkpoint.model, policy.model.state_dict())
+        if problem is not None:
+            raise RomannetError(f"the checkpoint in {run_dir} was saved for a different model: {problem}")
         return policy
 
     def reset(self, seed: int) -> None:
@@ -133,7 +151,9 @@ class PickPlacePolicy:
         mode = self.model.training
         decision_mode(self.model, self.imitation.decision_norm)
         with torch.no_grad():
-            if observation["holding"] and self.pick is not None:
+            if self.kind == "push":
+                action = [PUSH, *_argmax(push_maps(self.model, *_batch(observation))[0])]
+            elif observation["holding"] and self.pick is not None:
                 seen, pick_q, pick_rotation = self.pick
                 action, self.pick = [PLACE, *self._place(seen, pick_q, pick_rotation)], None
             else:

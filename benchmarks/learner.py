@@ -45,7 +45,8 @@ def time_preset(preset: str, repeats: int, consecutive: int, trained: Path | Non
             decisions.append(time.perf_counter() - start)
             height = trainer.observation["height"]
             start = time.perf_counter()
-            trainer.learn(trainer.observation["color"], height, np.zeros_like(height), "pick", 0, 10, 10, 1.0)
+            trainer.learning_step.learn(trainer.observation["color"], height, np.zeros_like(height), "pick", 0, 10, 10,
+                                        1.0)
             learns.append(time.perf_counter() - start)
         for _ in range(repeats):
             start = time.perf_counter()

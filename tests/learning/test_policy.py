@@ -45,10 +45,12 @@ def test_the_greedy_policy_learns_within_a_trial_and_forgets_at_reset(run):
     policy = GreedyPolicy.from_run(run, env)
     first = _episode(policy, env, seed=3)
     assert not _parameters_equal_trained(policy), "it learned"
+    assert policy.learning_step.optimizer.state, "with momentum"
     _episode(policy, env, seed=8)
     assert _episode(policy, env, seed=3) == first, "a trial depends on its seed only"
     policy.reset(0)
     assert _parameters_equal_trained(policy)
+    assert not policy.learning_step.optimizer.state, "a fresh optimiser"
     env.close()
 
 
@@ -57,7 +59,7 @@ def test_the_greedy_policy_rewards_progress_reversal_zero(run, monkeypatch):
     env = make_env(config.task, config.sim, config.env)
     policy = GreedyPolicy.from_run(run, env)
     labels = []
-    monkeypatch.setattr(policy.learner, "learn", lambda *args: labels.append(args[-1]))
+    monkeypatch.setattr(policy.learning_step, "learn", lambda *args: labels.append(args[-1]))
     observation, info = env.reset(seed=3)
     policy.reset(3)
     policy.act(observation, {**info, "progress": 1.0})

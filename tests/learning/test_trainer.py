@@ -9,6 +9,7 @@ import torch
 from romannet.config import load_config
 from romannet.envs import ManipulationEnv
 from romannet.learning.config import LearningConfig, ModelConfig
+from romannet.learning.step import action_reward
 from romannet.learning.trainer import LOG_NAME, Trainer
 from romannet.tasks import make_task
 
@@ -22,31 +23,40 @@ def make_trainer(tmp_path, method="pac-romannet", use_prev_q=True, **learning):
     return Trainer(env, dataclasses.replace(SMALL_MODEL, use_prev_q=use_prev_q), config, tmp_path)
 
 
-def test_rewards_follow_the_method(tmp_path):
-    trainer = make_trainer(tmp_path)
-    assert trainer.reward("push", True, 0.5, 0.5) == pytest.approx(0.5 * 0.5), "W(push) X P"
-    assert trainer.reward("place", True, 1.0, 0.5) == pytest.approx(1.0)
-    assert trainer.reward("pick", False, 1.0, 1.0) == 0.0
-    assert trainer.reward("pick", True, 0.5, 1.0) == 0.0, "progress reversal earns nothing"
-    baseline = make_trainer(tmp_path / "b", method="baseline")
-    assert baseline.reward("push", True, 0.0, 0.0) == 1.0, "the baseline's reward is X alone"
-    assert baseline.reward("pick", True, 0.5, 1.0) == 1.0, "and blind to reversal"
+def test_rewards_follow_the_method():
+    tpg = LearningConfig()
+    assert action_reward(tpg, "push", True, 0.5, 0.5) == pytest.approx(0.5 * 0.5), "W(push) X P"
+    assert action_reward(tpg, "place", True, 1.0, 0.5) == pytest.approx(1.0)
+    assert action_reward(tpg, "pick", False, 1.0, 1.0) == 0.0
+    assert action_reward(tpg, "pick", True, 0.5, 1.0) == 0.0, "progress reversal earns nothing"
+    baseline = LearningConfig(method="baseline")
+    assert action_reward(baseline, "push", True, 0.0, 0.0) == 1.0, "the baseline's reward is X alone"
+    assert action_reward(baseline, "pick", True, 0.5, 1.0) == 1.0, "and blind to reversal"
+
+
+def test_the_label_bootstraps_only_after_a_positive_reward(tmp_path):
+    step = make_trainer(tmp_path).learning_step
+    gamma = step.config.gamma
+    assert step.label(0.5, 2.0) == pytest.approx(0.5 + gamma * 2.0), "eq. 2: eta = 1 after a positive reward"
+    assert step.label(0.0, 2.0) == 0.0, "eta = 0: no future term"
+    assert step.label(0.5, -10.0) == 0.0, "never below 0"
 
 
 def test_label_region_tpg_spreads_along_the_gripper_and_baseline_is_one_pixel(tmp_path):
-    trainer = make_trainer(tmp_path)
-    label_map, mask = trainer.label_region(0.8, rotation=0, row=30, col=30)  # theta 0: gripper x along +columns
+    step = make_trainer(tmp_path).learning_step
+    label_map, mask = step.label_region(0.8, rotation=0, row=30, col=30)  # theta 0: gripper x along +columns
+    assert label_map.shape == mask.shape == (64, 64) and label_map.dtype == np.float32 and mask.dtype == bool
     assert label_map[30, 30] == pytest.approx(0.8)
-    sigma_x, sigma_y = trainer.sigmas_px
+    sigma_x, sigma_y = step.sigmas_px
     assert sigma_x == pytest.approx(2 * sigma_y)
     assert label_map[30, 31] == pytest.approx(0.8 * math.exp(-0.5 / sigma_x**2), rel=1e-4)
     assert label_map[31, 30] == pytest.approx(0.8 * math.exp(-0.5 / sigma_y**2), rel=1e-4)
     cols = np.flatnonzero(mask[30])
     rows = np.flatnonzero(mask[:, 30])
     assert len(cols) > len(rows), "the labelled region is longer along the gripper's x axis"
-    _, turned = trainer.label_region(0.8, rotation=1, row=30, col=30)  # theta 90 deg (4 rotations)
+    _, turned = step.label_region(0.8, rotation=1, row=30, col=30)  # theta 90 deg (4 rotations)
     assert len(np.flatnonzero(turned[:, 30])) == len(cols)
-    baseline = make_trainer(tmp_path / "b", method="baseline")
+    baseline = make_trainer(tmp_path / "b", method="baseline").learning_step
     label_map, mask = baseline.label_region(1.0, rotation=0, row=3, col=4)
     assert mask.sum() == 1 and mask[3, 4] and label_map[3, 4] == 1.0
 

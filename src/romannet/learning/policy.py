@@ -1,15 +1,15 @@
 """A trained PAC-RoManNet as a policy: greedy, deterministic, its weights restored for every trial (the paper's
 evaluation), the previous action's Q map fed back as during training.
 
-``GreedyPolicy`` runs a ``romannet train`` run (trial and error); ``DemonstrationPolicy`` a ``romannet
-train-demos`` run (the pick-place kind: greedy pick, then the place conditioned on the pick's map, both on the
-pre-pick observation; the push kind: greedy push).
+``GreedyPolicy`` runs a ``romannet train`` run (trial and error), learning within a trial with the training run's
+learning step (learning/step.py); ``DemonstrationPolicy`` a ``romannet train-demos`` run (the pick-place kind:
+greedy pick, then the place conditioned on the pick's map, both on the pre-pick observation; the push kind: greedy
+push).
 """
 
 from __future__ import annotations
 
 import json
-import tempfile
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -35,8 +35,9 @@ from romannet.learning.imitation import (
     push_maps,
     task_kind,
 )
-from romannet.learning.rewards import expected_reward
-from romannet.learning.trainer import Pending, Trainer, decide, decision_mode, make_optimizer
+from romannet.learning.step import LearningStep, action_reward
+from romannet.learning.trainer import Pending, decide, decision_mode
+from romannet.learning.trainer import build_model as build_trial_and_error_model
 from romannet.models import greedy_action
 from romannet.sim import PRIMITIVES
 from romannet.typed_config import build
@@ -50,8 +51,9 @@ class GreedyPolicy:
     With ``learning.learn_while_evaluating`` (the default) the policy also learns within a trial as the paper's
     evaluation does: before each decision it trains once on the previous action's outcome, the label of eq. 2
     bootstrapped with this state's greedy Q and spread as in training (the training run's method and settings;
-    no exploration, no replay); ``reset`` restores the trained weights, a fresh optimiser and the torch random
-    state from the trial's seed, so a trial's actions depend on its seed only, in any order or process.
+    no exploration, no replay): ``learning_step`` is the Trainer's learning step (learning/step.py) alone.
+    ``reset`` restores the trained weights, a fresh optimiser and the torch random state from the trial's seed,
+    so a trial's actions depend on its seed only, in any order or process.
     """
 
     explored = False
@@ -60,9 +62,9 @@ class GreedyPolicy:
                  learning: LearningConfig | None = None) -> None:
         self.env = env
         self.learning = learning or LearningConfig()
-        with tempfile.TemporaryDirectory() as nowhere:  # the learning step only: nothing is ever saved
-            self.learner = Trainer(env, model, self.learning, Path(nowhere))
-        self.model = self.learner.model
+        # Unseeded: ``reset`` replaces the initial weights with ``weights`` before any use.
+        self.model = build_trial_and_error_model(model, env)
+        self.learning_step = LearningStep(self.model, self.learning, env)
         self.weights = weights
         self.prev_q: np.ndarray | None = None
         self.last_q: dict[str, torch.Tensor] = {}
@@ -82,7 +84,7 @@ class GreedyPolicy:
         """Restore the trained weights and a fresh optimiser, seed the learning step's dropout by the trial,
         and forget the previous action."""
         self.model.load_state_dict(self.weights)
-        self.learner.optimizer = make_optimizer(self.model, self.learning)
+        self.learning_step.reset_optimizer()
         torch.manual_seed(seed)
         self.prev_q = None
         self.pending = None
@@ -104,10 +106,10 @@ class GreedyPolicy:
     def _learn_previous(self, info: dict[str, Any], next_max_q: float) -> None:
         """One learning step on the previous action, whose outcome (X, P) ``info`` reports."""
         p, self.pending = self.pending, None
-        reward = self.learner.reward(p.primitive, bool(info["sub_task_success"]), float(info["progress"]),
-                                     self.progress)  # eq. 3
-        label = max(0.0, expected_reward(reward, next_max_q, self.learning.gamma))  # eq. 2
-        self.learner.learn(p.color, p.height, p.prev_q, p.primitive, p.rotation, p.row, p.col, label)
+        reward = action_reward(self.learning, p.primitive, bool(info["sub_task_success"]), float(info["progress"]),
+                               self.progress)  # eq. 3
+        label = self.learning_step.label(reward, next_max_q)  # eq. 2
+        self.learning_step.learn(p.color, p.height, p.prev_q, p.primitive, p.rotation, p.row, p.col, label)
 
 
 class DemonstrationPolicy:

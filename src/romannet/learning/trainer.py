@@ -20,13 +20,14 @@ Checkpoints hold the weights, optimiser, replay, the exploration and random-gene
 trial's seed and actions; resuming replays those actions in the deterministic simulator, so a resumed run
 continues exactly as an uninterrupted one.
 
-Acting (steps 1, 3 and 4) is `Agent`'s; `Trainer` adds learning (step 2) in the same process. The actors of
-``romannet train --actors N`` (learning/actors.py) are Agents that hand each transition to a learner instead.
+Acting (steps 1, 3 and 4) is `Agent`'s; `Trainer` adds learning (step 2) in the same process. The reward, the
+label and the SGD step are learning/step.py's, shared with the evaluation's `GreedyPolicy`; the Trainer adds
+replay, exploration and checkpoints. The actors of ``romannet train --actors N`` (learning/actors.py) are Agents
+that hand each transition to a learner instead.
 """
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,9 +41,8 @@ from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_check
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.learning.exploration import DecayingEpsilonGreedy, LossAdjustedExploration, choose_action
 from romannet.learning.replay import RankBasedReplay
-from romannet.learning.rewards import anisotropic_gaussian, expected_reward, task_progress_reward, tpg_reward_map
-from romannet.learning.robust_loss import masked_mean_robust_loss
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
+from romannet.learning.step import LearningStep, action_reward
 from romannet.models import PACRoManNet, greedy_action, top_k_actions
 from romannet.sim import PRIMITIVES
 
@@ -95,12 +95,6 @@ def decide(model: PACRoManNet, observation: dict[str, Any], prev_q: np.ndarray |
     return {primitive: maps[0] for primitive, maps in q_maps.items()}
 
 
-def make_optimizer(model: PACRoManNet, learning: LearningConfig) -> torch.optim.SGD:
-    """SGD with momentum and weight decay, as RoManNet."""
-    return torch.optim.SGD(model.parameters(), lr=learning.learning_rate, momentum=learning.momentum,
-                           weight_decay=learning.weight_decay)
-
-
 def make_exploration(learning: LearningConfig) -> LossAdjustedExploration | DecayingEpsilonGreedy:
     """LAE (eq. 7-8) for PAC-RoManNet, decaying epsilon-greedy for the baseline and TPG methods."""
     if learning.method == "pac-romannet":
@@ -147,7 +141,7 @@ class Agent:
         action = np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)
         next_observation, _, terminated, truncated, info = self.env.step(action)
         success, progress = bool(info["sub_task_success"]), float(info["progress"])
-        reward = self.reward(primitive, success, progress, self.progress)
+        reward = action_reward(self.config, primitive, success, progress, self.progress)  # eq. 3
         self.progress = progress
         self.pending = Pending(self.iteration, observation["color"], observation["height"], self._prev_q_input(),
                                primitive, rotation, row, col, reward, success, float(q_value))
@@ -170,13 +164,6 @@ class Agent:
         else:
             self.observation = next_observation
         return row_log
-
-    def reward(self, primitive: str, success: bool, progress: float, previous_progress: float) -> float:
-        """R_tp = W(Phi) X P (eq. 3), 0 on progress reversal, for TPG methods; X for the baseline (VPG's,
-        blind to reversal)."""
-        if self.config.method == "baseline":
-            return float(success)
-        return task_progress_reward(self.config.tpg.weight(primitive), success, progress, previous_progress)
 
     def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
         """Learn on the pending transition (if any), now that s_{t+1}'s greedy Q ``next_max_q`` is known."""
@@ -213,16 +200,19 @@ class Agent:
 
 
 class Trainer(Agent, IterativeRun):
-    """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``."""
+    """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``.
+
+    ``learning_step`` (learning/step.py) holds the optimiser and takes the SGD steps; the Trainer adds the replay
+    buffer, the exploration update and the checkpoints.
+    """
 
     def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path) -> None:
-        torch.manual_seed(learning.seed)
+        torch.manual_seed(learning.seed)  # before the model is built: its initial weights follow the seed
         super().__init__(env, learning, build_model(model, env), make_exploration(learning),
                          np.random.default_rng([learning.seed, 1]))
         self.run_dir = run_dir
-        self.optimizer = make_optimizer(self.model, learning)
+        self.learning_step = LearningStep(self.model, learning, env)
         self.replay = RankBasedReplay(learning.replay_capacity)
-        self.sigmas_px = learning.tpg.sigmas_px(env.bench.grid.resolution)
 
     # -- learning (step 2) ---------------------------------------------------------------------------------
 
@@ -231,9 +221,9 @@ class Trainer(Agent, IterativeRun):
         pending, self.pending = self.pending, None
         if pending is None:
             return None
-        label = max(0.0, expected_reward(pending.reward, float(next_max_q), self.config.gamma))  # eq. 2
-        loss, _ = self.learn(pending.color, pending.height, pending.prev_q, pending.primitive, pending.rotation,
-                             pending.row, pending.col, label)
+        label = self.learning_step.label(pending.reward, next_max_q)  # eq. 2
+        loss, _ = self.learning_step.learn(pending.color, pending.height, pending.prev_q, pending.primitive,
+                                           pending.rotation, pending.row, pending.col, label)
         self.exploration.update(loss)  # LAE eq. 7-8 (the epsilon-greedy baselines only count the step)
         payload = {"color": pending.color, "height": pending.height, "prev_q": pending.prev_q,
                    "action": np.array([pending.rotation, pending.row, pending.col], dtype=np.int64)}
@@ -245,43 +235,11 @@ class Trainer(Agent, IterativeRun):
                 break
             past = self.replay.get(index)
             rotation, row, col = (int(v) for v in past.payload["action"])
-            _, prediction = self.learn(past.payload["color"], past.payload["height"], past.payload["prev_q"],
-                                       past.primitive, rotation, row, col, past.label)
+            _, prediction = self.learning_step.learn(past.payload["color"], past.payload["height"],
+                                                     past.payload["prev_q"], past.primitive, rotation, row, col,
+                                                     past.label)
             self.replay.update_prediction(index, prediction)
         return {"label": label, "loss": loss}
-
-    def learn(self, color: np.ndarray, height: np.ndarray, prev_q: np.ndarray, primitive: str, rotation: int,
-              row: int, col: int, label: float) -> tuple[float, float]:
-        """One SGD step on the executed rotation's map; returns (loss, prediction at the executed pixel)."""
-        self.model.train()
-        prediction = self.model.forward_rotation(color[None], height[None], prev_q[None], primitive, rotation)[0]
-        label_map, mask = self.label_region(label, rotation, row, col)
-        loss = masked_mean_robust_loss(prediction, torch.from_numpy(label_map), torch.from_numpy(mask),
-                                       self.config.loss_alpha, self.config.loss_scale)
-        self.optimizer.zero_grad()
-        loss.backward()
-        self.optimizer.step()
-        return float(loss.detach()), float(prediction[row, col].detach())
-
-    def label_region(self, label: float, rotation: int, row: int, col: int) -> tuple[np.ndarray, np.ndarray]:
-        """The label map and the labelled region (H, W) of one executed action.
-
-        TPG methods: R_tpg = max(spike, spike * G) (eq. 4-6) with the label as the spike, G's x axis along the
-        gripper at the executed rotation; the region is where G is within ``label_sigmas`` standard deviations.
-        The baseline: the executed pixel only (VPG).
-        """
-        shape = self.env.bench.grid.shape
-        if self.config.method == "baseline":
-            mask = np.zeros(shape, dtype=bool)
-            mask[row, col] = True
-            return np.where(mask, np.float32(label), np.float32(0.0)), mask
-        theta = rotation * 2 * math.pi / self.env.rotations
-        sigma_x, sigma_y = self.sigmas_px
-        tpg = self.config.tpg
-        label_map = tpg_reward_map(label, shape, (row, col), theta, sigma_x, sigma_y, tpg.normalisation)
-        region = anisotropic_gaussian(shape, (row, col), theta, sigma_x, sigma_y, "peak")
-        mask = region >= math.exp(-(self.config.label_sigmas**2) / 2)
-        return label_map.astype(np.float32), mask
 
     # -- the progress bar, checkpoints -----------------------------------------------------------------
 
@@ -303,7 +261,7 @@ class Trainer(Agent, IterativeRun):
         """Write a checkpoint of everything needed to continue exactly."""
         arrays, state = self.checkpoint_contents()
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
-                                optimizer=self.optimizer.state_dict(), arrays=arrays, state=state,
+                                optimizer=self.learning_step.optimizer.state_dict(), arrays=arrays, state=state,
                                 torch_rng=torch.get_rng_state())
         return save_checkpoint(self.run_dir, checkpoint)
 
@@ -349,7 +307,7 @@ class Trainer(Agent, IterativeRun):
         iteration (the log is cut back to it); returns the checkpoint, whose trial the caller rebuilds."""
         checkpoint = load_checkpoint(self.run_dir, expected_model=self.model.state_dict())
         self.model.load_state_dict(checkpoint.model)
-        self.optimizer.load_state_dict(checkpoint.optimizer)
+        self.learning_step.optimizer.load_state_dict(checkpoint.optimizer)
         self.replay.load_state_dict({k.removeprefix("replay."): v for k, v in checkpoint.arrays.items()
                                      if k.startswith("replay.")})
         state = checkpoint.state

@@ -3,7 +3,7 @@
     python benchmarks/paper_results.py list                      # the experiments and which are done
     python benchmarks/paper_results.py run [NAME ...]            # train (resuming), evaluate, record; skips done
     python benchmarks/paper_results.py tables                    # docs/results.md and docs/*.png from the records
-    python benchmarks/paper_results.py export                    # the package's pretrained models from their runs
+    python benchmarks/paper_results.py export [NAME ...]         # the package's pretrained models from their runs
 
 Every experiment is one training run (`romannet train ... --preset cpu --iterations 2500 --seed S`, in
 runs/paper/NAME; an interrupted run resumes from its checkpoint the next time) followed by greedy evaluations
@@ -169,7 +169,8 @@ def main() -> None:
     run_parser = commands.add_parser("run", help="train, evaluate and record experiments not yet recorded")
     run_parser.add_argument("names", nargs="*", help="experiments to run (default: all, in order)")
     commands.add_parser("tables", help="write docs/results.md and the ablation plots from the records")
-    commands.add_parser("export", help="write the package's pretrained policies from their recorded runs")
+    export_parser = commands.add_parser("export", help="write the package's pretrained policies from their runs")
+    export_parser.add_argument("names", nargs="*", help=f"policies among {', '.join(PRETRAINED)} (default: all)")
     args = parser.parse_args()
     known = {e.name: e for e in experiments()}
     if args.command == "list":
@@ -183,7 +184,11 @@ def main() -> None:
         for name in args.names or known:
             run(known[name])
     elif args.command == "export":
-        for name, experiment in PRETRAINED.items():
+        unknown = [n for n in args.names if n not in PRETRAINED]
+        if unknown:
+            sys.exit(f"unknown pretrained policies {unknown}; shipped from runs: {', '.join(PRETRAINED)}")
+        for name in args.names or PRETRAINED:
+            experiment = PRETRAINED[name]
             if not known[experiment].record.exists():
                 sys.exit(f"pretrained:{name}: its experiment {experiment} is not recorded yet")
             print(f"pretrained:{name} <- {experiment}:", export_pretrained(known[experiment].run_dir,

@@ -35,7 +35,7 @@ RUN_ROOT = Path("runs/paper")
 EVAL_ROOT = Path("out/paper")
 CURVE_WINDOW = 250  # iterations per point of the learning curves
 #: The shipped ``pretrained:NAME`` policies and the experiments behind them (the tables' seed-0 runs).
-PRETRAINED = {"block-stacking": "stack4-s0", "clutter-removal": "clutter-s0"}
+PRETRAINED = {"block-stacking": "stack2-s0", "clutter-removal": "clutter-s0"}
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,14 @@ from romannet.learning.checkpoint import load_checkpoint
 H, W, R = 12, 10, 4
 
 
+def synthetic_spaces() -> tuple[spaces.Dict, spaces.MultiDiscrete]:
+    """The synthetic environments' observations (colour, height, holding) and actions (primitive, rotation, row,
+    col), as the tasks' environments have them."""
+    boxes = {"color": spaces.Box(0, 255, (H, W, 3), np.uint8), "height": spaces.Box(0, 1, (H, W), np.float32),
+             "holding": spaces.Discrete(2)}
+    return spaces.Dict(boxes), spaces.MultiDiscrete([3, R, H, W])
+
+
 class SyntheticEnv(gym.Env):
     """Actions (primitive, rotation, row, col), a pick then a place, "holding" observed; two steps at most. Placing
     the block on the target at rotation ``seed % R`` (relative to the pick's) scores 1; the total is reported under
@@ -29,10 +37,7 @@ class SyntheticEnv(gym.Env):
 
     def __init__(self, reward_key: str = "total_reward") -> None:
         self.reward_key = reward_key
-        boxes = {"color": spaces.Box(0, 255, (H, W, 3), np.uint8), "height": spaces.Box(0, 1, (H, W), np.float32),
-                 "holding": spaces.Discrete(2)}
-        self.observation_space = spaces.Dict(boxes)
-        self.action_space = spaces.MultiDiscrete([3, R, H, W])
+        self.observation_space, self.action_space = synthetic_spaces()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -97,10 +102,7 @@ class SyntheticPushEnv(gym.Env):
     colors = ((200, 0, 0), (0, 0, 200))
 
     def __init__(self) -> None:
-        boxes = {"color": spaces.Box(0, 255, (H, W, 3), np.uint8), "height": spaces.Box(0, 1, (H, W), np.float32),
-                 "holding": spaces.Discrete(2)}
-        self.observation_space = spaces.Dict(boxes)
-        self.action_space = spaces.MultiDiscrete([3, R, H, W])
+        self.observation_space, self.action_space = synthetic_spaces()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)

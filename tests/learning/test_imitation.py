@@ -15,13 +15,14 @@ from romannet.learning.imitation import (
     demo_steps,
     labels,
     learnable_steps,
+    perturb,
     pick_q_input,
     pixel_cross_entropy,
     task_kind,
-    translate,
 )
 from romannet.learning.policy import DemonstrationPolicy
 from romannet.learning.runs import LOG_NAME
+from romannet.models.pac_romannet import rotate_maps, rotation_angles
 from romannet.typed_config import as_dict
 
 MODEL = ModelConfig(channels=4, dropout=0.0)
@@ -78,7 +79,7 @@ def test_translation_moves_the_maps_and_both_labels_together_within_the_map():
     sample = DemoSample(np.zeros((6, 5, 3), np.uint8), height, ((0, 1, 1), (2, 4, 3)))
     rng = np.random.default_rng(0)
     for _ in range(20):
-        moved = translate(sample, 3, rng)
+        moved = perturb(sample, 4, 3, False, rng)
         (_, pi, pj), (qr, qi, qj) = moved.actions
         assert min(pi, qi) >= 0 and min(pj, qj) >= 0 and max(pi, qi) < 6 and max(pj, qj) < 5 and qr == 2
         assert moved.height[pi, pj] == 1.0 and moved.height[qi, qj] == 2.0
@@ -92,11 +93,75 @@ def test_translation_moves_a_push_and_its_single_label_together():
     rng = np.random.default_rng(0)
     moves = set()
     for _ in range(20):
-        moved = translate(sample, 2, rng)
+        moved = perturb(sample, 4, 2, False, rng)
         ((r, i, j),) = moved.actions
         assert r == 3 and 0 <= i <= 2 and 2 <= j <= 4 and moved.height[i, j] == 1.0 and moved.height.sum() == 1.0
         moves.add((i, j))
     assert len(moves) > 1
+
+
+def marked_sample(h, w, rotation, cell, rotations):
+    """A sample of one push at ``cell`` with yaw ``rotation``: a 3 x 3 patch of height 1 m on the cell and one of
+    2 m eight cells further along the push's direction (d_col, d_row) = (cos, sin) of its yaw."""
+    height = np.zeros((h, w), np.float32)
+    yaw = 2 * math.pi * rotation / rotations
+    ahead = (round(cell[0] + 8 * math.sin(yaw)), round(cell[1] + 8 * math.cos(yaw)))
+    for (i, j), value in ((cell, 1.0), (ahead, 2.0)):
+        height[i - 1 : i + 2, j - 1 : j + 2] = value
+    color = np.repeat((height[..., None] * 100).astype(np.uint8), 3, axis=-1)
+    return DemoSample(color, height, ((rotation, *cell),))
+
+
+def test_a_turn_carries_the_label_with_the_maps_and_turns_its_yaw_the_same_way():
+    rotations, rng = 8, np.random.default_rng(1)
+    sample = marked_sample(40, 30, 1, (20, 12), rotations)
+    seen = set()
+    for _ in range(40):
+        moved = perturb(sample, rotations, 3, True, rng)
+        ((r, i, j),) = moved.actions
+        seen.add(r)
+        assert 0 <= i < 40 and 0 <= j < 30
+        assert moved.height[i, j] == 1.0 and moved.color[i, j, 0] == 100, "the label is still on its object"
+        yaw = 2 * math.pi * r / rotations
+        ahead = (round(i + 8 * math.sin(yaw)), round(j + 8 * math.cos(yaw)))
+        if 0 <= ahead[0] < 40 and 0 <= ahead[1] < 30:
+            assert moved.height[ahead] == 2.0, f"rotation {r}: the push still points at what it pointed at"
+    assert len(seen) > 3, "the turns vary"
+
+
+def test_a_turned_map_shows_the_network_the_same_view_at_the_turned_rotation():
+    """What PAC-RoManNet's rotation r + k sees of the map turned by k steps is what its rotation r saw of the
+    original (quarter turns, which both resample exactly)."""
+    rng = np.random.default_rng(3)
+    height = rng.random((24, 24)).astype(np.float32)
+    sample = DemoSample(np.zeros((24, 24, 3), np.uint8), height, ((0, 12, 12),))
+    angles = rotation_angles(4)
+    for _ in range(6):
+        moved = perturb(sample, 4, 0, True, rng)
+        k = moved.actions[0][0]
+        for r in range(4):
+            seen = rotate_maps(torch.from_numpy(height)[None, None], angles[r])
+            seen_turned = rotate_maps(torch.from_numpy(moved.height)[None, None], angles[(r + k) % 4])
+            # the outermost ring blends with the zeros outside (see the model's interpolation note)
+            torch.testing.assert_close(seen_turned[..., 1:-1, 1:-1], seen[..., 1:-1, 1:-1])
+
+
+def test_a_turn_keeps_the_place_rotation_relative_to_the_pick():
+    sample = DemoSample(np.zeros((20, 20, 3), np.uint8), np.zeros((20, 20), np.float32), ((3, 9, 9), (1, 10, 11)))
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        moved = perturb(sample, 8, 0, True, rng)
+        assert labels(moved, 8, rotate_pick=False)[1][0] == labels(sample, 8, rotate_pick=False)[1][0] == 6
+        pick_turn = (moved.actions[0][0] - 3) % 8
+        assert (moved.actions[1][0] - 1) % 8 == pick_turn, "both yaws turn by the same step"
+
+
+def test_a_turn_that_would_carry_a_label_off_the_map_is_drawn_again():
+    sample = DemoSample(np.zeros((40, 10, 3), np.uint8), np.zeros((40, 10), np.float32), ((0, 2, 5),))
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        ((_, i, j),) = perturb(sample, 4, 0, True, rng).actions
+        assert 0 <= i < 40 and 0 <= j < 10
 
 
 def test_samples_are_a_pick_step_and_the_place_step_after_it(synthetic, tmp_path):

@@ -103,6 +103,9 @@ class ImitationConfig:
     #: Score every rotation of the pick too (a parallel-jaw gripper); False: one rotation, yaw 0, which a suction
     #: cup needs, and the place's rotation is learned relative to the pick's.
     rotate_pick: bool = False
+    #: Augmentation: a random turn of the observation and its labels about the map's centre, by a multiple of the
+    #: rotation step (2 pi / R), before the shift.
+    rotate: bool = False
     #: Augmentation: a random translation of the observation and its labels by up to this many cells (0 = none).
     shift_px: int = 0
     checkpoint_every: int = 100

@@ -10,7 +10,8 @@ A task is learned as one of two kinds, which its primitives decide (``task_kind`
 
 Samples are drawn uniformly over all those of the first N demonstrations. Each iteration, top to bottom:
 
-1. draw ``batch_size`` samples (and, with ``shift_px``, translate each one's maps and labels together);
+1. draw ``batch_size`` samples (and, with ``rotate`` or ``shift_px``, turn or move each one's maps and labels
+   together);
 2. pick-place: PickNet scores every pixel of the pre-pick observation (every rotation too with ``rotate_pick``);
    the loss is the softmax cross-entropy over all (rotation x row x column) logits against the oracle's pick as a
    one-hot label, as Transporter Networks train theirs; PlaceNet scores every pixel and rotation of the same
@@ -39,9 +40,11 @@ Choices the paper leaves open, made here:
   at that rotation after a yaw-0 pick leaves the object as the oracle left it. ``rotate_pick = True`` scores and
   labels every rotation of both (a parallel-jaw gripper, e.g. block stacking), with absolute rotations. A push is
   always scored and labelled at every rotation, absolute: its rotation is the direction it slides.
-* Augmentation: none by default; ``shift_px`` translates the observation and the labels by up to that many
-  cells each way, within the map (the uncovered band reads as empty: colour 0 and height 0 m). Transporter also
-  rotates; the maps here may be rectangular, which rotation by anything but 180 degrees would not keep.
+* Augmentation: none by default. ``rotate`` turns the observation and its labels about the map's centre by a
+  random multiple of 2 pi / R, and ``shift_px`` then moves them by up to that many cells each way, keeping the
+  labels in the map (``perturb``). Transporter Networks turn theirs by any angle about a random pivot; a multiple of
+  the rotation step keeps every label's rotation index exact. On a rectangular map, a turn cuts the corners off
+  (as Transporter's does): only the labels are kept in view.
 * Batch norm: the learning step runs in training mode (batch 1: the statistics of the one observation, across
   its rotations); decisions use ``decision_norm`` as the trial-and-error learner does.
 
@@ -52,6 +55,7 @@ on a task of the other kind is refused.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -59,6 +63,7 @@ from typing import Any, Literal
 
 import numpy as np
 import torch
+from scipy import ndimage
 from torch import Tensor
 
 from romannet.errors import RomannetError
@@ -134,21 +139,46 @@ def labels(sample: DemoSample, rotations: int, rotate_pick: bool) -> tuple[tuple
     return (0, *pick_cell), ((place_rotation - pick_rotation) % rotations, *place_cell)
 
 
-def translate(sample: DemoSample, shift_px: int, rng: np.random.Generator) -> DemoSample:
-    """The sample moved by a uniform random (rows, columns) offset of at most ``shift_px``, labels kept in the map."""
+def _turn(k: int, rotations: int) -> np.ndarray:
+    """The (2, 2) matrix that turns a (row, column) offset by k * 2 pi / R counter-clockwise from +column towards
+    +row, the sense in which rotation index r's yaw grows (see ``romannet.models.pac_romannet``)."""
+    c, s = math.cos(2 * math.pi * k / rotations), math.sin(2 * math.pi * k / rotations)
+    return np.array([[c, s], [-s, c]])
+
+
+def perturb(sample: DemoSample, rotations: int, shift_px: int, rotate: bool, rng: np.random.Generator) -> DemoSample:
+    """The sample turned and moved as one rigid body, labels kept in the map.
+
+    With ``rotate``, the maps turn about their centre by a uniform random multiple k of 2 pi / R (a k that would
+    carry a label off the map is drawn again) and every action's rotation index becomes r + k mod R, so each action
+    still acts on what it acted on, in the same direction relative to it. Then a uniform random (rows, columns)
+    offset of at most ``shift_px`` moves them, within the range that keeps the labels in the map. Cells are resampled
+    at the nearest source cell; what comes in from outside reads as empty (colour 0, height 0 m).
+    """
     h, w = sample.height.shape
-    rows, cols = [row for _, row, _ in sample.actions], [col for _, _, col in sample.actions]
-    dy = int(rng.integers(max(-shift_px, -min(rows)), min(shift_px, h - 1 - max(rows)) + 1))
-    dx = int(rng.integers(max(-shift_px, -min(cols)), min(shift_px, w - 1 - max(cols)) + 1))
+    centre = np.array([(h - 1) / 2, (w - 1) / 2])
+    cells = np.array([(row, col) for _, row, col in sample.actions], dtype=float)
+    k, turned = 0, cells
+    while rotate:
+        k = int(rng.integers(rotations))
+        turned = np.rint(centre + (cells - centre) @ _turn(k, rotations).T)
+        if turned.min() >= 0 and (turned < (h, w)).all():
+            break
+    rows, cols = turned[:, 0].astype(int), turned[:, 1].astype(int)
+    dy = int(rng.integers(max(-shift_px, -rows.min()), min(shift_px, h - 1 - rows.max()) + 1))
+    dx = int(rng.integers(max(-shift_px, -cols.min()), min(shift_px, w - 1 - cols.max()) + 1))
+    # affine_transform samples the source at matrix @ target + offset: the inverse turn about the centre, after
+    # taking the offset off
+    back = _turn(-k, rotations)
+    offset = centre - back @ (centre + np.array([dy, dx]))
 
     def move(a: np.ndarray) -> np.ndarray:
-        out = np.zeros_like(a)
-        out[max(dy, 0) : h + min(dy, 0), max(dx, 0) : w + min(dx, 0)] = a[max(-dy, 0) : h - max(dy, 0),
-                                                                          max(-dx, 0) : w - max(dx, 0)]
-        return out
+        return ndimage.affine_transform(a, back, offset, order=0, mode="constant", cval=0)
 
-    moved = tuple((rotation, row + dy, col + dx) for rotation, row, col in sample.actions)
-    return DemoSample(move(sample.color), move(sample.height), moved)
+    color = np.stack([move(sample.color[..., c]) for c in range(sample.color.shape[-1])], axis=-1)
+    moved = tuple(((rotation + k) % rotations, int(row) + dy, int(col) + dx)
+                  for (rotation, _, _), row, col in zip(sample.actions, rows, cols, strict=True))
+    return DemoSample(color, move(sample.height), moved)
 
 
 def demo_steps(demos: DemoFolder, count: int, kind: Kind) -> list[tuple[int, int]]:
@@ -218,8 +248,8 @@ class ImitationTrainer(IterativeRun):
         """A uniformly drawn sample's (episode, step), and the (augmented) sample."""
         k, t = self.steps[int(self.rng.integers(len(self.steps)))]
         sample = demo_sample(self.demos.episode(k), t, self.kind)
-        if self.config.shift_px:
-            sample = translate(sample, self.config.shift_px, self.rng)
+        if self.config.shift_px or self.config.rotate:
+            sample = perturb(sample, self.demos.rotations, self.config.shift_px, self.config.rotate, self.rng)
         return (k, t), sample
 
     def losses(self, sample: DemoSample) -> dict[str, Tensor]:

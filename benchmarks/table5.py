@@ -4,12 +4,13 @@
     python benchmarks/table5.py run [--tasks T ...] [--demos 1 10 100] [--iterations K]
 
 For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
-seeds 0, 2, 4, ...; grown to the largest N asked for, the smaller cells use its first episodes), then per cell
+seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes), then per cell
 `romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
 interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
 (the first 100 odd seeds, test variants: the Ravens test split). Each cell writes benchmarks/results/table5-T-N.json
-with its commands, wall times, machine and test reward; `python benchmarks/paper_results.py tables` puts them in
-docs/results.md beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
+with its commands, imitation settings, wall times, machine and test reward; `python benchmarks/paper_results.py
+tables` puts them in docs/results.md beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset
+throughout.
 """
 
 from __future__ import annotations
@@ -41,13 +42,13 @@ def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
     return time.monotonic() - started, done.stdout if capture else ""
 
 
-def run_cell(task: str, demos: int, most_demos: int, iterations: int) -> None:
+def run_cell(task: str, demos: int, iterations: int) -> None:
     if record_path(task, demos).exists():
         print(f"{task} / {demos} demos: done")
         return
     data = Path("demos") / f"{task}-train"
-    demos_command = ["romannet", "demos", "--task", task, "--episodes", str(most_demos), "--out", str(data)]
-    demos_s, _ = _timed(demos_command)  # continues a folder that holds fewer episodes; returns at once otherwise
+    demos_command = ["romannet", "demos", "--task", task, "--episodes", str(demos), "--out", str(data)]
+    demos_s, _ = _timed(demos_command)  # grows a folder that holds fewer episodes; returns at once otherwise
     run_dir = Path("runs/table5") / f"{task}-demos{demos}"
     train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
                      "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir)]
@@ -63,6 +64,7 @@ def run_cell(task: str, demos: int, most_demos: int, iterations: int) -> None:
         "train_command": " ".join(train_command), "evaluate_command": " ".join(evaluate_command),
         "demos_wall_time_s": round(demos_s, 1), "training_wall_time_s": round(train_s, 1),
         "evaluation_wall_time_s": round(evaluate_s, 1), "test_episodes": TEST_EPISODES,
+        "imitation": json.loads((run_dir / "config.json").read_text())["imitation"],
         "mean_reward": metrics["mean_reward"], "success_rate": metrics["success_rate"]})
     print(f"{task} / {demos} demos: mean test reward {metrics['mean_reward']:.3f}", flush=True)
 
@@ -84,7 +86,7 @@ def main() -> None:
         sys.exit("--iterations must be >= 1")
     for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks
         for task in args.tasks:
-            run_cell(task, demos, max(args.demos), args.iterations)
+            run_cell(task, demos, args.iterations)
 
 
 if __name__ == "__main__":

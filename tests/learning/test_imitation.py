@@ -212,9 +212,23 @@ def test_the_task_decides_the_kind_and_demonstrations_without_its_samples_are_re
         assert "\n" not in message and wanted in message and f"the {kind} kind" in message
 
 
+def test_samples_are_turned_and_shifted_by_default_with_their_labels_on_the_objects(synthetic, tmp_path):
+    demos = make_demos(synthetic, tmp_path / "d", 1)
+    trainer = ImitationTrainer(demos, MODEL, ImitationConfig(demos=1), tmp_path / "run", "pick-place")
+    raw = demo_sample(demos.episode(0), 0, "pick-place")
+    drawn = [trainer.sample()[1] for _ in range(20)]
+    assert len({sample.actions for sample in drawn}) > 5, "the turns and shifts vary"
+    for sample in drawn:
+        (_, i, j), (_, ti, tj) = sample.actions
+        assert tuple(sample.color[i, j]) == (200, 0, 0) and tuple(sample.color[ti, tj]) == (0, 200, 0)
+        assert labels(sample, 4, rotate_pick=False)[1][0] == labels(raw, 4, rotate_pick=False)[1][0]
+
+
 def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path):
     demos = make_demos(synthetic, tmp_path / "d", 1)
-    config = ImitationConfig(demos=1, iterations=40, learning_rate=0.01, checkpoint_every=100)
+    # unaugmented: the synthetic task's turn differs from seed to seed, so only this seed's pixels can be learned
+    config = ImitationConfig(demos=1, iterations=40, learning_rate=0.01, checkpoint_every=100, rotate=False,
+                             shift_px=0)
     trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place")
     trainer.run(40)
     losses = [json.loads(line)["loss"] for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]
@@ -248,7 +262,9 @@ def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp
 
 def test_the_push_kind_learns_the_demonstrations_pushes(synthetic_push, tmp_path):
     demos = make_demos(synthetic_push, tmp_path / "d", 2)
-    config = ImitationConfig(demos=2, iterations=100, learning_rate=0.002, checkpoint_every=100)
+    # unaugmented: the synthetic pushes' rotations come from the seed, not from anything in view
+    config = ImitationConfig(demos=2, iterations=100, learning_rate=0.002, checkpoint_every=100, rotate=False,
+                             shift_px=0)
     trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "push")
     trainer.run(100)
     rows = [json.loads(line) for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]

@@ -103,11 +103,13 @@ class ImitationConfig:
     #: Score every rotation of the pick too (a parallel-jaw gripper); False: one rotation, yaw 0, which a suction
     #: cup needs, and the place's rotation is learned relative to the pick's.
     rotate_pick: bool = False
-    #: Augmentation: a random turn of the observation and its labels about the map's centre, by a multiple of the
-    #: rotation step (2 pi / R), before the shift.
-    rotate: bool = False
-    #: Augmentation: a random translation of the observation and its labels by up to this many cells (0 = none).
-    shift_px: int = 0
+    #: Augmentation, as Transporter Networks train theirs: a random turn of the observation and its labels about
+    #: the map's centre by a multiple of the rotation step (2 pi / R), then a random translation by up to
+    #: ``shift_px`` cells (24: 15 cm at the ravens-cpu map's 6.25 mm). Chosen on 30 training seeds, learning
+    #: place-red-in-green from 1 demonstration for 300 iterations: 92% mean reward, against 13% with the shift
+    #: alone, 28% with shifts of 8 cells, and 8% with neither (500 iterations); see docs/results.md.
+    rotate: bool = True
+    shift_px: int = 24
     checkpoint_every: int = 100
     #: Batch norm at decisions, as ``LearningConfig.decision_norm``.
     decision_norm: Literal["batch", "running"] = "batch"

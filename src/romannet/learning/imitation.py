@@ -40,9 +40,10 @@ Choices the paper leaves open, made here:
   at that rotation after a yaw-0 pick leaves the object as the oracle left it. ``rotate_pick = True`` scores and
   labels every rotation of both (a parallel-jaw gripper, e.g. block stacking), with absolute rotations. A push is
   always scored and labelled at every rotation, absolute: its rotation is the direction it slides.
-* Augmentation: none by default. ``rotate`` turns the observation and its labels about the map's centre by a
-  random multiple of 2 pi / R, and ``shift_px`` then moves them by up to that many cells each way, keeping the
-  labels in the map (``perturb``). Transporter Networks turn theirs by any angle about a random pivot; a multiple of
+* Augmentation (``perturb``): ``rotate`` (default on) turns the observation and its labels about the map's centre
+  by a random multiple of 2 pi / R, and ``shift_px`` (default 24) then moves them by up to that many cells each
+  way, keeping the labels in the map. Without the turn, one demonstration is learned as the positions of its
+  pixels (see ``ImitationConfig``). Transporter Networks turn theirs by any angle about a random pivot; a multiple of
   the rotation step keeps every label's rotation index exact. On a rectangular map, a turn cuts the corners off
   (as Transporter's does): only the labels are kept in view.
 * Batch norm: the learning step runs in training mode (batch 1: the statistics of the one observation, across

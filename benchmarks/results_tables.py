@@ -91,7 +91,8 @@ def _provenance(group: list[dict]) -> list[str]:
         r = record["results"]
         machine = record["machine"]
         lines.append(f"- seed {r['seed']}: `{r['train_command']}` ({r['iterations']} iterations, "
-                     f"{r['training_wall_time_s'] / 60:.0f} min training on {machine['cores']} cores of an "
+                     f"{r['training_wall_time_s'] / 60:.0f} min training with {machine['torch_threads']} torch "
+                     f"thread{'s' if machine['torch_threads'] != 1 else ''} on a {machine['cores']}-core "
                      f"{machine['cpu']}, {record['date']}); evaluation: "
                      + "; ".join(f"`{e['command']}`" for e in r["evaluations"].values()))
     return lines

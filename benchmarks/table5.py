@@ -1,16 +1,16 @@
 """The paper's Table V: PAC-RoManNet learned from 1, 10, 100 (and 1000) demonstrations on the Ravens-10 tasks.
 
     python benchmarks/table5.py list
-    python benchmarks/table5.py run [--tasks T ...] [--demos 1 10 100] [--iterations K]
+    python benchmarks/table5.py run [--tasks T ...] [--demos 1 10 100] [--iterations K] [--set KEY=VALUE ...]
 
 For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
 seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes), then per cell
 `romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
 interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
 (the first 100 odd seeds, test variants: the Ravens test split). Each cell writes benchmarks/results/table5-T-N.json
-with its commands, imitation settings, wall times, machine and test reward; `python benchmarks/paper_results.py
-tables` puts them in docs/results.md beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset
-throughout.
+with its commands, model and imitation settings, wall times, machine and test reward; `python
+benchmarks/paper_results.py tables` puts them in docs/results.md beside the paper's PAC-RoManNet and Transporter
+rows. Ravens-CPU preset throughout.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
     return time.monotonic() - started, done.stdout if capture else ""
 
 
-def run_cell(task: str, demos: int, iterations: int) -> None:
+def run_cell(task: str, demos: int, iterations: int, settings: list[str]) -> None:
     if record_path(task, demos).exists():
         print(f"{task} / {demos} demos: done")
         return
@@ -51,7 +51,8 @@ def run_cell(task: str, demos: int, iterations: int) -> None:
     demos_s, _ = _timed(demos_command)  # grows a folder that holds fewer episodes; returns at once otherwise
     run_dir = Path("runs/table5") / f"{task}-demos{demos}"
     train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
-                     "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir)]
+                     "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir),
+                     *(part for setting in settings for part in ("--set", setting))]
     resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else []
     train_s, _ = _timed([*train_command, *resume]) if checkpoint_iteration(run_dir) < iterations else (0.0, "")
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
@@ -59,12 +60,13 @@ def run_cell(task: str, demos: int, iterations: int) -> None:
                         "--out", str(Path("out/table5") / f"{task}-demos{demos}"), "--json"]
     evaluate_s, printed = _timed(evaluate_command, capture=True)
     metrics = json.loads(printed)
+    run_config = json.loads((run_dir / "config.json").read_text())
     write(f"table5-{task}-{demos}", {
         "task": task, "demos": demos, "iterations": iterations, "demos_command": " ".join(demos_command),
         "train_command": " ".join(train_command), "evaluate_command": " ".join(evaluate_command),
         "demos_wall_time_s": round(demos_s, 1), "training_wall_time_s": round(train_s, 1),
         "evaluation_wall_time_s": round(evaluate_s, 1), "test_episodes": TEST_EPISODES,
-        "imitation": json.loads((run_dir / "config.json").read_text())["imitation"],
+        **{section: run_config[section] for section in ("model", "imitation")},
         "mean_reward": metrics["mean_reward"], "success_rate": metrics["success_rate"]})
     print(f"{task} / {demos} demos: mean test reward {metrics['mean_reward']:.3f}", flush=True)
 
@@ -77,6 +79,8 @@ def main() -> None:
     run.add_argument("--tasks", nargs="*", choices=TASKS, default=list(TASKS))
     run.add_argument("--demos", nargs="*", type=int, choices=DEMOS, default=[1, 10, 100])
     run.add_argument("--iterations", type=int, default=ITERATIONS)
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="a configuration override for every cell's training, e.g. model.precision=bfloat16")
     args = parser.parse_args()
     if args.command == "list":
         for task in TASKS:
@@ -86,7 +90,7 @@ def main() -> None:
         sys.exit("--iterations must be >= 1")
     for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks
         for task in args.tasks:
-            run_cell(task, demos, args.iterations)
+            run_cell(task, demos, args.iterations, args.set)
 
 
 if __name__ == "__main__":

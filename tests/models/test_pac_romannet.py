@@ -147,6 +147,25 @@ def test_uint8_and_unit_float_colour_agree():
     torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
 
 
+def test_bfloat16_networks_agree_with_float32_and_return_float32_maps_with_float32_gradients():
+    torch.manual_seed(0)
+    exact = PACRoManNet(channels=8, rotations=4, primitives=("pick", "place"), dropout=0.0)
+    fast = PACRoManNet(channels=8, rotations=4, primitives=("pick", "place"), dropout=0.0, precision="bfloat16")
+    fast.load_state_dict(exact.state_dict())
+    color, height = _obs(h=32, w=24)
+    for mode in ("eval", "train"):
+        getattr(exact, mode)(), getattr(fast, mode)()
+        a, b = exact(color, height)["place"], fast(color, height)["place"]
+        assert b.dtype == torch.float32
+        difference, spread = float((a - b).abs().max().detach()), float((a.max() - a.min()).detach())
+        assert difference < 0.03 * spread, mode
+    b.sum().backward()
+    grads = [p.grad for p in fast.parameters() if p.grad is not None]
+    assert grads and all(g.dtype == torch.float32 and torch.isfinite(g).all() for g in grads)
+    with pytest.raises(ValueError, match="precision"):
+        PACRoManNet(channels=4, rotations=2, precision="float16")
+
+
 # -------------------------------------------------------------------------------------------- prev_q input
 def test_prev_q_is_a_fifth_channel_and_none_means_zeros():
     torch.manual_seed(0)

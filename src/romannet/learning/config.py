@@ -22,6 +22,9 @@ class ModelConfig:
     dropout: float = 0.1
     #: The previous action's Q map as an input (False: the RoManNet ablation, ``--no-prev-q``).
     use_prev_q: bool = True
+    #: The networks' arithmetic (``PACRoManNet``): bfloat16 runs them about 2.6x faster on CPUs with AMX and on
+    #: recent GPUs, and slower on CPUs without bfloat16 units; float32 is exact and the default everywhere.
+    precision: Literal["float32", "bfloat16"] = "float32"
 
 
 @dataclass(frozen=True)

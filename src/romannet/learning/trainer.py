@@ -70,7 +70,7 @@ class Pending:
 def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
     """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
     return PACRoManNet(channels=model.channels, rotations=env.rotations, use_prev_q=model.use_prev_q,
-                       primitives=env.task.primitives, dropout=model.dropout)
+                       primitives=env.task.primitives, dropout=model.dropout, precision=model.precision)
 
 
 def decision_mode(model: PACRoManNet, norm: str) -> None:

@@ -11,6 +11,9 @@ and both against a large matrix product (the roofline), at the CPU and paper pre
   sizes), channels-first (NCHW) eager convolutions, built from the model's own pieces.
 * The roofline: fp32 ``torch.mm`` of two 4096 x 4096 matrices -> FLOP/s; a decision's FLOPs are counted with
   forward hooks on every convolution (multiply-adds x 2; batch norm, ReLU, padding and rotations count 0).
+* Ours in bfloat16 (``model.precision = "bfloat16"``, the same weights): its time, its speed-up over the anchor's
+  way (which runs float32, as RoManNet and VPG do), its largest difference from our float32 maps, and its FLOP/s
+  as a fraction of a bfloat16 ``torch.mm`` of the same size (the roofline of bfloat16 arithmetic).
 * Variants of ours that must keep its outputs within 1e-5: ``torch.inference_mode``, oneDNN off (CPU preset
   only), batch norm folded into the convolutions, rotations fed 1 or 2 at a time.
 
@@ -184,6 +187,9 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
     eager = PACRoManNet(channels, rotations, config.model.use_prev_q, ALL, config.model.dropout, channels_last=False)
     eager.load_state_dict(model.state_dict())
     eager.eval()
+    fast = PACRoManNet(channels, rotations, config.model.use_prev_q, ALL, config.model.dropout, precision="bfloat16")
+    fast.load_state_dict(model.state_dict())
+    fast.eval()
     folded = fold_batch_norm(model)
 
     rng = np.random.default_rng(0)
@@ -194,14 +200,20 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
     gen = torch.Generator().manual_seed(0)
     a, b = torch.randn(MATMUL_N, MATMUL_N, generator=gen), torch.randn(MATMUL_N, MATMUL_N, generator=gen)
     product = torch.empty(MATMUL_N, MATMUL_N)
+    a16, b16, product16 = a.bfloat16(), b.bfloat16(), product.bfloat16()
 
     def matmul() -> None:
         torch.mm(a, b, out=product)
+
+    def matmul_bfloat16() -> None:
+        torch.mm(a16, b16, out=product16)
 
     contenders: dict[str, Contender] = {
         "ours": (lambda: ours(model, *inputs), torch.no_grad),
         "anchor": (lambda: anchor(eager, *inputs), torch.no_grad),
         "matmul": (matmul, torch.no_grad),
+        "bfloat16": (lambda: ours(fast, *inputs), torch.no_grad),
+        "matmul_bfloat16": (matmul_bfloat16, torch.no_grad),
     }
     if variants:
         contenders["inference_mode"] = (lambda: ours(model, *inputs), torch.inference_mode)
@@ -238,6 +250,7 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
     seconds = {name: statistics.median(t) for name, t in times.items()}
 
     matmul_gflop_per_s = 2 * MATMUL_N**3 / seconds["matmul"] / 1e9
+    matmul_bfloat16_gflop_per_s = 2 * MATMUL_N**3 / seconds["matmul_bfloat16"] / 1e9
     our_gflop, anchor_gflop = our_count["flops"] / 1e9, anchor_count["flops"] / 1e9
     result: dict[str, Any] = {
         "map": f"{n} x {n}",
@@ -261,6 +274,17 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
         "ours_roofline_fraction": our_gflop / seconds["ours"] / matmul_gflop_per_s,
         "anchor_roofline_fraction": anchor_gflop / seconds["anchor"] / matmul_gflop_per_s,
         "max_abs_difference": max_difference({**reference, **q_place}, outputs["anchor"]),
+        "bfloat16": {
+            "s": seconds["bfloat16"],
+            "times": times["bfloat16"],
+            "ratio": seconds["anchor"] / seconds["bfloat16"],
+            "speed_up_over_float32": seconds["ours"] / seconds["bfloat16"],
+            "max_abs_difference": max_difference(outputs["bfloat16"], reference),
+            "q_spread": max(float(q.max() - q.min()) for q in reference.values()),
+            "gflop_per_s": our_gflop / seconds["bfloat16"],
+            "matmul_gflop_per_s": matmul_bfloat16_gflop_per_s,
+            "roofline_fraction": our_gflop / seconds["bfloat16"] / matmul_bfloat16_gflop_per_s,
+        },
     }
     result["variants"] = {
         name: {
@@ -271,7 +295,7 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
             "equal_within_1e-5": diff <= TOLERANCE,
         }
         for name in contenders
-        if name not in ("ours", "anchor", "matmul")
+        if name not in ("ours", "anchor", "matmul", "bfloat16", "matmul_bfloat16")
     }
     return result
 
@@ -328,6 +352,13 @@ def table(results: dict[str, Any]) -> str:
         for preset, name, v in variants:
             diff = v["max_abs_difference"]
             rows.append(f"| {preset} | {name} | {v['s']:.3f} s | {v['speed_up']:.2f}x | {diff:.1e} |")
+    rows += ["", "| preset | ours in bfloat16 | anchor / it | over float32 ours | GFLOP/s | bfloat16 matmul GFLOP/s "
+             "| fraction | max abs diff / spread |", "|---|---|---|---|---|---|---|---|"]
+    for preset in ("cpu", "paper"):
+        f = results[preset]["bfloat16"]
+        rows.append(f"| {preset} | {f['s']:.3f} s | {f['ratio']:.2f}x | {f['speed_up_over_float32']:.2f}x "
+                    f"| {f['gflop_per_s']:.0f} | {f['matmul_gflop_per_s']:.0f} | {f['roofline_fraction']:.0%} "
+                    f"| {f['max_abs_difference'] / f['q_spread']:.1%} |")
     m = results["matmul"]
     rows += ["", f"matmul {m['n']} x {m['n']} fp32, median of all rounds: {m['gflop_per_s']:.0f} GFLOP/s"]
     return "\n".join(rows)
@@ -366,6 +397,7 @@ def main() -> None:
     results["targets"] = {
         "ratio_cpu": TARGET_RATIO,
         "ratio_cpu_met": cpu["ratio"] >= TARGET_RATIO,
+        "ratio_cpu_bfloat16_met": cpu["bfloat16"]["ratio"] >= TARGET_RATIO,
         "roofline_fraction": TARGET_FRACTION,
         "roofline_fraction_met_cpu": cpu["ours_roofline_fraction"] >= TARGET_FRACTION,
         "roofline_fraction_met_paper": paper["ours_roofline_fraction"] >= TARGET_FRACTION,

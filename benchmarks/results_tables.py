@@ -246,6 +246,17 @@ def _compute() -> list[str]:
             lines.append(f"| {preset} | {r['map']} ({r['padded']['ours']}) | {r['rotations']} x {r['channels']} | "
                          f"{r['ours_s']:.3f} | {r['anchor_s']:.3f} | {r['ratio']:.2f}x | "
                          f"{100 * r['ours_roofline_fraction']:.0f}% |")
+    fast = [(preset, record["results"][preset]["bfloat16"]) for preset in ("cpu", "paper")
+            if "bfloat16" in record["results"].get(preset, {})]
+    if fast:
+        lines += ["", "Ours with `--set model.precision=bfloat16` (the anchor's way stays float32, as RoManNet and VPG "
+                  "run):", "",
+                  "| preset | ours, bfloat16 (s) | speed-up over the anchor's way | over ours in float32 | "
+                  "fraction of a bfloat16 matmul's roofline | largest difference / spread of the maps |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {preset} | {f['s']:.3f} | {f['ratio']:.2f}x | {f['speed_up_over_float32']:.2f}x | "
+                  f"{100 * f['roofline_fraction']:.0f}% | {100 * f['max_abs_difference'] / f['q_spread']:.1f}% |"
+                  for preset, f in fast]
     return [*lines, "", "Targets: at least 3x faster than the anchor's way on the CPU, at least 40% of the "
             "roofline.", ""]
 

@@ -88,9 +88,17 @@ def main() -> None:
         return
     if args.iterations < 1:
         sys.exit("--iterations must be >= 1")
+    failed = []
     for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks
         for task in args.tasks:
-            run_cell(task, demos, args.iterations, args.set)
+            try:
+                run_cell(task, demos, args.iterations, args.set)
+            except subprocess.CalledProcessError as error:  # the other cells go on; the failure is reported
+                print(f"{task} / {demos} demos: failed: {' '.join(error.cmd)} exited with {error.returncode}",
+                      flush=True)
+                failed.append(f"{task}/{demos}")
+    if failed:
+        sys.exit(f"cells that failed: {', '.join(failed)}")
 
 
 if __name__ == "__main__":

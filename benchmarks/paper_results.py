@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from learning_curve import curves
-from record import RESULTS, write
+from record import RESULTS, timed_training, write
 from romannet.evaluation.pretrained import export_pretrained, pretrained_root
 from romannet.learning.checkpoint import checkpoint_iteration
 
@@ -90,25 +90,12 @@ def _train(experiment: Experiment) -> tuple[str, float]:
     run_dir = experiment.run_dir
     command = ["romannet", "train", *experiment.train, "--preset", "cpu", "--iterations", str(ITERATIONS),
                "--seed", str(experiment.seed), "--out", str(run_dir)]
-    clock = run_dir / "wall_time.json"  # training seconds of the parts run so far
-    spent = json.loads(clock.read_text())["training_s"] if clock.exists() else 0.0
-    if checkpoint_iteration(run_dir) < ITERATIONS:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else []
-        started = time.monotonic()
-        process = subprocess.Popen([*command, *resume])
-        while True:  # the clock survives a kill between checkpoints, to the minute
-            try:
-                process.wait(timeout=60)
-                break
-            except subprocess.TimeoutExpired:
-                clock.write_text(json.dumps({"training_s": spent + time.monotonic() - started}))
-        if process.returncode != 0:
-            sys.exit(f"{experiment.name}: training stopped with exit code {process.returncode}")
-        spent += time.monotonic() - started
-        clock.write_text(json.dumps({"training_s": spent}))
-    if checkpoint_iteration(run_dir) < ITERATIONS:
-        sys.exit(f"{experiment.name}: training stopped before {ITERATIONS} iterations; run again to resume")
+    try:
+        spent = timed_training(command, run_dir, ITERATIONS)
+    except subprocess.CalledProcessError as error:
+        sys.exit(f"{experiment.name}: training stopped with exit code {error.returncode}")
+    except RuntimeError as error:
+        sys.exit(str(error))
     return " ".join(command), spent
 
 

@@ -6,9 +6,13 @@ import datetime
 import json
 import os
 import platform
+import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
+
+from romannet.learning.checkpoint import checkpoint_iteration
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -51,3 +55,33 @@ def write(name: str, results: dict[str, Any]) -> Path:
     path = RESULTS / f"{name}.json"
     path.write_text(json.dumps(record, indent=2) + "\n")
     return path
+
+
+def timed_training(command: list[str], run_dir: Path, iterations: int) -> float:
+    """Run a training ``command`` (``romannet train`` / ``train-demos``, ``--out run_dir``) to ``iterations``,
+    resuming a stopped run; returns its wall seconds summed over all the parts run so far.
+
+    The seconds are kept in ``run_dir/wall_time.json``, rewritten every minute, so a part that is killed between
+    checkpoints still counts (to the minute). Raises ``subprocess.CalledProcessError`` if the command fails and
+    ``RuntimeError`` if it stops before ``iterations``.
+    """
+    clock = run_dir / "wall_time.json"
+    spent = json.loads(clock.read_text())["training_s"] if clock.exists() else 0.0
+    if checkpoint_iteration(run_dir) < iterations:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else []
+        started = time.monotonic()
+        process = subprocess.Popen([*command, *resume])
+        while True:
+            try:
+                process.wait(timeout=60)
+                break
+            except subprocess.TimeoutExpired:
+                clock.write_text(json.dumps({"training_s": spent + time.monotonic() - started}))
+        spent += time.monotonic() - started
+        clock.write_text(json.dumps({"training_s": spent}))
+        if process.returncode != 0:
+            raise subprocess.CalledProcessError(process.returncode, [*command, *resume])
+    if checkpoint_iteration(run_dir) < iterations:
+        raise RuntimeError(f"{run_dir}: training stopped before {iterations} iterations; run again to resume")
+    return spent

@@ -8,9 +8,9 @@ seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's fi
 `romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
 interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
 (the first 100 odd seeds, test variants: the Ravens test split). Each cell writes benchmarks/results/table5-T-N.json
-with its commands, model and imitation settings, wall times, machine and test reward; `python
-benchmarks/paper_results.py tables` puts them in docs/results.md beside the paper's PAC-RoManNet and Transporter
-rows. Ravens-CPU preset throughout.
+with its commands, model and imitation settings, wall times (training: summed over resumed parts), machine and
+test reward; `python benchmarks/paper_results.py tables` puts them in docs/results.md beside the paper's
+PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
 """
 
 from __future__ import annotations
@@ -22,8 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from record import RESULTS, write
-from romannet.learning.checkpoint import checkpoint_iteration
+from record import RESULTS, timed_training, write
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
@@ -53,8 +52,7 @@ def run_cell(task: str, demos: int, iterations: int, settings: list[str]) -> Non
     train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
                      "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir),
                      *(part for setting in settings for part in ("--set", setting))]
-    resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else []
-    train_s, _ = _timed([*train_command, *resume]) if checkpoint_iteration(run_dir) < iterations else (0.0, "")
+    train_s = timed_training(train_command, run_dir, iterations)
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
                         str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
                         "--out", str(Path("out/table5") / f"{task}-demos{demos}"), "--json"]

@@ -241,14 +241,15 @@ def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(s
     pick = policy.act(observation, info)
     observation, _, _, _, info = env.step(pick)
     place = policy.act(observation, info)
-    assert tuple(pick) == (1, 0, *env.block) and tuple(place) == (2, 0, *env.target), "the demonstration's turn"
+    # absolute rotations: the oracle's pick at rotation 1, its place turned by the seed's turn from there
+    assert tuple(pick) == (1, 1, *env.block) and tuple(place) == (2, (1 + env.turn) % 4, *env.target)
     assert env.step(place)[2], "the one demonstration, reproduced"
 
 
 def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp_path):
     make_env, _ = synthetic
     env = make_env()
-    policy = DemonstrationPolicy(MODEL, ImitationConfig(), "pick-place", 4, {})
+    policy = DemonstrationPolicy(MODEL, ImitationConfig(rotate_pick=False), "pick-place", 4, {})
     policy.weights = policy.model.state_dict()
     policy.reset(0)
     observation, info = env.reset(seed=0)

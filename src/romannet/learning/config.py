@@ -103,9 +103,10 @@ class ImitationConfig:
     learning_rate: float = 1e-4
     #: Samples (one pick-place pair, or one push, each) whose mean loss makes one optimiser step.
     batch_size: int = 1
-    #: Score every rotation of the pick too (a parallel-jaw gripper); False: one rotation, yaw 0, which a suction
-    #: cup needs, and the place's rotation is learned relative to the pick's.
-    rotate_pick: bool = False
+    #: Score and label every rotation of the pick and the place, absolute (default); False: the pick at yaw 0
+    #: only, the place's rotation relative to the pick's. Chosen on training seeds: block-insertion from 1
+    #: demonstration, 500 iterations, scored 70% mean reward with True and 3.3% with False (see imitation.py).
+    rotate_pick: bool = True
     #: Augmentation, as Transporter Networks train theirs: a random turn of the observation and its labels about
     #: the map's centre by a multiple of the rotation step (2 pi / R), then a random translation by up to
     #: ``shift_px`` cells (24: 15 cm at the ravens-cpu map's 6.25 mm). Chosen on 30 training seeds, learning

@@ -34,12 +34,17 @@ Choices the paper leaves open, made here:
   rescaled to peak 1, in (0, 1] whatever scale the logits drift to (the trial-and-error learner's Q values stay
   in [0, 1] by construction; cross-entropy logits do not). It enters detached, as in every PAC-RoManNet.
 * PickNet's own previous-action input is zeros (as at the start of a trial): only the place is conditioned.
-* Rotations: ``rotate_pick = False`` (default) scores the pick at yaw 0 only, which a suction cup needs (the
-  Ravens tasks; Transporter's attention module is unrotated too). The held object then turns with the gripper, so
-  the place is learned at the rotation relative to the oracle's pick, ``(r_place - r_pick) mod R``, and placing
-  at that rotation after a yaw-0 pick leaves the object as the oracle left it. ``rotate_pick = True`` scores and
-  labels every rotation of both (a parallel-jaw gripper, e.g. block stacking), with absolute rotations. A push is
-  always scored and labelled at every rotation, absolute: its rotation is the direction it slides.
+* Rotations: ``rotate_pick = True`` (default) scores and labels every rotation of the pick and of the place, with
+  absolute rotations. A network scores rotation r on the map turned so that yaw r points along +x, so the answer
+  must be visible in that turned view: the oracle picks with the cup turned to the object's yaw (modulo its
+  symmetry), so the object looks the same at the labelled pick rotation in every demonstration, and the place
+  rotation that lands it at its target is the one at which the target looks the same too. Both are local, and a
+  turned copy of a demonstration (``perturb``) is the same lesson at another rotation. ``rotate_pick = False``
+  scores the pick at yaw 0 only and learns the place at the rotation relative to the oracle's pick,
+  ``(r_place - r_pick) mod R``; that rotation depends on the object's and the target's yaws together, which no
+  single turned view shows, and it learned block-insertion from 1 demonstration to 3.3% mean reward on training
+  seeds, against 70% with ``True``. A push is always scored and labelled at every rotation, absolute: its rotation
+  is the direction it slides.
 * Augmentation (``perturb``): ``rotate`` (default on) turns the observation and its labels about the map's centre
   by a random multiple of 2 pi / R, and ``shift_px`` (default 24) then moves them by up to that many cells each
   way, keeping the labels in the map. Without the turn, one demonstration is learned as the positions of its

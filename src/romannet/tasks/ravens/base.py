@@ -22,8 +22,11 @@ modulo the objects' symmetry, one object per target. Zone goals credit the fract
 
 Oracle (Ravens's): of the current goal's unmatched objects, pick the one farthest from its nearest free target,
 at a cell drawn uniformly from its visible top (cells where the height map shows it; a task may narrow them in
-:meth:`RavensTask.pick_cells`); while holding, place at that target: the gripper turned and positioned so that
-the object lands at the target pose (target pose x pick offset), on the action grid's nearest cell and rotation.
+:meth:`RavensTask.pick_cells`), the suction cup turned to the object's yaw modulo its symmetry (the cup grips at
+any yaw; turned so, every pick holds its object the same way round, so that a learner sees one canonical
+object in the pick's rotated view and one canonical target in the place's); while holding, place at that target:
+the gripper turned and positioned so that the object lands at the target pose (target pose x pick offset), on the
+action grid's nearest cell and rotation.
 """
 
 from __future__ import annotations
@@ -347,7 +350,9 @@ class RavensTask(Task):
             if len(cells):
                 i, j = cells[int(self._oracle_rng.integers(len(cells)))]
                 x, y = bench.grid.cell_center(int(i), int(j))
-                return snap(WorldAction("pick", x, y, 0.0))
+                symmetry = goal.symmetry_of(obj)
+                yaw = planar_pose(bench, obj).yaw % symmetry if symmetry > 0 else 0.0
+                return snap(WorldAction("pick", x, y, yaw))
         centre = bench.config.workspace.center
         return snap(WorldAction("pick", centre[0], centre[1], 0.0))
 

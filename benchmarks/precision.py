@@ -41,11 +41,11 @@ def median_seconds(run: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
-def models(preset: str, rotations: int, primitives: tuple[str, ...]) -> dict[str, PACRoManNet]:
-    """One model per precision, the same weights."""
-    channels = load_config(preset).model.channels
+def models(config: RunConfig, primitives: tuple[str, ...]) -> dict[str, PACRoManNet]:
+    """One model per precision at the preset's width and rotations, the same weights."""
     torch.manual_seed(0)
-    built = {p: PACRoManNet(channels, rotations, True, primitives, 0.0, precision=p) for p in PRECISIONS}
+    built = {p: PACRoManNet(config.model.channels, config.env.rotations, True, primitives, 0.0, precision=p)
+             for p in PRECISIONS}
     built["bfloat16"].load_state_dict(built["float32"].state_dict())
     return built
 
@@ -87,9 +87,8 @@ def main() -> None:
     results = {}
 
     ravens = load_config("ravens-cpu")
-    rotations = ravens.env.rotations
     color, height = observation(*map_shape(ravens))
-    built = models("ravens-cpu", rotations, ("pick", "place"))
+    built = models(ravens, ("pick", "place"))
     for model in built.values():
         model.train()
 
@@ -102,7 +101,7 @@ def main() -> None:
 
     cpu = load_config("cpu")
     color, height = observation(*map_shape(cpu))
-    built = models("cpu", cpu.env.rotations, ("pick", "place"))
+    built = models(cpu, ("pick", "place"))
     for model in built.values():
         model.eval()
     results["decision (cpu)"] = case(lambda m: m(color, height)["pick"], built, False, args.repeats)

@@ -22,8 +22,8 @@ class ModelConfig:
     dropout: float = 0.1
     #: The previous action's Q map as an input (False: the RoManNet ablation, ``--no-prev-q``).
     use_prev_q: bool = True
-    #: The networks' arithmetic (``PACRoManNet``): bfloat16 runs them about 2.6x faster on CPUs with AMX and on
-    #: recent GPUs, and slower on CPUs without bfloat16 units; float32 is exact and the default everywhere.
+    #: The networks' arithmetic (``PACRoManNet``): bfloat16 ran a train-demos step 2.6x faster on a Xeon with AMX
+    #: (benchmarks/precision.py) and runs slower on CPUs without bfloat16 units; float32 is the default everywhere.
     precision: Literal["float32", "bfloat16"] = "float32"
 
 
@@ -110,8 +110,9 @@ class ImitationConfig:
     #: Augmentation, as Transporter Networks train theirs: a random turn of the observation and its labels about
     #: the map's centre by a multiple of the rotation step (2 pi / R), then a random translation by up to
     #: ``shift_px`` cells (24: 15 cm at the ravens-cpu map's 6.25 mm). Chosen on 30 training seeds, learning
-    #: place-red-in-green from 1 demonstration for 300 iterations: 92% mean reward, against 13% with the shift
-    #: alone, 28% with shifts of 8 cells, and 8% with neither (500 iterations); see docs/results.md.
+    #: place-red-in-green from 1 demonstration for 300 iterations (with the pick at yaw 0, the default then): 92%
+    #: mean reward, against 13% with the shift alone, 28% with shifts of 8 cells, and 8% with neither (500
+    #: iterations); see docs/results.md.
     rotate: bool = True
     shift_px: int = 24
     checkpoint_every: int = 100

@@ -167,9 +167,9 @@ class PACRoManNet(nn.Module):
         dropout: dropout probability on the GR-ConvNet heads.
         channels_last: NHWC convolutions (faster on CPU, same results within round-off).
         precision: the GR-ConvNets' arithmetic: ``"float32"``, or ``"bfloat16"`` (autocast; the weights, the
-            rotations and the returned maps stay float32). bfloat16 is about 2.6x faster per training step on CPUs
-            with AMX (and on recent GPUs) and slower on CPUs without bfloat16 units; maps agree with float32 to
-            about 1% of their spread.
+            rotations and the returned maps stay float32). On a Xeon with AMX, bfloat16 made a train-demos step
+            2.6x faster (``benchmarks/precision.py``); CPUs without bfloat16 units run it slower. Maps agree with
+            float32 to about 1% of their spread.
 
     Attributes:
         nets: ``nn.ModuleDict`` primitive -> ``GRConvNet(in_channels, channels, heads=1)``.

@@ -11,6 +11,10 @@ and both against a large matrix product (the roofline), at the CPU and paper pre
   sizes), channels-first (NCHW) eager convolutions, built from the model's own pieces.
 * The roofline: fp32 ``torch.mm`` of two 4096 x 4096 matrices -> FLOP/s; a decision's FLOPs are counted with
   forward hooks on every convolution (multiply-adds x 2; batch norm, ReLU, padding and rotations count 0).
+* Ours, the place decision: the next decision of block stacking once a cube is held, the place network alone
+  (``("place",)``); the anchor's way runs the same three networks for it as for any other step.
+* The bound: ours at 100% of the roofline (its FLOPs / the matmul's FLOP/s), the largest speed-up over the anchor's
+  way that the push and pick decision could reach in float32, and the roofline fraction that the 3x target needs.
 * Ours in bfloat16 (``model.precision = "bfloat16"``, the same weights): its time, its speed-up over the anchor's
   way (which runs float32, as RoManNet and VPG do), its largest difference from our float32 maps, and its FLOP/s
   as a fraction of a bfloat16 ``torch.mm`` of the same size (the roofline of bfloat16 arithmetic).
@@ -212,6 +216,7 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
         "ours": (lambda: ours(model, *inputs), torch.no_grad),
         "anchor": (lambda: anchor(eager, *inputs), torch.no_grad),
         "matmul": (matmul, torch.no_grad),
+        "place": (lambda: model(*inputs, ("place",)), torch.no_grad),
         "bfloat16": (lambda: ours(fast, *inputs), torch.no_grad),
         "matmul_bfloat16": (matmul_bfloat16, torch.no_grad),
     }
@@ -233,7 +238,6 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
             outputs["ours"] = contenders["ours"][0]()
         with counting(eager) as anchor_count:
             outputs["anchor"] = contenders["anchor"][0]()
-        q_place = model(color, height, prev_q, ("place",))
     for name, (fn, context) in contenders.items():
         if name not in outputs:
             with context():
@@ -273,7 +277,17 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
         "matmul_times": times["matmul"],
         "ours_roofline_fraction": our_gflop / seconds["ours"] / matmul_gflop_per_s,
         "anchor_roofline_fraction": anchor_gflop / seconds["anchor"] / matmul_gflop_per_s,
-        "max_abs_difference": max_difference({**reference, **q_place}, outputs["anchor"]),
+        "max_abs_difference": max_difference({**reference, **outputs["place"]}, outputs["anchor"]),
+        "place": {
+            "s": seconds["place"],
+            "times": times["place"],
+            "ratio": seconds["anchor"] / seconds["place"],
+        },
+        "bound": {
+            "ours_s_at_roofline": (at_roofline := our_gflop / matmul_gflop_per_s),
+            "ratio_at_roofline": seconds["anchor"] / at_roofline,
+            "roofline_fraction_for_target_ratio": TARGET_RATIO * at_roofline / seconds["anchor"],
+        },
         "bfloat16": {
             "s": seconds["bfloat16"],
             "times": times["bfloat16"],
@@ -295,7 +309,7 @@ def measure_preset(preset: str, repeats: int, variants: bool) -> dict[str, Any]:
             "equal_within_1e-5": diff <= TOLERANCE,
         }
         for name in contenders
-        if name not in ("ours", "anchor", "matmul", "bfloat16", "matmul_bfloat16")
+        if name not in ("ours", "anchor", "matmul", "place", "bfloat16", "matmul_bfloat16")
     }
     return result
 
@@ -333,8 +347,9 @@ def others_share(before: tuple[float, float] | None, wall: float) -> float | Non
 def table(results: dict[str, Any]) -> str:
     rows = [
         "| preset | map | R | ch | ours | anchor | anchor / ours | ours GFLOP | anchor GFLOP | ours GFLOP/s "
-        "| anchor GFLOP/s | matmul GFLOP/s | ours / matmul | anchor / matmul | max abs diff |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| anchor GFLOP/s | matmul GFLOP/s | ours / matmul | anchor / matmul | max abs diff | place | anchor / place "
+        "| anchor / ours at roofline |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for preset in ("cpu", "paper"):
         r = results[preset]
@@ -343,7 +358,8 @@ def table(results: dict[str, Any]) -> str:
             f"| {r['anchor_s']:.3f} s | {r['ratio']:.2f}x | {r['ours_gflop']:.1f} | {r['anchor_gflop']:.1f} "
             f"| {r['ours_gflop_per_s']:.0f} | {r['anchor_gflop_per_s']:.0f} | {r['matmul_gflop_per_s']:.0f} "
             f"| {r['ours_roofline_fraction']:.0%} | {r['anchor_roofline_fraction']:.0%} "
-            f"| {r['max_abs_difference']:.1e} |"
+            f"| {r['max_abs_difference']:.1e} | {r['place']['s']:.3f} s | {r['place']['ratio']:.2f}x "
+            f"| {r['bound']['ratio_at_roofline']:.2f}x |"
         )
     variants = [(preset, name, v) for preset in ("cpu", "paper") for name, v in results[preset]["variants"].items()]
     if variants:
@@ -398,6 +414,7 @@ def main() -> None:
         "ratio_cpu": TARGET_RATIO,
         "ratio_cpu_met": cpu["ratio"] >= TARGET_RATIO,
         "ratio_cpu_bfloat16_met": cpu["bfloat16"]["ratio"] >= TARGET_RATIO,
+        "ratio_cpu_place_met": cpu["place"]["ratio"] >= TARGET_RATIO,
         "roofline_fraction": TARGET_FRACTION,
         "roofline_fraction_met_cpu": cpu["ours_roofline_fraction"] >= TARGET_FRACTION,
         "roofline_fraction_met_paper": paper["ours_roofline_fraction"] >= TARGET_FRACTION,

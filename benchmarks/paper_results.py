@@ -2,6 +2,7 @@
 
     python benchmarks/paper_results.py list                      # the experiments and which are done
     python benchmarks/paper_results.py run [NAME ...]            # train (resuming), evaluate, record; skips done
+                                                                 # (default: the tables' runs, then diagnostics)
     python benchmarks/paper_results.py tables                    # docs/results.md and docs/*.png from the records
     python benchmarks/paper_results.py export [NAME ...]         # the package's pretrained models from their runs
 
@@ -85,6 +86,19 @@ def experiments() -> list[Experiment]:
     return found
 
 
+#: The diagnostic's rotation count: the CPU preset's 8 (45 degrees) against 16 (22.5 degrees; the paper has 18).
+DIAGNOSTIC_ROTATIONS = 16
+
+
+def diagnostics() -> list[Experiment]:
+    """Experiments beside the tables, not rows of them: stacking to 4 with one setting changed, on the same seeds
+    and budget as the Table III runs, to measure what that setting costs (here: the rotation step)."""
+    return [Experiment(f"rotations{DIAGNOSTIC_ROTATIONS}-stack{ABLATION_GOAL}-s{seed}",
+                       (*_stacking(ABLATION_GOAL), "--set", f"env.rotations={DIAGNOSTIC_ROTATIONS}"),
+                       {f"stack-{ABLATION_GOAL}": _stacking(ABLATION_GOAL)}, seed)
+            for seed in SEEDS]
+
+
 def _train(experiment: Experiment) -> tuple[str, float]:
     """Train to ITERATIONS (resuming a stopped run); returns the command and the wall time summed over parts."""
     run_dir = experiment.run_dir
@@ -159,7 +173,7 @@ def main() -> None:
     export_parser = commands.add_parser("export", help="write the package's pretrained policies from their runs")
     export_parser.add_argument("names", nargs="*", help=f"policies among {', '.join(PRETRAINED)} (default: all)")
     args = parser.parse_args()
-    known = {e.name: e for e in experiments()}
+    known = {e.name: e for e in [*experiments(), *diagnostics()]}
     if args.command == "list":
         for e in known.values():
             state = "recorded" if e.record.exists() else f"trained to {checkpoint_iteration(e.run_dir)}"

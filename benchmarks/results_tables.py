@@ -18,7 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from paper_results import ABLATION_GOAL, ABLATIONS, ITERATIONS, RUNS, experiments
+from paper_results import ABLATION_GOAL, ABLATIONS, DIAGNOSTIC_ROTATIONS, ITERATIONS, RUNS, diagnostics, experiments
 from record import RESULTS
 from romannet.config import load_config
 from romannet.sim.heightmap import MapGrid
@@ -56,7 +56,7 @@ METHOD_LABELS = {"baseline": "baseline (X reward, epsilon-greedy)", "tpg": "TPG 
 def _records() -> dict[str, dict]:
     """experiment name -> its record's results, for the experiments recorded so far."""
     found = {}
-    for experiment in experiments():
+    for experiment in [*experiments(), *diagnostics()]:
         if experiment.record.exists():
             found[experiment.name] = json.loads(experiment.record.read_text())
     return found
@@ -141,6 +141,27 @@ def _table_three(records: dict[str, dict]) -> list[str]:
                          + " | ".join(_metric(groups[g], f"stack-{g}", key) for g in goals) + " |")
     provenance = [line for goal in goals for line in _provenance(groups[goal])]
     return [*lines, "", *provenance, ""]
+
+
+def _rotation_diagnostic(records: dict[str, dict]) -> list[str]:
+    """The stacking-to-4 runs at the CPU preset's rotations beside the same seeds at DIAGNOSTIC_ROTATIONS."""
+    rotated = _group(records, f"rotations{DIAGNOSTIC_ROTATIONS}-stack{ABLATION_GOAL}")
+    if not rotated:
+        return []
+    seeds = {r["results"]["seed"] for r in rotated}
+    preset = [r for r in _group(records, f"stack{ABLATION_GOAL}") if r["results"]["seed"] in seeds]
+    label = f"stack-{ABLATION_GOAL}"
+    rotations = load_config("cpu").env.rotations
+    lines = [f"## Diagnostic: the rotation step, block stacking to {ABLATION_GOAL}", "",
+             f"Not a table row: the Table III runs of the same seeds ({', '.join(map(str, sorted(seeds)))}) beside "
+             f"the same training with {DIAGNOSTIC_ROTATIONS} rotations instead of the CPU preset's {rotations}, "
+             "everything else equal.", "",
+             "| rotations | completion | pick success | action efficiency |", "|---|---|---|---|"]
+    for count, group in ((rotations, preset), (DIAGNOSTIC_ROTATIONS, rotated)):
+        lines.append(f"| {count} ({_seeds(group)}) | "
+                     + " | ".join(_metric(group, label, k)
+                                  for k in ("completion_rate", "pick_success_rate", "action_efficiency")) + " |")
+    return [*lines, "", *_provenance(rotated), ""]
 
 
 def _ablation_groups(records: dict[str, dict]) -> dict[str, list[dict]]:
@@ -288,7 +309,8 @@ def write_tables() -> Path:
             "ch = 32, about 2,000 iterations on a GPU).", ""]
     if missing:
         text += [f"Not yet recorded ({len(missing)} runs): " + ", ".join(missing) + ".", ""]
-    text += [*_table_one(records), *_table_two(records), *_table_three(records), *_ablation(records),
+    text += [*_table_one(records), *_table_two(records), *_table_three(records), *_rotation_diagnostic(records),
+             *_ablation(records),
              *_table_five(), *_compute()]
     if FINDINGS.exists():  # what the evidence says where we fall short, written by whoever ran the experiments
         text += [FINDINGS.read_text().rstrip(), ""]

@@ -259,22 +259,25 @@ def _compute() -> list[str]:
     lines = ["## Compute: one decision, ours and the anchor's way, same weights, same process", "",
              f"`{record['command']}`, {record['date']}, {record['machine']['cores']} cores of an "
              f"{record['machine']['cpu']}, torch {record['machine']['torch']}.", "",
-             "The decision with an empty gripper (push and pick networks); the place decision (the place network "
-             "alone) beside it; and the bound: the speed-up ours would reach at 100% of the roofline, and the "
-             "fraction of it that 3x needs.", "",
-             "| preset | map (padded) | rotations x ch | ours (s) | anchor's way (s) | ours / anchor speed-up | "
-             "ours, fraction of matmul roofline | place decision (s), speed-up | bound: speed-up, fraction for 3x |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for preset in ("cpu", "paper"):
-        r = record["results"].get(preset)
-        if r:
-            place, bound = r.get("place"), r.get("bound")
-            place_cell = f"{place['s']:.3f}, {place['ratio']:.2f}x" if place else "-"
-            bound_cell = (f"{bound['ratio_at_roofline']:.2f}x, {100 * bound['roofline_fraction_for_target_ratio']:.0f}%"
-                          if bound else "-")
-            lines.append(f"| {preset} | {r['map']} ({r['padded']['ours']}) | {r['rotations']} x {r['channels']} | "
-                         f"{r['ours_s']:.3f} | {r['anchor_s']:.3f} | {r['ratio']:.2f}x | "
-                         f"{100 * r['ours_roofline_fraction']:.0f}% | {place_cell} | {bound_cell} |")
+             "The decision with an empty gripper: the push and pick networks."]
+    rows = [(preset, record["results"][preset]) for preset in ("cpu", "paper") if preset in record["results"]]
+    extra = all("place" in r and "bound" in r for _, r in rows)  # records from before compute.py timed them lack them
+    if extra:
+        lines[-1] += (" Beside it, the place decision (the place network alone) and the bound: the speed-up ours "
+                      "would reach at 100% of the roofline, and the fraction of it that 3x needs.")
+    lines += ["", "| preset | map (padded) | rotations x ch | ours (s) | anchor's way (s) | ours / anchor speed-up | "
+              "ours, fraction of matmul roofline |" + (" place decision (s), speed-up | bound: speed-up, fraction for "
+                                                      "3x |" if extra else ""),
+              "|---|---|---|---|---|---|---|" + ("---|---|" if extra else "")]
+    for preset, r in rows:
+        line = (f"| {preset} | {r['map']} ({r['padded']['ours']}) | {r['rotations']} x {r['channels']} | "
+                f"{r['ours_s']:.3f} | {r['anchor_s']:.3f} | {r['ratio']:.2f}x | "
+                f"{100 * r['ours_roofline_fraction']:.0f}% |")
+        if extra:
+            place, bound = r["place"], r["bound"]
+            line += (f" {place['s']:.3f}, {place['ratio']:.2f}x | {bound['ratio_at_roofline']:.2f}x, "
+                     f"{100 * bound['roofline_fraction_for_target_ratio']:.0f}% |")
+        lines.append(line)
     fast = [(preset, record["results"][preset]["bfloat16"]) for preset in ("cpu", "paper")
             if "bfloat16" in record["results"].get(preset, {})]
     if fast:

@@ -1,0 +1,84 @@
+"""Where a demonstration-trained PickNet picks: on its own demonstration, and on the test split's scenes.
+
+    python benchmarks/pick_diagnostic.py --task assembling-kits --run runs/table5/assembling-kits-demos1 [--seeds 10]
+
+For a `train-demos` run folder: PickNet's best-scored pick (rotation, row, column) on the first observation of the
+run's first demonstration beside the oracle's pick there; then, on the first ``--seeds`` odd test seeds (the Ravens
+test split, as Table V's evaluation resets them), the best-scored pick, the height map at that cell (m) and its
+distance from the map's edge (cells), with the demonstration's own picks' distances for comparison. Decisions are
+made as the evaluation makes them (the run's model settings, its batch norm mode). Writes
+benchmarks/results/pick-diagnostic-TASK.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from record import write
+from romannet.config import load_config
+from romannet.evaluation.factory import make_env
+from romannet.learning.demos import DemoFolder
+from romannet.learning.imitation import pick_maps
+from romannet.learning.policy import DemonstrationPolicy
+from romannet.learning.trainer import decision_mode
+from romannet.models.pac_romannet import greedy_action
+from romannet.sim import PRIMITIVES
+
+PICK = PRIMITIVES.index("pick")
+
+
+def edge_distance(row: int, col: int, shape: tuple[int, int]) -> int:
+    """Cells from (row, col) to the nearest edge of a (H, W) map."""
+    return min(row, col, shape[0] - 1 - row, shape[1] - 1 - col)
+
+
+def best_pick(policy: DemonstrationPolicy, color: np.ndarray, height: np.ndarray) -> tuple[int, int, int]:
+    """PickNet's highest-scored (rotation, row, column) for one observation."""
+    with torch.no_grad():
+        q = pick_maps(policy.model, torch.as_tensor(color)[None], torch.as_tensor(height)[None],
+                      policy.imitation.rotate_pick)[0]
+    _, rotation, row, col, _ = greedy_action({"pick": q})
+    return rotation, row, col
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", required=True)
+    parser.add_argument("--run", type=Path, required=True, help="a train-demos run folder")
+    parser.add_argument("--seeds", type=int, default=10, help="test seeds 1, 3, 5, ... to reset")
+    args = parser.parse_args()
+    config = load_config(str(args.run / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    policy = DemonstrationPolicy.from_run(args.run, env)
+    policy.reset(0)
+    decision_mode(policy.model, policy.imitation.decision_norm)
+    episode = DemoFolder.open(Path(config.imitation.data)).episode(0)
+    shape = episode.height.shape[1:]
+    demo_picks = [tuple(int(v) for v in a[1:]) for a in episode.actions if a[0] == PICK]
+    learned = best_pick(policy, episode.color[0], episode.height[0])
+    tests = []
+    for seed in range(1, 2 * args.seeds, 2):
+        observation, _ = env.reset(seed=seed, options={"mode": "test"})
+        rotation, row, col = best_pick(policy, observation["color"], observation["height"])
+        tests.append({"seed": seed, "pick": [rotation, row, col],
+                      "height_m": round(float(observation["height"][row, col]), 4),
+                      "edge_distance_cells": edge_distance(row, col, shape)})
+        print(tests[-1], flush=True)
+    near = sum(t["edge_distance_cells"] <= 5 for t in tests)
+    results = {
+        "task": args.task, "run": str(args.run), "map": list(shape), "demonstration_seed": episode.seed,
+        "demonstration_first_pick": list(demo_picks[0]), "learned_pick_on_it": list(learned),
+        "learned_equals_oracle": tuple(learned) == demo_picks[0],
+        "demonstration_picks_edge_distance_cells": [edge_distance(r, c, shape) for _, r, c in demo_picks],
+        "test_picks": tests, "test_picks_within_5_cells_of_edge": near,
+    }
+    print({k: v for k, v in results.items() if k != "test_picks"})
+    print("written", write(f"pick-diagnostic-{args.task}", results))
+
+
+if __name__ == "__main__":
+    main()

@@ -5,8 +5,8 @@
 For a `train-demos` run folder: PickNet's best-scored pick (rotation, row, column) on the first observation of the
 run's first demonstration beside the oracle's pick there; then, on the first ``--seeds`` odd test seeds (the Ravens
 test split, as Table V's evaluation resets them), the best-scored pick, the height map at that cell (m) and its
-distance from the map's edge (cells), with the demonstration's own picks' distances for comparison. Decisions are
-made as the evaluation makes them (the run's model settings, its batch norm mode). Writes
+distance from the map's edge (cells), with the demonstration's own picks' distances for comparison. The picks are
+the policy's own (``DemonstrationPolicy.act`` with nothing held), as the evaluation makes them. Writes
 benchmarks/results/pick-diagnostic-TASK.json.
 """
 
@@ -14,18 +14,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-
-import numpy as np
-import torch
+from typing import Any
 
 from record import write
 from romannet.config import load_config
 from romannet.evaluation.factory import make_env
 from romannet.learning.demos import DemoFolder
-from romannet.learning.imitation import pick_maps
 from romannet.learning.policy import DemonstrationPolicy
-from romannet.learning.trainer import decision_mode
-from romannet.models.pac_romannet import greedy_action
 from romannet.sim import PRIMITIVES
 
 PICK = PRIMITIVES.index("pick")
@@ -36,12 +31,9 @@ def edge_distance(row: int, col: int, shape: tuple[int, int]) -> int:
     return min(row, col, shape[0] - 1 - row, shape[1] - 1 - col)
 
 
-def best_pick(policy: DemonstrationPolicy, color: np.ndarray, height: np.ndarray) -> tuple[int, int, int]:
-    """PickNet's highest-scored (rotation, row, column) for one observation."""
-    with torch.no_grad():
-        q = pick_maps(policy.model, torch.as_tensor(color)[None], torch.as_tensor(height)[None],
-                      policy.imitation.rotate_pick)[0]
-    _, rotation, row, col, _ = greedy_action({"pick": q})
+def best_pick(policy: DemonstrationPolicy, observation: dict[str, Any]) -> tuple[int, int, int]:
+    """The policy's greedy pick (rotation, row, column) for an observation with nothing held."""
+    _, rotation, row, col = (int(v) for v in policy.act({**observation, "holding": False}, {}))
     return rotation, row, col
 
 
@@ -55,15 +47,14 @@ def main() -> None:
     env = make_env(config.task, config.sim, config.env)
     policy = DemonstrationPolicy.from_run(args.run, env)
     policy.reset(0)
-    decision_mode(policy.model, policy.imitation.decision_norm)
     episode = DemoFolder.open(Path(config.imitation.data)).episode(0)
     shape = episode.height.shape[1:]
     demo_picks = [tuple(int(v) for v in a[1:]) for a in episode.actions if a[0] == PICK]
-    learned = best_pick(policy, episode.color[0], episode.height[0])
+    learned = best_pick(policy, {"color": episode.color[0], "height": episode.height[0]})
     tests = []
     for seed in range(1, 2 * args.seeds, 2):
         observation, _ = env.reset(seed=seed, options={"mode": "test"})
-        rotation, row, col = best_pick(policy, observation["color"], observation["height"])
+        rotation, row, col = best_pick(policy, observation)
         tests.append({"seed": seed, "pick": [rotation, row, col],
                       "height_m": round(float(observation["height"][row, col]), 4),
                       "edge_distance_cells": edge_distance(row, col, shape)})

@@ -105,7 +105,8 @@ class ImitationConfig:
     batch_size: int = 1
     #: Score and label every rotation of the pick and the place, absolute (default); False: the pick at yaw 0
     #: only, the place's rotation relative to the pick's. Chosen on training seeds: block-insertion from 1
-    #: demonstration, 500 iterations, scored 70% mean reward with True and 3.3% with False (see imitation.py).
+    #: demonstration, 500 iterations, scored 70% mean reward with True and 3.3% with False (see imitation.py);
+    #: place-red-in-green, 1 demonstration, 300 iterations, the reverse: 66.1% with True, 93.3% with False.
     rotate_pick: bool = True
     #: Augmentation, as Transporter Networks train theirs: a random turn of the observation and its labels about
     #: the map's centre by a multiple of the rotation step (2 pi / R), then a random translation by up to

@@ -302,7 +302,7 @@ def _show(args: argparse.Namespace) -> None:
     from romannet.evaluation.factory import make_policy
 
     env = _make_env(config)
-    policy = make_policy(args.policy, env, config.learning)
+    policy = make_policy(args.policy, env, config.learning, config.imitation)
     case = args.case
     if args.task == "challenging-arrangements" and case is None:
         case = env.task.cases[0].name
@@ -394,7 +394,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     from romannet.evaluation.factory import make_policy, policy_label
 
     env = _make_env(config)
-    policy = make_policy(args.policy, env, config.learning)
+    policy = make_policy(args.policy, env, config.learning, config.imitation)
     policy_name = policy_label(args.policy)
     if args.case is not None and args.task != "challenging-arrangements":
         raise RomannetError("--case applies to challenging-arrangements only")
@@ -416,7 +416,7 @@ def _evaluate(args: argparse.Namespace) -> None:
 
             records = evaluate_parallel(config.task, config.sim, config.env, args.policy, plan, args.workers,
                                         args.ray_address, trials_path, on_trial=lambda _: advance(), split=args.split,
-                                        learning=config.learning)
+                                        learning=config.learning, imitation=config.imitation)
         else:
             records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance(),
                                split=args.split)

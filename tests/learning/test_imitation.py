@@ -13,6 +13,7 @@ from romannet.learning.imitation import (
     ImitationTrainer,
     demo_sample,
     demo_steps,
+    greedy_cell,
     labels,
     learnable_steps,
     perturb,
@@ -47,7 +48,8 @@ def trained_run(synthetic, folder, iterations=2):
     demos = make_demos(synthetic, folder / "d", 1)
     config = ImitationConfig(demos=1, iterations=iterations)
     ImitationTrainer(demos, MODEL, config, folder / "run", kind_of(synthetic)).run(iterations)
-    (folder / "run" / "config.json").write_text(json.dumps({"model": as_dict(MODEL), "imitation": as_dict(config)}))
+    saved = {"learner": "demonstrations", "model": as_dict(MODEL), "imitation": as_dict(config)}
+    (folder / "run" / "config.json").write_text(json.dumps(saved))
     return folder / "run"
 
 
@@ -58,6 +60,17 @@ def test_the_loss_is_softmax_cross_entropy_over_every_rotation_and_pixel():
     assert float(pixel_cross_entropy(logits, 1, 1, 1)) == pytest.approx(expected - 1.0)
     uniform = torch.zeros(3, 4, 5)
     assert float(pixel_cross_entropy(uniform, 2, 3, 4)) == pytest.approx(math.log(60))
+
+
+def test_position_first_takes_the_cell_most_likely_over_all_rotations_then_its_best_rotation():
+    # (R=2, H=1, W=2): the highest logit is at cell 1, rotation 0, but cell 0 holds more probability over both
+    # rotations (logsumexp 1.34 against 1.0).
+    logits = torch.tensor([[[0.0, 1.0]], [[0.9, -10.0]]])
+    assert greedy_cell(logits, "joint") == (0, 0, 1)
+    assert greedy_cell(logits, "position-first") == (1, 0, 0)
+    peaked = torch.zeros(3, 4, 5)
+    peaked[2, 3, 1] = 5.0
+    assert greedy_cell(peaked, "joint") == greedy_cell(peaked, "position-first") == (2, 3, 1)
 
 
 def test_the_place_is_conditioned_on_the_pick_map_rescaled_to_peak_one():
@@ -154,6 +167,17 @@ def test_a_turn_keeps_the_place_rotation_relative_to_the_pick():
         assert labels(moved, 8, rotate_pick=False)[1][0] == labels(sample, 8, rotate_pick=False)[1][0] == 6
         pick_turn = (moved.actions[0][0] - 3) % 8
         assert (moved.actions[1][0] - 1) % 8 == pick_turn, "both yaws turn by the same step"
+
+
+def test_what_a_turn_or_shift_brings_in_from_outside_reads_as_the_bare_table():
+    color = np.full((30, 12, 3), (90, 120, 150), np.uint8)
+    height = np.zeros((30, 12), np.float32)
+    color[14:16, 5:7], height[14:16, 5:7] = 255, 0.04  # a block at the centre, the rest table
+    sample = DemoSample(color, height, ((0, 15, 6),))
+    moved = perturb(sample, 4, 5, True, np.random.default_rng(1))  # a quarter turn cuts off most of a 30 x 12 map
+    assert moved.actions[0][0] != 0, "this draw turns the map"
+    table = (moved.color == (90, 120, 150)).all(-1)
+    assert table.sum() == 30 * 12 - 4 and (moved.height[table] == 0).all(), "no black cells: no edge to learn"
 
 
 def test_a_turn_that_would_carry_a_label_off_the_map_is_drawn_again():
@@ -306,6 +330,21 @@ def test_the_policy_acts_as_its_tasks_kind_and_refuses_the_other_in_one_line(syn
             DemonstrationPolicy.from_run(run, env)
         message = str(refused.value)
         assert "\n" not in message and f"learned the {learned} kind" in message and f"the {wanted} kind" in message
+
+
+def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, tmp_path, monkeypatch):
+    from romannet.evaluation.factory import make_policy
+
+    run, env = trained_run(synthetic, tmp_path), synthetic[0]()
+    h, w = env.observation_space["height"].shape
+    logits = torch.full((4, h, w), -10.0)
+    logits[0, 1, 2], logits[1, 3, 4], logits[2, 3, 4] = 1.0, 0.9, 0.9  # joint: (0, 1, 2); position first: (1, 3, 4)
+    monkeypatch.setattr("romannet.learning.policy.pick_maps", lambda *_: logits[None])
+    observation, info = env.reset(seed=0)
+    for imitation, pick in ((None, (1, 3, 4)), (ImitationConfig(decision="joint"), (0, 1, 2))):
+        policy = make_policy(str(run), env, imitation=imitation)  # None: the run's own, position first
+        policy.reset(0)
+        assert tuple(policy.act(observation, info)[1:]) == pick
 
 
 @pytest.mark.parametrize("env", ["synthetic", "synthetic_push"])

@@ -7,7 +7,7 @@ from pathlib import Path
 from romannet.envs.config import EnvConfig
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy, make_scripted_policy
-from romannet.learning.config import LearningConfig
+from romannet.learning.config import ImitationConfig, LearningConfig
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks import make_task
 from romannet.tasks.config import TaskConfig
@@ -21,11 +21,12 @@ def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> Manipula
     return ManipulationEnv(make_task(task.name, **task.options()), sim=sim, rotations=env.rotations)
 
 
-def make_policy(name: str, env: ManipulationEnv, learning: LearningConfig | None = None) -> Policy:
+def make_policy(name: str, env: ManipulationEnv, learning: LearningConfig | None = None,
+                imitation: ImitationConfig | None = None) -> Policy:
     """``random``, ``oracle``, ``pretrained:NAME`` (shipped with the package), or the greedy policy of a training
     run's folder (of the kind its config.json says). ``learning``: the settings a trial-and-error policy evaluates
-    with (the run's own with the command line's overrides, e.g. ``learning.learn_while_evaluating``); None: the
-    run's own."""
+    with (the run's own with the command line's overrides, e.g. ``learning.learn_while_evaluating``), and
+    ``imitation`` a demonstration-trained one's (e.g. ``imitation.decision``); None: the run's own."""
     if name.startswith(PRETRAINED):
         from romannet.evaluation.pretrained import load_pretrained
 
@@ -34,7 +35,7 @@ def make_policy(name: str, env: ManipulationEnv, learning: LearningConfig | None
         from romannet.learning.policy import DemonstrationPolicy, GreedyPolicy, read_run_config
 
         if read_run_config(Path(name)).get("learner", "trial-and-error") == "demonstrations":
-            return DemonstrationPolicy.from_run(Path(name), env)
+            return DemonstrationPolicy.from_run(Path(name), env, imitation)
         return GreedyPolicy.from_run(Path(name), env, learning)
     return make_scripted_policy(name, env)
 

@@ -15,7 +15,7 @@ from typing import Any
 from romannet.distributed import ordered_map, ray_session
 from romannet.envs.config import EnvConfig
 from romannet.evaluation.metrics import TrialRecord, write_trials
-from romannet.learning.config import LearningConfig
+from romannet.learning.config import ImitationConfig, LearningConfig
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks.config import TaskConfig
 
@@ -24,14 +24,14 @@ class _Worker:
     """One simulator and one policy in a Ray worker process."""
 
     def __init__(self, task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig, policy: str,
-                 learning: LearningConfig | None) -> None:
+                 learning: LearningConfig | None, imitation: ImitationConfig | None) -> None:
         import torch
 
         from romannet.evaluation.factory import make_env, make_policy, policy_label
 
         torch.set_num_threads(1)  # one core per worker
         self.env = make_env(task, sim, env)
-        self.policy = make_policy(policy, self.env, learning)
+        self.policy = make_policy(policy, self.env, learning, imitation)
         self.label = policy_label(policy)
 
     def run(self, case: str | None, run: int, seed: int, split: str) -> dict[str, Any]:
@@ -52,12 +52,14 @@ def evaluate_parallel(
     on_trial: Callable[[TrialRecord], None] | None = None,
     split: str = "train",
     learning: LearningConfig | None = None,
+    imitation: ImitationConfig | None = None,
 ) -> list[TrialRecord]:
-    """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers (``learning``: as ``make_policy``'s);
+    """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers (``learning`` and ``imitation``: as
+    ``make_policy``'s);
     records are appended to ``trials_path`` in plan order, each as soon as it and those before it have ended."""
     with ray_session(workers, ray_address) as ray:
         actor = ray.remote(num_cpus=1)(_Worker)
-        actors = [actor.remote(task, sim, env, policy, learning) for _ in range(workers)]
+        actors = [actor.remote(task, sim, env, policy, learning, imitation) for _ in range(workers)]
         records = []
         for data in ordered_map(actors, lambda a, trial: a.run.remote(*trial, split), plan):
             record = TrialRecord.from_json(data)

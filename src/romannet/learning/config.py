@@ -7,6 +7,9 @@ from typing import Literal
 
 from romannet.learning.rewards import TPGConfig
 
+#: How a demonstration-trained network's logits become an action (``ImitationConfig.decision``).
+Decision = Literal["joint", "position-first"]
+
 #: The ablation switches of the paper's Fig. 4: the reward and the exploration of each method.
 METHODS = ("baseline", "tpg", "pac-romannet")
 #: The most actors of one run (their scenes' seeds are laid out for this many, see learning/actors.py).
@@ -106,8 +109,17 @@ class ImitationConfig:
     #: Score and label every rotation of the pick and the place, absolute (default); False: the pick at yaw 0
     #: only, the place's rotation relative to the pick's. Chosen on training seeds: block-insertion from 1
     #: demonstration, 500 iterations, scored 70% mean reward with True and 3.3% with False (see imitation.py);
-    #: place-red-in-green, 1 demonstration, 300 iterations, the reverse: 66.1% with True, 93.3% with False.
+    #: place-red-in-green, 1 demonstration, 300 iterations, the reverse: 66.1% with True, 93.3% with False, until
+    #: the augmentation's fill and ``decision`` below were changed: then True scored 87.8% there and 76.7% on
+    #: block-insertion.
     rotate_pick: bool = True
+    #: How a decision turns a network's (R, H, W) logits into its (rotation, row, column): "joint", the highest
+    #: logit; "position-first" (default), the cell whose logits summed over the rotations (logsumexp, the cell's
+    #: probability under the softmax the loss trains) are highest, then the best rotation at that cell. Decisions
+    #: only, so a run may be evaluated with either (``--set imitation.decision=...``). Chosen on 30 training
+    #: seeds, 1 demonstration: place-red-in-green 87.8% mean reward against 85.0% for "joint" (pick success 98%
+    #: against 94%), block-insertion 76.7% with either.
+    decision: Decision = "position-first"
     #: Augmentation, as Transporter Networks train theirs: a random turn of the observation and its labels about
     #: the map's centre by a multiple of the rotation step (2 pi / R), then a random translation by up to
     #: ``shift_px`` cells (24: 15 cm at the ravens-cpu map's 6.25 mm). Chosen on 30 training seeds, learning

@@ -45,12 +45,24 @@ Choices the paper leaves open, made here:
   single turned view shows, and it learned block-insertion from 1 demonstration to 3.3% mean reward on training
   seeds, against 70% with ``True``. A push is always scored and labelled at every rotation, absolute: its rotation
   is the direction it slides.
+* Decisions (``ImitationConfig.decision``): "joint" acts at the highest of the R x H x W logits; "position-first"
+  at the cell of highest probability summed over the rotations, then at that cell's best rotation. The loss is the
+  same either way: the joint cross-entropy is the sum of the position's (over the rotations summed) and the
+  rotation's at the labelled cell, so the rule only says which of the two a decision puts first. Position first
+  is the default: where the object's yaw does not decide the outcome (a block into a round bowl) the labelled
+  rotation is the one thing a scene may not show, and it should not move the pick (see ``ImitationConfig``).
 * Augmentation (``perturb``): ``rotate`` (default on) turns the observation and its labels about the map's centre
   by a random multiple of 2 pi / R, and ``shift_px`` (default 24) then moves them by up to that many cells each
   way, keeping the labels in the map. Without the turn, one demonstration is learned as the positions of its
   pixels (see ``ImitationConfig``). Transporter Networks turn theirs by any angle about a random pivot; a multiple of
   the rotation step keeps every label's rotation index exact. On a rectangular map, a turn cuts the corners off
-  (as Transporter's does): only the labels are kept in view.
+  (as Transporter's does): only the labels are kept in view, and what comes in from outside is filled with the
+  map's median (the bare table). A black fill made the turned map's outline an edge that turns with the labels,
+  so that at the labelled rotation it looked the same in every copy; PickNet learned it as part of the object
+  and, on new scenes, picked at the map's edge at that rotation: on place-red-in-green (1 demonstration, 30
+  training seeds) 99 of 175 picks were failed picks within 5 cells of the edge, 15 of 96 with the table fill,
+  which raised the mean reward from 66.1% to 85.0% (assembling-kits' pick success: 88% on 30 training seeds after
+  300 iterations, against 11% for its black-filled Table V cell, 500 iterations, on the test seeds).
 * Batch norm: the learning step runs in training mode (batch 1: the statistics of the one observation, across
   its rotations); decisions use ``decision_norm`` as the trial-and-error learner does.
 
@@ -74,10 +86,10 @@ from torch import Tensor
 
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
-from romannet.learning.config import ImitationConfig, ModelConfig
+from romannet.learning.config import Decision, ImitationConfig, ModelConfig
 from romannet.learning.demos import DemoFolder, Episode
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
-from romannet.models import PACRoManNet
+from romannet.models import PACRoManNet, greedy_action
 from romannet.sim import PRIMITIVES
 
 PUSH, PICK, PLACE = (PRIMITIVES.index(name) for name in ("push", "pick", "place"))
@@ -111,6 +123,18 @@ def pixel_cross_entropy(logits: Tensor, rotation: int, row: int, col: int) -> Te
     """
     _, h, w = logits.shape
     return torch.logsumexp(logits.reshape(-1), 0) - logits.reshape(-1)[(rotation * h + row) * w + col]
+
+
+def greedy_cell(logits: Tensor, decision: Decision) -> tuple[int, int, int]:
+    """The decision's (rotation, row, column) on (R, H, W) ``logits`` (the first, on ties; see
+    ``ImitationConfig.decision``)."""
+    if decision == "joint":
+        _, rotation, row, col, _ = greedy_action({"maps": logits})
+        return rotation, row, col
+    _, h, w = logits.shape
+    cell = int(torch.argmax(torch.logsumexp(logits, 0).reshape(-1)))
+    rotation = int(torch.argmax(logits.reshape(-1, h * w)[:, cell]))
+    return rotation, *divmod(cell, w)
 
 
 def pick_q_input(pick_map: Tensor) -> Tensor:
@@ -159,7 +183,10 @@ def perturb(sample: DemoSample, rotations: int, shift_px: int, rotate: bool, rng
     carry a label off the map is drawn again) and every action's rotation index becomes r + k mod R, so each action
     still acts on what it acted on, in the same direction relative to it. Then a uniform random (rows, columns)
     offset of at most ``shift_px`` moves them, within the range that keeps the labels in the map. Cells are resampled
-    at the nearest source cell; what comes in from outside reads as empty (colour 0, height 0 m).
+    at the nearest source cell; what comes in from outside reads as the bare table: each map's median (most of a
+    map is table). A black fill would be an edge that turns with the labels: at the labelled rotation it would
+    look the same in every turned copy, and PickNet learned to pick at the map's own edge at that rotation (see
+    the module's augmentation note).
     """
     h, w = sample.height.shape
     centre = np.array([(h - 1) / 2, (w - 1) / 2])
@@ -179,7 +206,7 @@ def perturb(sample: DemoSample, rotations: int, shift_px: int, rotate: bool, rng
     offset = centre - back @ (centre + np.array([dy, dx]))
 
     def move(a: np.ndarray) -> np.ndarray:
-        return ndimage.affine_transform(a, back, offset, order=0, mode="constant", cval=0)
+        return ndimage.affine_transform(a, back, offset, order=0, mode="constant", cval=np.median(a))
 
     color = np.stack([move(sample.color[..., c]) for c in range(sample.color.shape[-1])], axis=-1)
     moved = tuple(((rotation + k) % rotations, int(row) + dy, int(col) + dx)

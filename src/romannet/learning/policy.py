@@ -28,6 +28,7 @@ from romannet.learning.imitation import (
     PUSH,
     Kind,
     build_model,
+    greedy_cell,
     learned_kind,
     pick_maps,
     pick_q_input,
@@ -126,10 +127,12 @@ class DemonstrationPolicy:
         self.pick: tuple[dict[str, Any], torch.Tensor, int] | None = None
 
     @classmethod
-    def from_run(cls, run_dir: Path, env: gym.Env) -> DemonstrationPolicy:
+    def from_run(cls, run_dir: Path, env: gym.Env, imitation: ImitationConfig | None = None) -> DemonstrationPolicy:
         """The latest checkpoint of a ``train-demos`` run's folder; R from the environment's actions, the kind from
-        its task's primitives, which must be the kind the run learned."""
-        model, imitation = _saved_sections(run_dir, "imitation", ImitationConfig)
+        its task's primitives, which must be the kind the run learned. ``imitation``: the settings it decides
+        with (``decision``, ``decision_norm``); None: the run's own."""
+        model, saved = _saved_sections(run_dir, "imitation", ImitationConfig)
+        imitation = imitation or saved
         primitives = env.unwrapped.task.primitives
         kind = task_kind(primitives)
         checkpoint = load_checkpoint(run_dir)
@@ -154,7 +157,7 @@ class DemonstrationPolicy:
         decision_mode(self.model, self.imitation.decision_norm)
         with torch.no_grad():
             if self.kind == "push":
-                action = [PUSH, *_argmax(push_maps(self.model, *_batch(observation))[0])]
+                action = [PUSH, *self._greedy(push_maps(self.model, *_batch(observation))[0])]
             elif observation["holding"] and self.pick is not None:
                 seen, pick_q, pick_rotation = self.pick
                 action, self.pick = [PLACE, *self._place(seen, pick_q, pick_rotation)], None
@@ -168,15 +171,20 @@ class DemonstrationPolicy:
     def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], torch.Tensor]:
         """The greedy pick (rotation, row, column) and PlaceNet's input from its map."""
         q = pick_maps(self.model, *_batch(observation), self.imitation.rotate_pick)[0]
-        pick = _argmax(q)
+        pick = self._greedy(q)
         return pick, pick_q_input(q[pick[0]])
 
     def _place(self, observation: dict[str, Any], pick_q: torch.Tensor, pick_rotation: int) -> tuple[int, int, int]:
         """The greedy place (absolute rotation, row, column) on the pick's observation and map."""
-        rotation, row, col = _argmax(place_maps(self.model, *_batch(observation), pick_q[None])[0])
+        rotation, row, col = self._greedy(place_maps(self.model, *_batch(observation), pick_q[None])[0])
         if not self.imitation.rotate_pick:  # PlaceNet learned the rotation relative to the pick's
             rotation = (rotation + pick_rotation) % self.rotations
         return rotation, row, col
+
+
+    def _greedy(self, logits: torch.Tensor) -> tuple[int, int, int]:
+        """(rotation, row, column) on (R, H, W) logits by the settings' decision rule."""
+        return greedy_cell(logits, self.imitation.decision)
 
 
 def read_run_config(run_dir: Path) -> dict[str, Any]:
@@ -203,8 +211,3 @@ def _batch(observation: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
     """One observation as a batch of one: (1, H, W, 3) colour and (1, H, W) height."""
     return torch.as_tensor(observation["color"])[None], torch.as_tensor(observation["height"])[None]
 
-
-def _argmax(q: torch.Tensor) -> tuple[int, int, int]:
-    """(rotation, row, column) of the highest value of (R, H, W) maps (the first, on ties)."""
-    _, rotation, row, col, _ = greedy_action({"maps": q})
-    return rotation, row, col

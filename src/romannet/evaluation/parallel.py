@@ -55,8 +55,8 @@ def evaluate_parallel(
     imitation: ImitationConfig | None = None,
 ) -> list[TrialRecord]:
     """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers (``learning`` and ``imitation``: as
-    ``make_policy``'s);
-    records are appended to ``trials_path`` in plan order, each as soon as it and those before it have ended."""
+    ``make_policy``'s); records are appended to ``trials_path`` in plan order, each as soon as it and those before
+    it have ended."""
     with ray_session(workers, ray_address) as ray:
         actor = ray.remote(num_cpus=1)(_Worker)
         actors = [actor.remote(task, sim, env, policy, learning, imitation) for _ in range(workers)]

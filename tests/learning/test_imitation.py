@@ -341,8 +341,9 @@ def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, 
     logits[0, 1, 2], logits[1, 3, 4], logits[2, 3, 4] = 1.0, 0.9, 0.9  # joint: (0, 1, 2); position first: (1, 3, 4)
     monkeypatch.setattr("romannet.learning.policy.pick_maps", lambda *_: logits[None])
     observation, info = env.reset(seed=0)
-    for imitation, pick in ((None, (1, 3, 4)), (ImitationConfig(decision="joint"), (0, 1, 2))):
+    for imitation, pick in ((None, (1, 3, 4)), (ImitationConfig(decision="joint", rotate_pick=False), (0, 1, 2))):
         policy = make_policy(str(run), env, imitation=imitation)  # None: the run's own, position first
+        assert policy.imitation.rotate_pick, "what the run learned stays the run's"
         policy.reset(0)
         assert tuple(policy.act(observation, info)[1:]) == pick
 

@@ -10,6 +10,7 @@ push).
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -130,9 +131,12 @@ class DemonstrationPolicy:
     def from_run(cls, run_dir: Path, env: gym.Env, imitation: ImitationConfig | None = None) -> DemonstrationPolicy:
         """The latest checkpoint of a ``train-demos`` run's folder; R from the environment's actions, the kind from
         its task's primitives, which must be the kind the run learned. ``imitation``: the settings it decides
-        with (``decision``, ``decision_norm``); None: the run's own."""
+        with, of which only ``decision`` and ``decision_norm`` are taken (the rest is what the run learned);
+        None: the run's own."""
         model, saved = _saved_sections(run_dir, "imitation", ImitationConfig)
-        imitation = imitation or saved
+        if imitation is not None:
+            saved = replace(saved, decision=imitation.decision, decision_norm=imitation.decision_norm)
+        imitation = saved
         primitives = env.unwrapped.task.primitives
         kind = task_kind(primitives)
         checkpoint = load_checkpoint(run_dir)

@@ -134,9 +134,8 @@ class DemonstrationPolicy:
         with, of which only ``decision`` and ``decision_norm`` are taken (the rest is what the run learned);
         None: the run's own."""
         model, saved = _saved_sections(run_dir, "imitation", ImitationConfig)
-        if imitation is not None:
-            saved = replace(saved, decision=imitation.decision, decision_norm=imitation.decision_norm)
-        imitation = saved
+        imitation = saved if imitation is None else replace(saved, decision=imitation.decision,
+                                                            decision_norm=imitation.decision_norm)
         primitives = env.unwrapped.task.primitives
         kind = task_kind(primitives)
         checkpoint = load_checkpoint(run_dir)
@@ -184,7 +183,6 @@ class DemonstrationPolicy:
         if not self.imitation.rotate_pick:  # PlaceNet learned the rotation relative to the pick's
             rotation = (rotation + pick_rotation) % self.rotations
         return rotation, row, col
-
 
     def _greedy(self, logits: torch.Tensor) -> tuple[int, int, int]:
         """(rotation, row, column) on (R, H, W) logits by the settings' decision rule."""

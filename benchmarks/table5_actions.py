@@ -1,0 +1,74 @@
+"""What the Table V cells' policies did, action by action, from their evaluations' trial records.
+
+    python benchmarks/table5_actions.py [--edge 5]
+
+For every evaluated cell (out/table5/T-demosN/trials.jsonl, written by `benchmarks/table5.py run`): how its 100
+test episodes ended (goal reached, the 10-failure cutoff, the step cap); its picks, how many succeeded, the failed
+ones within ``--edge`` cells of the map's edge, and the success of each episode's first, second and third pick; its
+places, and how many raised the episode's total reward; its pushes, and how many started within ``--edge`` cells of
+the edge. The map's shape comes from the evaluation's saved configuration. Writes
+benchmarks/results/table5-actions.json, the source of the action counts quoted in the findings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from pick_diagnostic import edge_distance
+from record import write
+from romannet.config import load_config
+from romannet.evaluation.metrics import TrialRecord, read_trials
+from romannet.sim.heightmap import MapGrid
+
+OUT = Path("out/table5")
+
+
+def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -> dict[str, Any]:
+    """The action counts of one cell's trials on a (H, W) map."""
+    picks = [a for t in trials for a in t.actions if a.primitive == "pick"]
+    pushes = [a for t in trials for a in t.actions if a.primitive == "push"]
+    places, raised = 0, 0
+    for trial in trials:
+        total = 0.0
+        for action in trial.actions:
+            if action.primitive == "place":
+                places += 1
+                raised += action.progress > total
+            total = action.progress
+    nth_pick = [[a.success for a in t.actions if a.primitive == "pick"] for t in trials]
+    return {
+        "episodes": len(trials),
+        "done": sum(t.done for t in trials), "cutoff": sum(t.cutoff for t in trials),
+        "step_cap": sum(t.step_cap for t in trials),
+        "picks": len(picks), "successful_picks": sum(a.success for a in picks),
+        "failed_picks_at_edge": sum(not a.success and edge_distance(a.row, a.col, shape) <= edge for a in picks),
+        "pick_success_by_index": [
+            {"index": k + 1, "picks": sum(len(p) > k for p in nth_pick), "successful": sum(p[k] for p in nth_pick
+                                                                                           if len(p) > k)}
+            for k in range(3)],
+        "places": places, "places_that_raised_reward": raised,
+        "pushes": len(pushes), "pushes_at_edge": sum(edge_distance(a.row, a.col, shape) <= edge for a in pushes),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--edge", type=int, default=5, help="cells from the map's edge that count as at the edge")
+    args = parser.parse_args()
+    cells = {}
+    for folder in sorted(OUT.glob("*-demos*")):
+        if not (folder / "metrics.json").exists():  # an evaluation still running
+            continue
+        sim = load_config(str(folder / "config.json")).sim
+        shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
+        cells[folder.name] = {"map_shape": list(shape), **cell_actions(read_trials(folder / "trials.jsonl"), shape,
+                                                                       args.edge)}
+        print(folder.name, json.dumps(cells[folder.name]))
+    write("table5-actions", {"edge_cells": args.edge, "cells": cells})
+
+
+if __name__ == "__main__":
+    main()

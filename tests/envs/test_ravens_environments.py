@@ -62,3 +62,16 @@ def test_truncated_after_max_steps_pairs_and_a_push_is_a_failed_action(ravens_si
         assert truncated == (step == 1) and not terminated
     assert info["step_cap"] and not info["cutoff"]
     env.close()
+
+
+def test_failed_actions_do_not_end_an_episode_before_its_max_steps(ravens_sim):
+    env = ManipulationEnv("place-red-in-green", sim=ravens_sim, rotations=18)  # max steps: 10 pairs
+    env.reset(seed=0)
+    _, _, _, truncated, info = env.step(np.array([2, 0, 0, 0]))  # a place with nothing held: failed, not a pair
+    assert not truncated
+    for pick in range(10):  # picks on the empty table corner
+        _, _, terminated, truncated, info = env.step(np.array([1, 0, 0, 0]))
+        assert info["consecutive_failures"] == pick + 2 and not terminated
+        assert truncated == (pick == 9)
+    assert info["step_cap"] and not info["cutoff"]
+    env.close()

@@ -27,7 +27,6 @@ from gymnasium import spaces
 from romannet.sim.config import WorkbenchConfig
 from romannet.sim.workbench import PRIMITIVES, Outcome, Workbench
 from romannet.tasks import Task, WorldAction, make_task
-from romannet.tasks.base import CONSECUTIVE_FAILURES_CUTOFF
 
 
 class ManipulationEnv(gym.Env):
@@ -98,7 +97,8 @@ class ManipulationEnv(gym.Env):
         if primitive == "pick":
             counters["picks"] += 1
             counters["successful_picks"] += int(success)
-        cutoff = not done and counters["consecutive_failures"] >= CONSECUTIVE_FAILURES_CUTOFF
+        limit = self.task.failure_cutoff
+        cutoff = not done and limit is not None and counters["consecutive_failures"] >= limit
         holding = self.bench.held_object() is not None
         step_cap = not done and self.task.out_of_steps(counters["steps"], counters["picks"], holding)
         reward = progress - self._progress if self.task.partial_credit else float(success)

@@ -62,6 +62,9 @@ class Task:
     #: Whether the environment's reward is the increment of P, so that P is the episode's partial-credit total
     #: (the Ravens tasks); otherwise the reward is X, the paper's baseline.
     partial_credit: bool = False
+    #: Consecutive failed actions that end a trial (the paper's protocol); None: a trial runs to its goal or its
+    #: step cap (the Ravens protocol).
+    failure_cutoff: int | None = CONSECUTIVE_FAILURES_CUTOFF
     #: The split of the trials to come, one of ``MODES`` (see :meth:`set_mode`).
     mode: str = "train"
 

@@ -235,6 +235,8 @@ class RavensTask(Task):
     primitives = ("pick", "place")
     default_workbench: WorkbenchConfig = RAVENS_WORKBENCH
     partial_credit = True
+    #: Ravens runs every test episode to its goal or its max steps: a failed action does not end it.
+    failure_cutoff = None
     #: The pick-and-place pairs an episode may take.
     max_steps: int = 10
 

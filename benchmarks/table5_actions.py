@@ -2,11 +2,11 @@
 
     python benchmarks/table5_actions.py [--edge 5]
 
-For every evaluated cell (out/table5/T-demosN/trials.jsonl, written by `benchmarks/table5.py run`): how its 100
-test episodes ended (goal reached, the 10-failure cutoff, the step cap); its picks, how many succeeded, the failed
-ones within ``--edge`` cells of the map's edge, and the success of each episode's first, second and third pick; its
-places, and how many raised the episode's total reward; its pushes, and how many started within ``--edge`` cells of
-the edge. The map's shape comes from the evaluation's saved configuration. Writes
+For every recorded cell (its evaluation's out/table5/T-demosN/trials.jsonl, written by `benchmarks/table5.py run`):
+how its 100 test episodes ended (goal reached, the 10-failure cutoff, the step cap); its picks, how many succeeded,
+the failed ones within ``--edge`` cells of the map's edge, and the success of each episode's first, second and third
+pick; its places, and how many raised the episode's total reward; its pushes, and how many started within
+``--edge`` cells of the edge. The map's shape comes from the evaluation's saved configuration. Writes
 benchmarks/results/table5-actions.json, the source of the action counts quoted in the findings.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from pick_diagnostic import edge_distance
-from record import write
+from record import RESULTS, write
 from romannet.config import load_config
 from romannet.evaluation.metrics import TrialRecord, read_trials
 from romannet.sim.heightmap import MapGrid
@@ -59,9 +59,11 @@ def main() -> None:
     parser.add_argument("--edge", type=int, default=5, help="cells from the map's edge that count as at the edge")
     args = parser.parse_args()
     cells = {}
-    for folder in sorted(OUT.glob("*-demos*")):
-        if not (folder / "metrics.json").exists():  # an evaluation still running
+    for record in sorted(RESULTS.glob("table5-*-*.json")):  # the recorded cells: their evaluations are over
+        if record.stem == "table5-actions":
             continue
+        cell = json.loads(record.read_text())["results"]
+        folder = OUT / f"{cell['task']}-demos{cell['demos']}"
         sim = load_config(str(folder / "config.json")).sim
         shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
         cells[folder.name] = {"map_shape": list(shape), **cell_actions(read_trials(folder / "trials.jsonl"), shape,

@@ -5,10 +5,11 @@
 For every recorded cell (its evaluation's out/table5/T-demosN/trials.jsonl, written by `benchmarks/table5.py run`):
 how its 100 test episodes ended (goal reached, the 10-failure cutoff, the step cap); its picks, how many succeeded,
 the failed ones within ``--edge`` cells of the map's edge, and the success of each episode's first, second and third
-pick; its places, and how many raised the episode's total reward; the actions that repeat the episode's previous
-one exactly (primitive, rotation and cell), and the episodes whose last 5 actions are one; its pushes, and how many
-started within ``--edge`` cells of the edge. The map's shape comes from the evaluation's saved configuration. Writes
-benchmarks/results/table5-actions.json, the source of the action counts quoted in the findings.
+pick; its places, how many raised the episode's total reward and how many lay within ``--edge`` cells of the edge;
+the actions that repeat the episode's previous one exactly (primitive, rotation and cell), and the episodes whose
+last 5 actions are one; its pushes, and how many started within ``--edge`` cells of the edge. The map's shape comes
+from the evaluation's saved configuration. Writes benchmarks/results/table5-actions.json, the source of the action
+counts quoted in the findings.
 """
 
 from __future__ import annotations
@@ -31,13 +32,12 @@ def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -
     """The action counts of one cell's trials on a (H, W) map."""
     picks = [a for t in trials for a in t.actions if a.primitive == "pick"]
     pushes = [a for t in trials for a in t.actions if a.primitive == "push"]
-    places, raised = 0, 0
+    places = [a for t in trials for a in t.actions if a.primitive == "place"]
+    raised = 0
     for trial in trials:
         total = 0.0
         for action in trial.actions:
-            if action.primitive == "place":
-                places += 1
-                raised += action.progress > total
+            raised += action.primitive == "place" and action.progress > total
             total = action.progress
     nth_pick = [[a.success for a in t.actions if a.primitive == "pick"] for t in trials]
     chosen = [[(a.primitive, a.rotation, a.row, a.col) for a in t.actions] for t in trials]
@@ -51,7 +51,8 @@ def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -
             {"index": k + 1, "picks": sum(len(p) > k for p in nth_pick), "successful": sum(p[k] for p in nth_pick
                                                                                            if len(p) > k)}
             for k in range(3)],
-        "places": places, "places_that_raised_reward": raised,
+        "places": len(places), "places_that_raised_reward": raised,
+        "places_at_edge": sum(edge_distance(a.row, a.col, shape) <= edge for a in places),
         "repeated_actions": sum(c[k] == c[k - 1] for c in chosen for k in range(1, len(c))),
         "episodes_ending_in_5_repeats": sum(len(c) >= 5 and len(set(c[-5:])) == 1 for c in chosen),
         "pushes": len(pushes), "pushes_at_edge": sum(edge_distance(a.row, a.col, shape) <= edge for a in pushes),

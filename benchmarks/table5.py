@@ -7,10 +7,12 @@ For each task: the oracle's training demonstrations (`romannet demos --task T --
 seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes), then per cell
 `romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
 interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
-(the first 100 odd seeds, test variants: the Ravens test split). Each cell writes benchmarks/results/table5-T-N.json
-with its commands, model and imitation settings, wall times (training: summed over resumed parts), machine and
-test reward; `python benchmarks/paper_results.py tables` puts them in docs/results.md beside the paper's
-PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
+(the first 100 odd seeds, test variants: the Ravens test split; resumed when interrupted, so a cell withdrawn
+after a change to the code needs its out/table5/T-demosN folder deleted too). Each cell writes
+benchmarks/results/table5-T-N.json with its commands, model and imitation settings, wall times (training: summed
+over resumed parts; evaluation: of its last part, with ``evaluation_resumed`` true when an earlier part's trials
+were kept), machine and test reward; `python benchmarks/paper_results.py tables` puts them in docs/results.md
+beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
 """
 
 from __future__ import annotations
@@ -53,9 +55,11 @@ def run_cell(task: str, demos: int, iterations: int, settings: list[str]) -> Non
                      "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir),
                      *(part for setting in settings for part in ("--set", setting))]
     train_s = timed_training(train_command, run_dir, iterations)
+    out = Path("out/table5") / f"{task}-demos{demos}"
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
                         str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
-                        "--out", str(Path("out/table5") / f"{task}-demos{demos}"), "--json"]
+                        "--out", str(out), "--json", "--resume"]
+    resumed = (out / "trials.jsonl").exists() and (out / "trials.jsonl").stat().st_size > 0
     evaluate_s, printed = _timed(evaluate_command, capture=True)
     metrics = json.loads(printed)
     run_config = json.loads((run_dir / "config.json").read_text())
@@ -63,7 +67,7 @@ def run_cell(task: str, demos: int, iterations: int, settings: list[str]) -> Non
         "task": task, "demos": demos, "iterations": iterations, "demos_command": " ".join(demos_command),
         "train_command": " ".join(train_command), "evaluate_command": " ".join(evaluate_command),
         "demos_wall_time_s": round(demos_s, 1), "training_wall_time_s": round(train_s, 1),
-        "evaluation_wall_time_s": round(evaluate_s, 1), "test_episodes": TEST_EPISODES,
+        "evaluation_wall_time_s": round(evaluate_s, 1), "evaluation_resumed": resumed, "test_episodes": TEST_EPISODES,
         **{section: run_config[section] for section in ("model", "imitation")},
         "mean_reward": metrics["mean_reward"], "success_rate": metrics["success_rate"]})
     print(f"{task} / {demos} demos: mean test reward {metrics['mean_reward']:.3f}", flush=True)

@@ -8,9 +8,14 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from romannet import __version__
 from romannet.errors import RomannetError
+
+if TYPE_CHECKING:  # the command line imports its heavy modules when a command runs
+    from romannet.config import RunConfig
+    from romannet.evaluation.metrics import TrialRecord
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -63,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="seed stride (default 1; --seed 1 --seed-step 2 runs the odd seeds, Ravens' test split)")
     evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY)")
     evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
+    evaluate.add_argument("--resume", action="store_true",
+                          help="continue the evaluation in --out: keep its finished trials and run the others (the "
+                          "same configuration and policy; start afresh after changing the policy or the code)")
     _add_worker_options(evaluate, "trials")
     _add_config_options(evaluate)
     evaluate.set_defaults(handler=_evaluate)
@@ -407,20 +415,27 @@ def _evaluate(args: argparse.Namespace) -> None:
     out = args.out or Path("out") / "evaluate" / f"{args.task}-{policy_name}"
     out.mkdir(parents=True, exist_ok=True)
     trials_path = out / "trials.jsonl"
-    trials_path.unlink(missing_ok=True)
-    save_json(config, out / "config.json")
     plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
-    with _progress(len(plan), f"{args.task} / {policy_name}", quiet=args.json) as advance:
+    if args.resume:
+        kept = _finished_trials(out, config, policy_name, {seed for _, _, seed in plan})
+    else:
+        kept = {}
+        trials_path.unlink(missing_ok=True)
+    save_json(config, out / "config.json")
+    todo = [entry for entry in plan if entry[2] not in kept]
+    with _progress(len(plan), f"{args.task} / {policy_name}", quiet=args.json, completed=len(kept)) as advance:
         if parallel:
             from romannet.evaluation.parallel import evaluate_parallel
 
-            records = evaluate_parallel(config.task, config.sim, config.env, args.policy, plan, args.workers,
-                                        args.ray_address, trials_path, on_trial=lambda _: advance(), split=args.split,
-                                        learning=config.learning, imitation=config.imitation)
+            new = evaluate_parallel(config.task, config.sim, config.env, args.policy, todo, args.workers,
+                                    args.ray_address, trials_path, on_trial=lambda _: advance(), split=args.split,
+                                    learning=config.learning, imitation=config.imitation)
         else:
-            records = evaluate(env, policy, policy_name, plan, trials_path, on_trial=lambda _: advance(),
-                               split=args.split)
+            new = evaluate(env, policy, policy_name, todo, trials_path, on_trial=lambda _: advance(),
+                           split=args.split)
     env.close()
+    by_seed = {**kept, **{record.seed: record for record in new}}
+    records = [by_seed[seed] for _, _, seed in plan]
     summary = summarise(records, env.task.name, policy_name, partial_credit=env.task.partial_credit)
     (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
     if args.json:
@@ -428,6 +443,29 @@ def _evaluate(args: argparse.Namespace) -> None:
     else:
         print(format_table(summary))
         print(f"written to {out}")
+
+
+def _finished_trials(out: Path, config: RunConfig, policy_name: str, seeds: set[int]) -> dict[int, TrialRecord]:
+    """The finished trial records in ``out`` that ``evaluate --resume`` keeps, by seed: the evaluation there must
+    have had this configuration and policy and the plan's seeds. A last line cut off mid-write is dropped."""
+    from romannet.evaluation.metrics import read_trials
+    from romannet.typed_config import as_dict
+
+    trials_path, saved = out / "trials.jsonl", out / "config.json"
+    if not trials_path.exists():
+        return {}
+    if not saved.exists() or json.loads(saved.read_text()) != json.loads(json.dumps(as_dict(config))):
+        raise RomannetError(f"--resume: {out} holds an evaluation of another configuration; evaluate into "
+                            "another --out, or without --resume")
+    text = trials_path.read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):  # the trial being written when the evaluation stopped
+        trials_path.write_text(text[: text.rfind("\n") + 1], encoding="utf-8")
+    records = read_trials(trials_path)
+    for record in records:
+        if record.policy != policy_name or record.seed not in seeds:
+            raise RomannetError(f"--resume: {trials_path} holds a trial of policy {record.policy!r}, seed "
+                                f"{record.seed}, not of this evaluation; evaluate into another --out")
+    return {record.seed: record for record in records}
 
 
 class _progress:

@@ -84,3 +84,31 @@ def test_show_writes_an_episode_gif(tmp_path):
     assert frames.shape[0] == 4, "start, two actions, end"
     assert frames.shape[-1] == 3
     assert main(["show", "--task", "block-stacking", "--policy", "oracle", "--out", str(tmp_path / "e.avi")]) == 2
+
+
+def test_evaluate_resume_keeps_the_finished_trials_and_runs_the_others(tmp_path, capsys):
+    command = ["evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", "oracle", "--runs", "3",
+               "--seed", "5", "--json"]
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    assert main([*command, "--out", str(whole)]) == 0
+    expected = json.loads(capsys.readouterr().out)
+    lines = (whole / "trials.jsonl").read_text().splitlines(keepends=True)
+    part.mkdir()
+    (part / "config.json").write_text((whole / "config.json").read_text())
+    (part / "trials.jsonl").write_text(lines[0] + lines[1][:40])  # stopped while writing the second trial
+    kept = read_trials(whole / "trials.jsonl")[0]
+    assert main([*command, "--out", str(part), "--resume"]) == 0
+    assert json.loads(capsys.readouterr().out) == expected
+    trials = read_trials(part / "trials.jsonl")
+    assert [t.seed for t in trials] == [5, 6, 7] and trials[0].wall_time_s == kept.wall_time_s, "trial 0 kept"
+
+
+def test_evaluate_resume_refuses_an_evaluation_of_another_configuration_in_one_line(tmp_path, capsys):
+    out = tmp_path / "ev"
+    command = ["evaluate", "--task", "block-stacking", "--policy", "oracle", "--runs", "1", "--out", str(out)]
+    assert main([*command, "--goal-height", "2"]) == 0
+    capsys.readouterr()
+    assert main([*command, "--goal-height", "3", "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds an evaluation of another configuration" in err[0]
+    assert len(read_trials(out / "trials.jsonl")) == 1, "nothing saved is lost"

@@ -8,7 +8,8 @@ the failed ones within ``--edge`` cells of the map's edge, and the success of ea
 pick; its places, how many raised the episode's total reward and how many lay within ``--edge`` cells of the edge;
 the actions that repeat the episode's previous one exactly (primitive, rotation and cell), and the episodes whose
 last 5 actions are one; its pushes, and how many started within ``--edge`` cells of the edge. The map's shape comes
-from the evaluation's saved configuration. Writes benchmarks/results/table5-actions.json, the source of the action
+from the evaluation's saved configuration. Beside them, the training's final loss: the mean over its last 100
+iterations (runs/table5/T-demosN/log.jsonl). Writes benchmarks/results/table5-actions.json, the source of the action
 counts quoted in the findings.
 """
 
@@ -23,9 +24,11 @@ from pick_diagnostic import edge_distance
 from record import RESULTS, write
 from romannet.config import load_config
 from romannet.evaluation.metrics import TrialRecord, read_trials
+from romannet.learning.runs import LOG_NAME
 from romannet.sim.heightmap import MapGrid
 
 OUT = Path("out/table5")
+RUNS = Path("runs/table5")
 
 
 def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -> dict[str, Any]:
@@ -71,8 +74,10 @@ def main() -> None:
         folder = OUT / f"{cell['task']}-demos{cell['demos']}"
         sim = load_config(str(folder / "config.json")).sim
         shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
-        cells[folder.name] = {"map_shape": list(shape), **cell_actions(read_trials(folder / "trials.jsonl"), shape,
-                                                                       args.edge)}
+        log = [json.loads(line) for line in (RUNS / folder.name / LOG_NAME).read_text().splitlines()]
+        cells[folder.name] = {"map_shape": list(shape), "final_training_loss": round(
+            sum(row["loss"] for row in log[-100:]) / len(log[-100:]), 2),
+            **cell_actions(read_trials(folder / "trials.jsonl"), shape, args.edge)}
         print(folder.name, json.dumps(cells[folder.name]))
     write("table5-actions", {"edge_cells": args.edge, "cells": cells})
 

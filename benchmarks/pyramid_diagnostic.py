@@ -29,9 +29,9 @@ from romannet.tasks.ravens.base import Target, planar_pose, yaw_difference
 ROWS = ("bottom", "middle", "top")
 
 
-def nearest(pose: Target, targets: list[Target]) -> Target:
-    """The target nearest to ``pose`` in xy."""
-    return min(targets, key=lambda t: math.hypot(pose.x - t.x, pose.y - t.y))
+def nearest(pose: Target, targets: list[Target]) -> tuple[float, Target]:
+    """The target nearest to ``pose`` in xy, after its distance (m)."""
+    return min(((math.hypot(pose.x - t.x, pose.y - t.y), t) for t in targets), key=lambda pair: pair[0])
 
 
 def main() -> None:
@@ -56,11 +56,11 @@ def main() -> None:
             raise SystemExit(f"seed {trial.seed}: the replay's total {info['progress']} is not the evaluation's "
                              f"{place.progress}")
         pose = planar_pose(env.bench, block)
-        bottom, own = (nearest(pose, goals[k].targets) for k in (0, ROWS.index(row)))
+        (bottom_distance, bottom), (own_distance, _) = (nearest(pose, goals[k].targets) for k in (0, ROWS.index(row)))
         trials.append({
             "seed": trial.seed, "picked_row": row, "pick_held": pick.success,
-            "distance_to_bottom_place_m": round(math.hypot(pose.x - bottom.x, pose.y - bottom.y), 4),
-            "distance_to_own_row_place_m": round(math.hypot(pose.x - own.x, pose.y - own.y), 4),
+            "distance_to_bottom_place_m": round(bottom_distance, 4),
+            "distance_to_own_row_place_m": round(own_distance, 4),
             "yaw_error_deg": round(math.degrees(yaw_difference(pose.yaw, bottom.yaw, math.pi / 2)), 1),
             "place_raised_reward": place.progress > 0,
         })

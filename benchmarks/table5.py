@@ -59,7 +59,8 @@ def run_cell(task: str, demos: int, iterations: int, settings: list[str]) -> Non
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
                         str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
                         "--out", str(out), "--json", "--resume"]
-    resumed = (out / "trials.jsonl").exists() and (out / "trials.jsonl").stat().st_size > 0
+    trials = out / "trials.jsonl"
+    resumed = trials.exists() and trials.stat().st_size > 0
     evaluate_s, printed = _timed(evaluate_command, capture=True)
     metrics = json.loads(printed)
     run_config = json.loads((run_dir / "config.json").read_text())

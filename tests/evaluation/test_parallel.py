@@ -49,3 +49,9 @@ def test_without_ray_one_worker_runs_and_more_say_how_to_install(tmp_path, capsy
     assert main([*base, "--workers", "2"]) == 2
     assert "--workers 2 needs Ray" in capsys.readouterr().err
     assert main([*base, "--workers", "1"]) == 0
+
+
+def test_an_empty_plan_starts_no_workers(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # starting workers would now fail
+    config = load_config("cpu", ["task.name='clutter-removal'", "task.objects=1"])
+    assert evaluate_parallel(config.task, config.sim, config.env, "random", iter(()), workers=2) == []

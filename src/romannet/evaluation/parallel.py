@@ -56,7 +56,10 @@ def evaluate_parallel(
 ) -> list[TrialRecord]:
     """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers (``learning`` and ``imitation``: as
     ``make_policy``'s); records are appended to ``trials_path`` in plan order, each as soon as it and those before
-    it have ended."""
+    it have ended. An empty plan (a resumed evaluation with every trial kept) starts no workers."""
+    plan = list(plan)
+    if not plan:
+        return []
     with ray_session(workers, ray_address) as ray:
         actor = ray.remote(num_cpus=1)(_Worker)
         actors = [actor.remote(task, sim, env, policy, learning, imitation) for _ in range(workers)]

@@ -107,7 +107,8 @@ class Task:
         return tuple(p for p in self.primitives if p != "place")
 
     def step_cap(self) -> int:
-        """Most actions a trial may take: ten times the ideal, and never fewer than the failure cutoff."""
+        """Most actions a trial may take: ten times the ideal, and never fewer than twice the paper's failure
+        cutoff, so a one-action goal still leaves room for a run of failures before it."""
         return max(10 * self.ideal_actions, 2 * CONSECUTIVE_FAILURES_CUTOFF)
 
     def out_of_steps(self, steps: int, picks: int, holding: bool) -> bool:

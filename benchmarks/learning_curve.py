@@ -17,7 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from record import RESULTS, write
+from record import RESULTS, read_log, write
 
 
 def curves(rows: list[dict], window: int) -> list[dict]:
@@ -41,7 +41,7 @@ def main() -> None:
     parser.add_argument("--window", type=int, default=100)
     parser.add_argument("--name")
     args = parser.parse_args()
-    rows = [json.loads(line) for line in (args.run_dir / "log.jsonl").read_text().splitlines() if line.strip()]
+    rows = read_log(args.run_dir)
     name = args.name or args.run_dir.name
     data = curves(rows, args.window)
     config = json.loads((args.run_dir / "config.json").read_text())

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from learning_curve import curves
-from record import RESULTS, timed_training, write
+from record import RESULTS, read_log, timed_training, write
 from romannet.evaluation.pretrained import export_pretrained, pretrained_root
 from romannet.learning.checkpoint import checkpoint_iteration
 
@@ -131,7 +131,7 @@ def ideal_actions(config: dict) -> int:
 def learning_curve(run_dir: Path) -> list[dict]:
     """Per window of training iterations: the rates of learning_curve.curves, the action success rate (the
     fraction of actions whose primitive succeeded) and the action efficiency of the trials completed in it."""
-    rows = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines() if line.strip()]
+    rows = read_log(run_dir)
     ideal = ideal_actions(json.loads((run_dir / "config.json").read_text()))
     lengths: dict[int, int] = {}
     for row in rows:

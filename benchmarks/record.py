@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from romannet.learning.checkpoint import checkpoint_iteration
+from romannet.learning.runs import LOG_NAME
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -55,6 +56,12 @@ def write(name: str, results: dict[str, Any]) -> Path:
     path = RESULTS / f"{name}.json"
     path.write_text(json.dumps(record, indent=2) + "\n")
     return path
+
+
+def read_log(run_dir: Path) -> list[dict[str, Any]]:
+    """The rows of a training run's log (``run_dir/log.jsonl``), one per iteration."""
+    text = (run_dir / LOG_NAME).read_text()
+    return [json.loads(line) for line in text.splitlines() if line.strip()]
 
 
 def timed_training(command: list[str], run_dir: Path, iterations: int) -> float:

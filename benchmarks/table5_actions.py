@@ -21,10 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from pick_diagnostic import edge_distance
-from record import RESULTS, write
+from record import RESULTS, read_log, write
 from romannet.config import load_config
 from romannet.evaluation.metrics import TrialRecord, read_trials
-from romannet.learning.runs import LOG_NAME
 from romannet.sim.heightmap import MapGrid
 
 OUT = Path("out/table5")
@@ -74,7 +73,7 @@ def main() -> None:
         folder = OUT / f"{cell['task']}-demos{cell['demos']}"
         sim = load_config(str(folder / "config.json")).sim
         shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
-        log = [json.loads(line) for line in (RUNS / folder.name / LOG_NAME).read_text().splitlines()]
+        log = read_log(RUNS / folder.name)
         cells[folder.name] = {"map_shape": list(shape), "final_training_loss": round(
             sum(row["loss"] for row in log[-100:]) / len(log[-100:]), 2),
             **cell_actions(read_trials(folder / "trials.jsonl"), shape, args.edge)}

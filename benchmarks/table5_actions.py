@@ -9,14 +9,16 @@ pick; its places, how many raised the episode's total reward and how many lay wi
 the actions that repeat the episode's previous one exactly (primitive, rotation and cell), and the episodes whose
 last 5 actions are one; its pushes, and how many started within ``--edge`` cells of the edge. The map's shape comes
 from the evaluation's saved configuration. Beside them, the training's final loss: the mean over its last 100
-iterations (runs/table5/T-demosN/log.jsonl). Writes benchmarks/results/table5-actions.json, the source of the action
-counts quoted in the findings.
+iterations (runs/table5/T-demosN/log.jsonl), in all and per network; and how many distinct cells its places chose,
+and how many places fell on the three commonest. Writes benchmarks/results/table5-actions.json, the source of the
+action counts quoted in the findings.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +45,7 @@ def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -
             total = action.progress
     nth_pick = [[a.success for a in t.actions if a.primitive == "pick"] for t in trials]
     chosen = [[(a.primitive, a.rotation, a.row, a.col) for a in t.actions] for t in trials]
+    place_cells = Counter((a.row, a.col) for a in places)
     return {
         "episodes": len(trials),
         "done": sum(t.done for t in trials), "cutoff": sum(t.cutoff for t in trials),
@@ -55,10 +58,20 @@ def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -
             for k in range(3)],
         "places": len(places), "places_that_raised_reward": raised,
         "places_at_edge": sum(edge_distance(a.row, a.col, shape) <= edge for a in places),
+        "distinct_place_cells": len(place_cells),
+        "places_on_3_commonest_cells": sum(count for _, count in place_cells.most_common(3)),
         "repeated_actions": sum(c[k] == c[k - 1] for c in chosen for k in range(1, len(c))),
         "episodes_ending_in_5_repeats": sum(len(c) >= 5 and len(set(c[-5:])) == 1 for c in chosen),
         "pushes": len(pushes), "pushes_at_edge": sum(edge_distance(a.row, a.col, shape) <= edge for a in pushes),
     }
+
+
+def final_losses(log: list[dict[str, Any]], last: int = 100) -> dict[str, float]:
+    """The mean, over a training log's ``last`` rows, of its total loss ("loss") and of each network's ("pick",
+    "place" or "push"), in nats."""
+    rows = log[-last:]
+    keys = [key for key in rows[0] if key.endswith("loss")]
+    return {key.removesuffix("_loss"): round(sum(row[key] for row in rows) / len(rows), 2) for key in keys}
 
 
 def main() -> None:
@@ -73,10 +86,10 @@ def main() -> None:
         folder = OUT / f"{cell['task']}-demos{cell['demos']}"
         sim = load_config(str(folder / "config.json")).sim
         shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
-        log = read_log(RUNS / folder.name)
-        cells[folder.name] = {"map_shape": list(shape), "final_training_loss": round(
-            sum(row["loss"] for row in log[-100:]) / len(log[-100:]), 2),
-            **cell_actions(read_trials(folder / "trials.jsonl"), shape, args.edge)}
+        losses = final_losses(read_log(RUNS / folder.name))
+        cells[folder.name] = {"map_shape": list(shape), "final_training_loss": losses.pop("loss"),
+                              "final_network_losses": losses,
+                              **cell_actions(read_trials(folder / "trials.jsonl"), shape, args.edge)}
         print(folder.name, json.dumps(cells[folder.name]))
     write("table5-actions", {"edge_cells": args.edge, "cells": cells})
 

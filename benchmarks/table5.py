@@ -37,6 +37,15 @@ def record_path(task: str, demos: int) -> Path:
     return RESULTS / f"table5-{task}-{demos}.json"
 
 
+def kept_trials(trials: Path) -> int:
+    """The trials `evaluate --resume` keeps from the file `trials`: its complete, non-blank lines (a last line
+    cut off mid-write is dropped); 0 when there is no file."""
+    if not trials.exists():
+        return 0
+    text = trials.read_text(encoding="utf-8")
+    return sum(1 for line in text[: text.rfind("\n") + 1].splitlines() if line.strip())
+
+
 def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
     started = time.monotonic()
     done = subprocess.run(command, check=True, capture_output=capture, text=True)
@@ -59,8 +68,7 @@ def run_cell(task: str, demos: int, iterations: int, settings: list[str]) -> Non
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
                         str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
                         "--out", str(out), "--json", "--resume"]
-    trials = out / "trials.jsonl"
-    resumed = trials.exists() and trials.stat().st_size > 0
+    resumed = kept_trials(out / "trials.jsonl") > 0
     evaluate_s, printed = _timed(evaluate_command, capture=True)
     metrics = json.loads(printed)
     run_config = json.loads((run_dir / "config.json").read_text())

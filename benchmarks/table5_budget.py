@@ -48,31 +48,31 @@ def main() -> None:
     parser.add_argument("--demos", type=int, required=True)
     parser.add_argument("--iterations", type=int, nargs="+", required=True, help="longer lengths, ascending")
     args = parser.parse_args()
-    cell = Path("runs/table5") / f"{args.task}-demos{args.demos}"
-    lengths = [500, *args.iterations]
+    previous = Path("runs/table5") / f"{args.task}-demos{args.demos}"  # the cell's own run, 500 iterations
     results = []
-    for previous, length in zip([None, *lengths], lengths, strict=False):
+    for length in [500, *args.iterations]:
         name = f"{args.task}-demos{args.demos}-it{length}"
         run = RUNS / name
         if not run.exists():
-            shutil.copytree(cell if previous is None else RUNS / f"{args.task}-demos{args.demos}-it{previous}", run)
-        if previous is not None:
+            shutil.copytree(previous, run)
+        if length > 500:
             subprocess.run(["romannet", "train-demos", "--task", args.task, "--out", str(run), "--resume",
                             "--iterations", str(length)], check=True)
         subprocess.run(["romannet", "evaluate", "--task", args.task, "--policy", str(run), *TRAIN_SEEDS,
                         "--out", str(OUT / name), "--json", "--resume"], check=True, stdout=subprocess.DEVNULL)
         metrics = json.loads((OUT / name / "metrics.json").read_text())
         picks = [a for t in read_trials(OUT / name / "trials.jsonl") for a in t.actions if a.primitive == "pick"]
-        losses = final_losses(read_log(run))
+        log = read_log(run)
+        losses = final_losses(log)
         results.append({"iterations": length, "mean_reward": metrics["mean_reward"],
                         "success_rate": metrics["success_rate"], "picks": len(picks),
                         "successful_picks": sum(a.success for a in picks), "final_training_loss": losses.pop("loss"),
                         "final_network_losses": losses})
         print(json.dumps(results[-1]), flush=True)
-    longest = read_log(RUNS / f"{args.task}-demos{args.demos}-it{lengths[-1]}")
+        previous = run
     write(f"table5-budget-{args.task}-{args.demos}", {
         "task": args.task, "demos": args.demos, "evaluation": "30 training seeds (2, 4, ..., 60)",
-        "lengths": results, "per_demonstration_losses_at_longest": per_demonstration_losses(longest)})
+        "lengths": results, "per_demonstration_losses_at_longest": per_demonstration_losses(log)})
 
 
 if __name__ == "__main__":

@@ -230,7 +230,7 @@ def _table_five() -> list[str]:
              "reward (the episodes' partial-credit totals) of `romannet train-demos` policies at the ravens-cpu "
              "preset (`python benchmarks/table5.py run`).", "",
              "| task | row | 1 | 10 | 100 | 1000 |", "|---|---|---|---|---|---|"]
-    commands, missing = [], []
+    commands, missing, missing_1000 = [], [], []
     for task, (ours_paper, transporter) in PAPER_TABLE_V.items():
         lines.append(f"| {task} | PAC-RoManNet (paper) | " + " | ".join(str(v) for v in ours_paper) + " |")
         lines.append(f"| {task} | Transporter (paper) | " + " | ".join(str(v) for v in transporter) + " |")
@@ -245,13 +245,19 @@ def _table_five() -> list[str]:
                                 f"`{record['results']['evaluate_command']}`")
             else:
                 cells.append("-")
-                missing += [f"{task}/{n}"] if n < 1000 else []
+                if n < 1000:
+                    missing.append(f"{task}/{n}")
+                else:
+                    missing_1000.append(task)
         lines.append(f"| {task} | **romannet, ravens-cpu** | " + " | ".join(cells) + " |")
     if not commands:
         lines += ["", "No cell recorded yet."]
     if missing:
         lines += ["", f"Not yet recorded at 1, 10 and 100 demonstrations ({len(missing)} cells, task/demos): "
-                  + ", ".join(missing) + ". The 1000-demonstration column is not run on this 2-core machine."]
+                  + ", ".join(missing) + "."]
+    if missing_1000:
+        lines += ["", f"Not yet recorded at 1000 demonstrations ({len(missing_1000)} of {len(PAPER_TABLE_V)} "
+                  "cells): " + ", ".join(missing_1000) + "."]
     return [*lines, "", *commands, ""]
 
 

@@ -11,7 +11,8 @@ last 5 actions are one; its pushes, and how many started within ``--edge`` cells
 from the evaluation's saved configuration. Beside them, the training's final loss: the mean over its last 100
 iterations (runs/table5/T-demosN/log.jsonl), in all and per network; and how many distinct cells its places chose,
 and how many places fell on the three commonest. Writes benchmarks/results/table5-actions.json, the source of the
-action counts quoted in the findings.
+action counts quoted in the findings. A cell whose evaluation folder is not on this machine (a run made elsewhere)
+keeps the counts that file already holds for it; one with neither is an error.
 """
 
 from __future__ import annotations
@@ -78,12 +79,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--edge", type=int, default=5, help="cells from the map's edge that count as at the edge")
     args = parser.parse_args()
+    recorded = RESULTS / "table5-actions.json"
+    kept = json.loads(recorded.read_text())["results"]["cells"] if recorded.exists() else {}
     cells = {}
     for record in sorted(RESULTS.glob("table5-*-*.json")):  # the recorded cells: their evaluations are over
-        if record.stem == "table5-actions":
+        if record.stem == "table5-actions" or record.stem.startswith("table5-budget-"):
             continue
         cell = json.loads(record.read_text())["results"]
         folder = OUT / f"{cell['task']}-demos{cell['demos']}"
+        if not (folder / "trials.jsonl").exists():
+            if folder.name not in kept:
+                raise SystemExit(f"{record.name}: its evaluation {folder}/trials.jsonl is missing and "
+                                 f"{recorded.name} holds no counts for it")
+            cells[folder.name] = kept[folder.name]
+            continue
         sim = load_config(str(folder / "config.json")).sim
         shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
         losses = final_losses(read_log(RUNS / folder.name))

@@ -2,9 +2,11 @@
 
     python benchmarks/table5.py list
     python benchmarks/table5.py run [--tasks T ...] [--demos 1 10 100] [--iterations K] [--set KEY=VALUE ...]
+                                    [--demo-workers W]
 
 For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
-seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes), then per cell
+seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes; with
+``--demo-workers W`` > 1 the oracle's episodes run in W Ray workers, `--workers W`), then per cell
 `romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
 interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
 (the first 100 odd seeds, test variants: the Ravens test split; resumed when interrupted, so a cell withdrawn
@@ -29,7 +31,7 @@ from record import RESULTS, timed_training, write
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
 DEMOS = (1, 10, 100, 1000)
-ITERATIONS = 1000
+ITERATIONS = 500  # the table's stated budget
 TEST_EPISODES = 100
 
 
@@ -52,12 +54,13 @@ def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
     return time.monotonic() - started, done.stdout if capture else ""
 
 
-def run_cell(task: str, demos: int, iterations: int, settings: list[str]) -> None:
+def run_cell(task: str, demos: int, iterations: int, settings: list[str], demo_workers: int = 1) -> None:
     if record_path(task, demos).exists():
         print(f"{task} / {demos} demos: done")
         return
     data = Path("demos") / f"{task}-train"
-    demos_command = ["romannet", "demos", "--task", task, "--episodes", str(demos), "--out", str(data)]
+    demos_command = ["romannet", "demos", "--task", task, "--episodes", str(demos), "--out", str(data),
+                     *(["--workers", str(demo_workers)] if demo_workers > 1 else [])]
     demos_s, _ = _timed(demos_command)  # grows a folder that holds fewer episodes; returns at once otherwise
     run_dir = Path("runs/table5") / f"{task}-demos{demos}"
     train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
@@ -92,6 +95,8 @@ def main() -> None:
     run.add_argument("--iterations", type=int, default=ITERATIONS)
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="a configuration override for every cell's training, e.g. model.precision=bfloat16")
+    run.add_argument("--demo-workers", type=int, default=1,
+                     help="Ray workers that generate the demonstrations (default 1: no Ray)")
     args = parser.parse_args()
     if args.command == "list":
         for task in TASKS:
@@ -99,11 +104,13 @@ def main() -> None:
         return
     if args.iterations < 1:
         sys.exit("--iterations must be >= 1")
+    if args.demo_workers < 1:
+        sys.exit("--demo-workers must be >= 1")
     failed = []
     for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks
         for task in args.tasks:
             try:
-                run_cell(task, demos, args.iterations, args.set)
+                run_cell(task, demos, args.iterations, args.set, args.demo_workers)
             except subprocess.CalledProcessError as error:  # the other cells go on; the failure is reported
                 print(f"{task} / {demos} demos: failed: {' '.join(error.cmd)} exited with {error.returncode}",
                       flush=True)

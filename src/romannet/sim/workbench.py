@@ -114,6 +114,11 @@ class Workbench:
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self._noise_rng = np.random.default_rng([seed, 1])
+        self.clear()
+
+    def clear(self) -> None:
+        """Empty the scene and make the gripper again, the seed's random draws going on from where they are (a
+        task lays out its scene again this way when a layout leaves no room)."""
         self.scene.reset()
         grippers = {"parallel-jaw": ParallelJawGripper, "suction": SuctionCup, "spatula": Spatula}
         self.gripper = grippers[self.config.gripper](self.scene)

@@ -42,6 +42,19 @@ def test_a_container_and_its_boxes_turned_by_multiples_of_20_degrees(bench):
         assert task.max_steps == 20
 
 
+def test_a_seed_whose_first_layout_has_no_room_for_its_boxes_is_drawn_again_the_same_way(bench):
+    task = make_task("packing-boxes")
+    layouts, build = [], task.build
+    task.build = lambda bench: layouts.append(1) or build(bench)
+    poses = []
+    for _ in range(2):
+        bench.reset(1596)  # its first draw: 14 boxes that do not all fit beside the container
+        task.reset(bench)
+        assert len(bench.scene.fixtures) == 1 and bench.scene.objects == task.goals[0].objects
+        poses.append([(pose.x, pose.y, pose.yaw) for pose in (planar_pose(bench, box) for box in bench.scene.objects)])
+    assert len(layouts) == 4 and poses[0] == poses[1]
+
+
 def test_credit_is_the_fraction_of_the_boxes_inside_the_container(bench, episode, teleport):
     task = episode("packing-boxes", 1)
     (goal,) = task.goals

@@ -6,7 +6,7 @@ import pytest
 
 from romannet.errors import RomannetError
 from romannet.sim.workbench import Outcome, Workbench
-from romannet.tasks.ravens.base import PoseGoal, RavensTask, Target, ZoneGoal, visible_cells, yaw_difference
+from romannet.tasks.ravens.base import NoRoom, PoseGoal, RavensTask, Target, ZoneGoal, visible_cells, yaw_difference
 from romannet.tasks.ravens.objects import BLOCK
 
 
@@ -98,6 +98,35 @@ def test_the_episode_ends_after_max_steps_pairs():
     assert not task.out_of_steps(steps=5, picks=2, holding=False)
     assert not task.out_of_steps(steps=5, picks=3, holding=True), "the third pair's place is still to come"
     assert task.out_of_steps(steps=6, picks=3, holding=False)
+
+
+class Crowded(TwoRows):
+    """TwoRows whose first ``crowded`` layouts find no room after spawning their blocks."""
+
+    name = "crowded"
+
+    def __init__(self, crowded):
+        super().__init__()
+        self.crowded, self.layouts = crowded, 0
+
+    def build(self, bench):
+        goals = super().build(bench)
+        self.layouts += 1
+        if self.layouts <= self.crowded:
+            raise NoRoom(f"{self.name}: no room for the blocks")
+        return goals
+
+
+def test_a_layout_with_no_room_is_drawn_again_on_an_empty_scene(bench):
+    task = Crowded(crowded=2)
+    assert task.reset(bench) == "crowded" and task.layouts == 3
+    assert bench.scene.objects == task.blocks, "the crowded layouts' blocks are gone"
+    assert bench.pick(0.5, 0.0, 0.0).primitive == "pick", "the gripper is made again with the scene"
+
+
+def test_a_scene_with_no_room_in_any_layout_is_refused(bench):
+    with pytest.raises(RomannetError, match="crowded: no room for the blocks in 10 layouts"):
+        Crowded(crowded=10).reset(bench)
 
 
 def test_a_ravens_task_refuses_another_workspace(cpu_sim):

@@ -14,10 +14,9 @@ import math
 import numpy as np
 import pybullet
 
-from romannet.errors import RomannetError
 from romannet.sim.shapes import COLORS, Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, Target
+from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Target
 
 #: Box sides drawn uniformly in these ranges (m): x, y, z.
 BOX_SIZE = ((0.05, 0.15), (0.05, 0.15), (0.01, 0.06))
@@ -68,7 +67,7 @@ class AlignBoxCorner(RavensTask):
         corner = self.free_pose(bench, _reach(x, y))
         box = self.add_object(bench, box_shape("box", x, y, z), COLORS["brown"])
         if corner is None or box is None:
-            raise RomannetError(f"{self.name}: no room for the corner and the box")
+            raise NoRoom(f"{self.name}: no room for the corner and the box")
         marker = bench.scene.add_fixture(corner_marker(x, y), (corner.x, corner.y, 0.0), (0.0, 0.0, corner.yaw),
                                          COLORS["green"])
         # Ravens's marker is only drawn: a box that lands a few millimetres over a line must not tilt on it.

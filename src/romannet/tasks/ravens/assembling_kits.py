@@ -20,10 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet
 
-from romannet.errors import RomannetError
 from romannet.sim.shapes import COLORS, Part, Shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, planar_pose
+from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, planar_pose
 
 THICKNESS = 0.02  # m: the shapes
 BOARD_SIZE = (0.28, 0.2)  # m
@@ -122,7 +121,7 @@ class AssemblingKits(RavensTask):
         self.kinds = [pool[int(k)] for k in rng.integers(len(pool), size=len(SLOTS))]
         board = self.add_fixture(bench, BOARD, _BOARD_COLOR)
         if board is None:
-            raise RomannetError(f"{self.name}: no room for the kit")
+            raise NoRoom(f"{self.name}: no room for the kit")
         kit = planar_pose(bench, board)
         client = bench.scene.client
         slots = []
@@ -136,6 +135,6 @@ class AssemblingKits(RavensTask):
         pieces = [self.add_object(bench, kind.shape(THICKNESS), COLORS[color])
                   for kind, color in zip(self.kinds, _SHAPE_COLORS, strict=True)]
         if None in pieces:
-            raise RomannetError(f"{self.name}: no room for the shapes")
+            raise NoRoom(f"{self.name}: no room for the shapes")
         allowed = np.array([[a.name == b.name for b in self.kinds] for a in self.kinds])
         return [PoseGoal(pieces, slots, reward=1.0, allowed=allowed, symmetries=tuple(k.symmetry for k in self.kinds))]

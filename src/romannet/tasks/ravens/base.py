@@ -50,10 +50,15 @@ SUCCESS_THRESHOLD = 0.99
 #: A goal is met once its credit is within this of its reward.
 GOAL_MET_TOLERANCE = 0.01
 _FREE_POSE_TRIES = 200  # random poses tried before a spawn is called impossible
+_LAYOUT_TRIES = 10  # layouts drawn for an episode before its scene is called impossible
 _SPAWN_GAP = 0.01  # m between the footprints of spawned things
 _VISIBLE_HEIGHT = 0.01  # m: a cell shows an object when the map is within this of the object's top
 _VISIBLE_MARGIN = 0.004  # m: picks stay this far inside the object's outline
 _SAMPLES_PER_AXIS = 4  # zone credit: sample points per box edge of each part
+
+
+class NoRoom(RomannetError):
+    """A layout left no room for one of the scene's things; the task draws the scene again."""
 
 
 @dataclass(frozen=True)
@@ -306,15 +311,28 @@ class RavensTask(Task):
         if bench.config.gripper != self.default_workbench.gripper:
             raise RomannetError(f"task '{self.name}' needs the {self.default_workbench.gripper} gripper, "
                                 f"not the {bench.config.gripper}")
-        self._met, self._total, self._occupied = 0, 0.0, []
+        self._met, self._total = 0, 0.0
         self._oracle_rng = np.random.default_rng([bench.seed, 2])
-        self.goals = self.build(bench)
+        self.goals = self._lay_out(bench)
         if abs(sum(goal.reward for goal in self.goals) - 1.0) > 1e-6:
             raise RomannetError(f"task '{self.name}': the rewards of its goals must sum to 1")
         bench.scene.settle()
         if self.progress(bench) > 0:
             raise RomannetError(f"task '{self.name}': an episode must start with no credit")
         return self.name
+
+    def _lay_out(self, bench: Workbench) -> list[Goal]:
+        """The episode's goals from :meth:`build`, drawn again on an empty scene while a layout leaves no room (a
+        seed whose first draw crowds the table, e.g. many boxes): the draws go on from the seed, so the episode
+        stays repeatable."""
+        for _ in range(_LAYOUT_TRIES):
+            self._occupied = []
+            try:
+                return self.build(bench)
+            except NoRoom as error:
+                no_room = error
+                bench.clear()
+        raise RomannetError(f"{no_room} in {_LAYOUT_TRIES} layouts")
 
     @property
     def ideal_actions(self) -> int:

@@ -9,10 +9,9 @@ full turn). 3 pick-and-place pairs at most.
 
 from __future__ import annotations
 
-from romannet.errors import RomannetError
 from romannet.sim.shapes import COLORS, Part, Shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, planar_pose
+from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, planar_pose
 
 _SIDE = 0.08  # m: each bar's length, the L's bounding box a side
 _BAR = 0.03  # m: each bar's width
@@ -73,5 +72,5 @@ class BlockInsertion(RavensTask):
         fixture = self.add_fixture(bench, FIXTURE, COLORS["green"])
         block = self.add_object(bench, ELL, COLORS["red"])
         if fixture is None or block is None:
-            raise RomannetError(f"{self.name}: no room for the fixture and the block")
+            raise NoRoom(f"{self.name}: no room for the fixture and the block")
         return [PoseGoal([block], [planar_pose(bench, fixture)], reward=1.0)]

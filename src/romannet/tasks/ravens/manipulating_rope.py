@@ -29,11 +29,10 @@ import math
 
 import numpy as np
 
-from romannet.errors import RomannetError
 from romannet.sim.shapes import COLORS, Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
 from romannet.tasks.base import Snap, WorldAction
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, Target, footprint_radius, planar_pose
+from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Target, footprint_radius, planar_pose
 
 BEADS = 20
 BEAD = box_shape("bead", 0.01, 0.01, 0.01)
@@ -80,14 +79,14 @@ class ManipulatingRope(RavensTask):
         rng = bench.rng
         marker = self.add_fixture(bench, SQUARE, COLORS["green"], collides=False)
         if marker is None:
-            raise RomannetError(f"{self.name}: no room for the square")
+            raise NoRoom(f"{self.name}: no room for the square")
         square = planar_pose(bench, marker)
         places = [square.compose(SIDE / 2 - (k + 0.5) * SPACING, SIDE / 2) for k in range(BEADS)]
         points = rope_points(float(rng.uniform(*_BEND)) * (1 if rng.random() < 0.5 else -1))
         radius = float(np.linalg.norm(points, axis=1).max()) + footprint_radius(BEAD) + TOLERANCE
         pose = self.free_pose(bench, radius)
         if pose is None:
-            raise RomannetError(f"{self.name}: no room for the rope")
+            raise NoRoom(f"{self.name}: no room for the rope")
         beads = []
         for x, y in points:
             where = pose.compose(float(x), float(y))

@@ -18,10 +18,9 @@ import math
 
 import numpy as np
 
-from romannet.errors import RomannetError
 from romannet.sim.shapes import COLORS, Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, RavensTask, ZoneGoal
+from romannet.tasks.ravens.base import Goal, NoRoom, RavensTask, ZoneGoal
 
 INSIDE = (0.05, 0.3)  # m: the container's inside, each side drawn uniformly in this range
 _WALL = 0.01  # m thick
@@ -75,14 +74,14 @@ class PackingBoxes(RavensTask):
         shape = container(*inside)
         where = self.free_pose(bench, math.hypot(*shape.size[:2]) / 2)
         if where is None:
-            raise RomannetError(f"{self.name}: no room for the container")
+            raise NoRoom(f"{self.name}: no room for the container")
         bench.scene.add_fixture(shape, (where.x, where.y, 0.0), (0.0, 0.0, where.yaw), COLORS["brown"])
         pieces = sorted(kd_split(inside, rng), key=lambda piece: -float(np.prod(piece[1])))  # largest first
         boxes, slots = [], []
         for k, (centre, side) in enumerate(pieces):
             start = self.free_pose(bench, math.hypot(*side) / 2)
             if start is None:
-                raise RomannetError(f"{self.name}: no room for {len(pieces)} boxes")
+                raise NoRoom(f"{self.name}: no room for {len(pieces)} boxes")
             slot = where.compose(float(centre[0]), float(centre[1]))
             yaw = slot.yaw + _TURN * int(rng.integers(round(2 * math.pi / _TURN)))
             color = COLORS[_BOX_COLORS[int(rng.integers(len(_BOX_COLORS)))]]

@@ -8,10 +8,9 @@ pairs at most.
 
 from __future__ import annotations
 
-from romannet.errors import RomannetError
 from romannet.sim.shapes import COLORS
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, planar_pose
+from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, planar_pose
 from romannet.tasks.ravens.objects import BLOCK, BOWL
 
 #: Distractors tried; one that finds no room is left out.
@@ -33,7 +32,7 @@ class PlaceRedInGreen(RavensTask):
         bowls = [self.add_fixture(bench, BOWL, COLORS["green"]) for _ in range(bowl_count)]
         blocks = [self.add_object(bench, BLOCK, COLORS["red"]) for _ in range(block_count)]
         if None in bowls or None in blocks:
-            raise RomannetError(f"{self.name}: no room for the bowls and blocks")
+            raise NoRoom(f"{self.name}: no room for the bowls and blocks")
         for _ in range(DISTRACTORS):
             color = COLORS[_DISTRACTOR_COLORS[int(rng.integers(len(_DISTRACTOR_COLORS)))]]
             if rng.random() < 0.5:

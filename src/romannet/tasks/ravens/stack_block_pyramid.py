@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import math
 
-from romannet.errors import RomannetError
 from romannet.sim.shapes import COLORS, Part, Shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, planar_pose
+from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, planar_pose
 from romannet.tasks.ravens.objects import BLOCK
 
 _PLATE = 0.05  # m a side
@@ -43,7 +42,7 @@ class StackBlockPyramid(RavensTask):
         stand = self.add_fixture(bench, STAND, COLORS["grey"])
         rows = [[self.add_object(bench, BLOCK, COLORS[color]) for color in colors] for colors, _, _ in ROWS]
         if stand is None or any(None in row for row in rows):
-            raise RomannetError(f"{self.name}: no room for the stand and the blocks")
+            raise NoRoom(f"{self.name}: no room for the stand and the blocks")
         base = planar_pose(bench, stand)
         return [
             PoseGoal(blocks, [base.compose(x, y) for x, y in places], reward=reward, symmetry=math.pi / 2)

@@ -22,12 +22,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from romannet.errors import RomannetError
 from romannet.sim.config import RAVENS_WORKBENCH
 from romannet.sim.shapes import COLORS, box_shape
 from romannet.sim.workbench import PUSH_LENGTH, Workbench
 from romannet.tasks.base import Snap, WorldAction
-from romannet.tasks.ravens.base import Goal, RavensTask, Target, ZoneGoal, footprint_radius, planar_pose
+from romannet.tasks.ravens.base import Goal, NoRoom, RavensTask, Target, ZoneGoal, footprint_radius, planar_pose
 
 #: Ravens's small block: a 1 cm cube.
 SMALL_BLOCK = box_shape("small-block", 0.01, 0.01, 0.01)
@@ -59,13 +58,13 @@ class SweepingPiles(RavensTask):
     def build(self, bench: Workbench) -> list[Goal]:
         marker = self.add_fixture(bench, ZONE, COLORS["green"], collides=False)
         if marker is None:
-            raise RomannetError(f"{self.name}: no room for the zone")
+            raise NoRoom(f"{self.name}: no room for the zone")
         self.zone = planar_pose(bench, marker)
         half = (_GRID - 1) * _PITCH / 2
         pile = self.free_pose(bench, math.hypot(half, half) + footprint_radius(SMALL_BLOCK),
                               near=(self.zone.x, self.zone.y, _PILE_REACH))
         if pile is None:
-            raise RomannetError(f"{self.name}: no room for the pile near the zone")
+            raise NoRoom(f"{self.name}: no room for the pile near the zone")
         rng = bench.rng
         cubes = []
         for cell in rng.choice(_GRID * _GRID, CUBES, replace=False):

@@ -13,12 +13,11 @@ import math
 
 import numpy as np
 
-from romannet.errors import RomannetError
 from romannet.sim.grippers import SuctionCup
 from romannet.sim.scene import SceneObject
 from romannet.sim.shapes import COLORS, Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, Target, planar_pose, visible_cells
+from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Target, planar_pose, visible_cells
 from romannet.tasks.ravens.objects import ring_shape
 
 _BASE = (0.12, 0.36, 0.01)  # m: x, y, thickness (Ravens's stand)
@@ -63,7 +62,7 @@ class TowersOfHanoi(RavensTask):
     def build(self, bench: Workbench) -> list[Goal]:
         stand = self.free_pose(bench, math.hypot(_BASE[0] / 2, _BASE[1] / 2))
         if stand is None:
-            raise RomannetError(f"{self.name}: no room for the stand")
+            raise NoRoom(f"{self.name}: no room for the stand")
         scene = bench.scene
         scene.add_fixture(BASE, (stand.x, stand.y, 0.0), (0.0, 0.0, stand.yaw), COLORS["brown"])
         self.rods = [stand.compose(0.0, (k - 1) * _ROD_SPACING) for k in range(3)]

@@ -8,7 +8,8 @@ Adding a task (one file in this package):
 2. Implement :meth:`RavensTask.build`: spawn the fixtures (:meth:`RavensTask.add_fixture`: static, never picked)
    and the objects (:meth:`RavensTask.add_object`) at random free poses, and return the goals in the order they
    are to be met: :class:`PoseGoal` (objects to target poses) or :class:`ZoneGoal` (objects into a zone), each
-   with its share of the episode's reward (the shares sum to 1).
+   with its share of the episode's reward (the shares sum to 1). Where a spawn finds no free pose, raise
+   :class:`NoRoom`: the scene is emptied and drawn again (up to 10 layouts), the draws going on from the seed.
 3. Add the class to ``RAVENS_TASKS`` in ``romannet/tasks/ravens/__init__.py``. That registers the task name
    (``make_task``, ``romannet evaluate --task``), the Gymnasium id (``romannet/AlignBoxCorner-v0``) and the
    oracle benchmark.

@@ -5,20 +5,20 @@
 Resets every Ravens task on its split's first ``--seeds`` seeds (train: 0, 2, 4, ...; the Table V demonstrations
 use the first 1,000 kept ones) on the task's own workbench (a layout's draws do not depend on the map's resolution),
 counting the layouts each reset drew (``RavensTask.build`` calls; more than one where a layout raised ``NoRoom``).
-No oracle runs and nothing is judged. Writes
-benchmarks/results/ravens-layouts.json: per task, the seeds drawn again and the seconds taken.
+No oracle runs and nothing is judged. Writes benchmarks/results/ravens-layouts.json: per task, the seeds drawn
+again and the seconds taken.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections import Counter
 
+from ravens_oracles import RAVENS
 from record import write
 from romannet.sim.workbench import Workbench
-from romannet.tasks import TASKS, make_task
-
-RAVENS = sorted(name for name, task in TASKS.items() if task.suite == "ravens")
+from romannet.tasks import make_task
 
 
 def drawn_again(name: str, seeds: list[int]) -> list[int]:
@@ -31,7 +31,7 @@ def drawn_again(name: str, seeds: list[int]) -> list[int]:
         for seed in seeds:
             bench.reset(seed)
             task.reset(bench)
-    return sorted({seed for seed in layouts if layouts.count(seed) > 1})
+    return sorted(seed for seed, count in Counter(layouts).items() if count > 1)
 
 
 def main() -> None:

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from record import RESULTS, timed_training, write
+from romannet.evaluation.metrics import whole_lines
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
@@ -44,8 +45,7 @@ def kept_trials(trials: Path) -> int:
     cut off mid-write is dropped); 0 when there is no file."""
     if not trials.exists():
         return 0
-    text = trials.read_text(encoding="utf-8")
-    return sum(1 for line in text[: text.rfind("\n") + 1].splitlines() if line.strip())
+    return sum(1 for line in whole_lines(trials.read_text(encoding="utf-8")).splitlines() if line.strip())
 
 
 def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:

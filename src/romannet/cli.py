@@ -448,7 +448,7 @@ def _evaluate(args: argparse.Namespace) -> None:
 def _finished_trials(out: Path, config: RunConfig, policy_name: str, seeds: set[int]) -> dict[int, TrialRecord]:
     """The finished trial records in ``out`` that ``evaluate --resume`` keeps, by seed: the evaluation there must
     have had this configuration and policy and the plan's seeds. A last line cut off mid-write is dropped."""
-    from romannet.evaluation.metrics import read_trials
+    from romannet.evaluation.metrics import read_trials, whole_lines
     from romannet.typed_config import as_dict
 
     trials_path, saved = out / "trials.jsonl", out / "config.json"
@@ -458,8 +458,8 @@ def _finished_trials(out: Path, config: RunConfig, policy_name: str, seeds: set[
         raise RomannetError(f"--resume: {out} holds an evaluation of another configuration; evaluate into "
                             "another --out, or without --resume")
     text = trials_path.read_text(encoding="utf-8")
-    if text and not text.endswith("\n"):  # the trial being written when the evaluation stopped
-        trials_path.write_text(text[: text.rfind("\n") + 1], encoding="utf-8")
+    if whole_lines(text) != text:  # the trial being written when the evaluation stopped
+        trials_path.write_text(whole_lines(text), encoding="utf-8")
     records = read_trials(trials_path)
     for record in records:
         if record.policy != policy_name or record.seed not in seeds:

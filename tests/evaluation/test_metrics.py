@@ -15,6 +15,7 @@ from romannet.evaluation.metrics import (
     read_trials,
     success_rate,
     summarise,
+    whole_lines,
     write_trials,
 )
 
@@ -302,6 +303,13 @@ def test_appending_after_an_interrupted_write_keeps_new_records_whole(tmp_path):
     assert [TrialRecord.from_json(json.loads(line)) for line in lines[2:]] == records[1:]
     with pytest.raises(RomannetError, match="line 2: not valid JSON"):
         read_trials(path)
+
+
+def test_whole_lines_drops_a_line_cut_off_mid_write():
+    assert whole_lines('{"a": 1}\n{"b": 2}\n{"c"') == '{"a": 1}\n{"b": 2}\n'
+    assert whole_lines('{"a": 1}\n') == '{"a": 1}\n'
+    assert whole_lines('{"a"') == ""
+    assert whole_lines("") == ""
 
 
 def test_read_trials_skips_blank_lines(tmp_path):

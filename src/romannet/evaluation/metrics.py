@@ -287,6 +287,12 @@ def write_trials(path: str | Path, records: Iterable[TrialRecord]) -> int:
     return len(records)
 
 
+def whole_lines(text: str) -> str:
+    """``text`` up to and including its last newline: the lines of a JSONL file that were written to their end
+    (a last line cut off mid-write, when a run stopped, is dropped)."""
+    return text[: text.rfind("\n") + 1]
+
+
 def read_trials(path: str | Path) -> list[TrialRecord]:
     """The trial records of the JSONL file at `path`, in file order. Blank lines are skipped; a line that is
     not UTF-8 JSON, or not a valid trial record, is refused with one line naming the file and line number."""

@@ -458,8 +458,9 @@ def _finished_trials(out: Path, config: RunConfig, policy_name: str, seeds: set[
         raise RomannetError(f"--resume: {out} holds an evaluation of another configuration; evaluate into "
                             "another --out, or without --resume")
     text = trials_path.read_text(encoding="utf-8")
-    if whole_lines(text) != text:  # the trial being written when the evaluation stopped
-        trials_path.write_text(whole_lines(text), encoding="utf-8")
+    finished = whole_lines(text)
+    if finished != text:  # the trial being written when the evaluation stopped
+        trials_path.write_text(finished, encoding="utf-8")
     records = read_trials(trials_path)
     for record in records:
         if record.policy != policy_name or record.seed not in seeds:

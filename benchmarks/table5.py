@@ -2,15 +2,16 @@
 
     python benchmarks/table5.py list
     python benchmarks/table5.py run [--tasks T ...] [--demos 1 10 100] [--iterations K] [--set KEY=VALUE ...]
-                                    [--demo-workers W]
+                                    [--demo-workers W] [--eval-workers W]
 
 For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
 seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes; with
 ``--demo-workers W`` > 1 the oracle's episodes run in W Ray workers, `--workers W`), then per cell
 `romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
 interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
-(the first 100 odd seeds, test variants: the Ravens test split; resumed when interrupted, so a cell withdrawn
-after a change to the code needs its out/table5/T-demosN folder deleted too). Each cell writes
+(the first 100 odd seeds, test variants: the Ravens test split; with ``--eval-workers W`` > 1 in W Ray workers,
+the same trials as in one process; resumed when interrupted, so a cell withdrawn after a change to the code needs
+its out/table5/T-demosN folder deleted too). Each cell writes
 benchmarks/results/table5-T-N.json with its commands, model and imitation settings, wall times (training: summed
 over resumed parts; evaluation: of its last part, with ``evaluation_resumed`` true when an earlier part's trials
 were kept), machine and test reward; `python benchmarks/paper_results.py tables` puts them in docs/results.md
@@ -54,13 +55,18 @@ def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
     return time.monotonic() - started, done.stdout if capture else ""
 
 
-def run_cell(task: str, demos: int, iterations: int, settings: list[str], demo_workers: int = 1) -> None:
+def _workers(count: int) -> list[str]:
+    return ["--workers", str(count)] if count > 1 else []
+
+
+def run_cell(task: str, demos: int, iterations: int, settings: list[str], demo_workers: int = 1,
+             eval_workers: int = 1) -> None:
     if record_path(task, demos).exists():
         print(f"{task} / {demos} demos: done")
         return
     data = Path("demos") / f"{task}-train"
     demos_command = ["romannet", "demos", "--task", task, "--episodes", str(demos), "--out", str(data),
-                     *(["--workers", str(demo_workers)] if demo_workers > 1 else [])]
+                     *_workers(demo_workers)]
     demos_s, _ = _timed(demos_command)  # grows a folder that holds fewer episodes; returns at once otherwise
     run_dir = Path("runs/table5") / f"{task}-demos{demos}"
     train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
@@ -70,7 +76,7 @@ def run_cell(task: str, demos: int, iterations: int, settings: list[str], demo_w
     out = Path("out/table5") / f"{task}-demos{demos}"
     evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
                         str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
-                        "--out", str(out), "--json", "--resume"]
+                        "--out", str(out), "--json", "--resume", *_workers(eval_workers)]
     resumed = kept_trials(out / "trials.jsonl") > 0
     evaluate_s, printed = _timed(evaluate_command, capture=True)
     metrics = json.loads(printed)
@@ -97,6 +103,8 @@ def main() -> None:
                      help="a configuration override for every cell's training, e.g. model.precision=bfloat16")
     run.add_argument("--demo-workers", type=int, default=1,
                      help="Ray workers that generate the demonstrations (default 1: no Ray)")
+    run.add_argument("--eval-workers", type=int, default=1,
+                     help="Ray workers that run the test episodes (default 1: no Ray)")
     args = parser.parse_args()
     if args.command == "list":
         for task in TASKS:
@@ -104,13 +112,14 @@ def main() -> None:
         return
     if args.iterations < 1:
         sys.exit("--iterations must be >= 1")
-    if args.demo_workers < 1:
-        sys.exit("--demo-workers must be >= 1")
+    for option, count in (("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers)):
+        if count < 1:
+            sys.exit(f"{option} must be >= 1, got {count}")
     failed = []
     for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks
         for task in args.tasks:
             try:
-                run_cell(task, demos, args.iterations, args.set, args.demo_workers)
+                run_cell(task, demos, args.iterations, args.set, args.demo_workers, args.eval_workers)
             except subprocess.CalledProcessError as error:  # the other cells go on; the failure is reported
                 print(f"{task} / {demos} demos: failed: {' '.join(error.cmd)} exited with {error.returncode}",
                       flush=True)

@@ -69,3 +69,19 @@ def test_bad_input_is_one_clear_line(tmp_path, capsys, args, message):
     assert main(["render", "--out", str(tmp_path / "x"), *args]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
+
+
+def test_every_flag_of_the_table_is_a_flag_of_its_commands_and_sets_a_config_key():
+    from romannet.cli import FLAG_KEYS, TASK_FLAG_TASKS, build_parser
+    from romannet.config import RunConfig
+    from romannet.typed_config import parse_override
+
+    commands = build_parser()._subparsers._group_actions[0].choices
+    for name in ("evaluate", "show", "demos", "train", "train-demos"):
+        dests = {action.dest for action in commands[name]._actions} | set(commands[name]._defaults)
+        for row in ("task", *([name] if name in FLAG_KEYS else [])):
+            assert set(FLAG_KEYS[row]) <= dests, (name, row)
+    for flags in FLAG_KEYS.values():
+        for key in flags.values():
+            parse_override(RunConfig, (key, None))  # refuses an unknown key
+    assert set(TASK_FLAG_TASKS) <= set(FLAG_KEYS["task"])

@@ -59,3 +59,36 @@ def test_a_preset_of_the_other_suite_is_refused_and_each_task_has_a_default():
         load_config("ravens", ["task.name='block-stacking'"])
     assert default_preset("stack-block-pyramid") == "ravens-cpu" and default_preset("clutter-removal") == "cpu"
     assert default_preset(None) == "cpu"
+
+
+def test_overrides_are_set_on_the_preset_in_one_pass_and_built_once(monkeypatch):
+    from romannet import typed_config
+    from romannet.config import RunConfig
+
+    built = []
+    real_build = typed_config.build
+    monkeypatch.setattr(typed_config, "build", lambda cls, *a: built.append(cls) or real_build(cls, *a))
+    config = load_config("cpu", ["sim.camera={width=100}", "sim.camera.fx=50.0", ("learning.iterations", 7),
+                                 "task.name='clutter-removal'", "task.objects=3"])
+    assert built.count(RunConfig) == 1
+    assert (config.sim.camera.width, config.sim.camera.fx, config.sim.camera.height) == (100, 50.0, 480), (
+        "a replaced table takes the defaults for the keys it lacks")
+    assert (config.learning.iterations, config.task.name, config.task.objects) == (7, "clutter-removal", 3)
+
+
+def test_a_wrong_value_is_refused_even_when_a_later_override_replaces_it(tmp_path):
+    with pytest.raises(RomannetError, match="not one of"):
+        load_config("cpu", ["sim.gripper=claw", "sim.gripper='suction'"])
+    with pytest.raises(RomannetError, match="actors must be in"):
+        load_config("cpu", ["learning.actors=0", "learning.actors=2"])
+    path = tmp_path / "mine.toml"
+    path.write_text("[sim]\ncamera = 5\n")
+    with pytest.raises(RomannetError, match="config sim.camera: expected a table"):
+        load_config(str(path), ["sim.camera.width=3"])
+
+
+@pytest.mark.parametrize(("assignment", "unknown"), [("sim.gripper.x=1", "sim.gripper"), ("sim.foo.bar=1", "sim.foo"),
+                                                     ("learning.nope=1", "learning.nope")])
+def test_an_override_names_the_unknown_part_of_its_key(assignment, unknown):
+    with pytest.raises(RomannetError, match=rf"unknown config key '{unknown}' in override '{assignment}'"):
+        load_config("cpu", [assignment])

@@ -5,17 +5,30 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from romannet import __version__
 from romannet.errors import RomannetError
 
 if TYPE_CHECKING:  # the command line imports its heavy modules when a command runs
     from romannet.config import RunConfig
-    from romannet.evaluation.metrics import TrialRecord
+
+#: The configuration key each flag sets (argparse dest -> dotted key), in one table: the task flags ("task", of
+#: every command that runs a task) and each command's own flags. A flag left out sets nothing; a path is set as its
+#: text. The task flags come before --set, a command's own after it (before it with --resume, which keeps the run's
+#: task). train-demos's "learner" is no flag: the command sets it.
+FLAG_KEYS: dict[str, dict[str, str]] = {
+    "task": {"task": "task.name", "objects": "task.objects", "goal_height": "task.goal_height", "cases": "task.cases"},
+    "train": {"method": "learning.method", "use_prev_q": "model.use_prev_q", "iterations": "learning.iterations",
+              "seed": "learning.seed", "actors": "learning.actors", "publish_every": "learning.publish_every"},
+    "train-demos": {"learner": "learner", "demos": "imitation.demos", "data": "imitation.data",
+                    "iterations": "imitation.iterations", "seed": "imitation.seed"},
+}
+#: The task flags that apply to one task only.
+TASK_FLAG_TASKS = {"objects": "clutter-removal", "goal_height": "block-stacking", "cases": "challenging-arrangements"}
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -100,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--method", choices=["baseline", "tpg", "pac-romannet"],
                        help="baseline: reward X + decaying epsilon-greedy; tpg: TPG reward + epsilon-greedy; "
                        "pac-romannet: TPG + LAE (default)")
-    train.add_argument("--no-prev-q", action="store_true", help="RoManNet: no previous-action Q input")
+    train.add_argument("--no-prev-q", dest="use_prev_q", action="store_false", default=None,
+                       help="RoManNet: no previous-action Q input")
     train.add_argument("--iterations", type=int, help="total training iterations (default: the preset's)")
     train.add_argument("--seed", type=int, help="random seed (default 0)")
     train.add_argument("--out", type=Path, help="run folder (default runs/TASK-METHOD-seedS)")
@@ -122,13 +136,7 @@ def _train(args: argparse.Namespace) -> None:
     from romannet.learning.trainer import Trainer
     from romannet.typed_config import save_json
 
-    extra = [f"learning.method={json.dumps(args.method)}"] if args.method else []
-    extra += ["model.use_prev_q=false"] if args.no_prev_q else []
-    extra += [f"learning.iterations={args.iterations}"] if args.iterations is not None else []
-    extra += [f"learning.seed={args.seed}"] if args.seed is not None else []
-    extra += [f"learning.actors={args.actors}"] if args.actors is not None else []
-    extra += [f"learning.publish_every={args.publish_every}"] if args.publish_every is not None else []
-    config = _training_config(args, extra)
+    config = _training_config(args)
     learning = config.learning
     if learning.iterations < 1:
         raise RomannetError(f"--iterations must be >= 1, got {learning.iterations}")
@@ -159,44 +167,35 @@ def _train(args: argparse.Namespace) -> None:
     env.close()
 
 
-def _training_config(args: argparse.Namespace, extra: list[str]):
-    """A training run's configuration: with --resume the one saved in --out, else the preset with the task flags;
-    then the command's own flags (``extra``) and --set."""
+def _training_config(args: argparse.Namespace) -> RunConfig:
+    """A training run's configuration: with --resume the one saved in --out with the command's own flags, then
+    --set; else the preset with the task flags, --set, then the command's own flags."""
     from romannet.learning.checkpoint import has_checkpoint
 
+    flags = _flag_values(args, FLAG_KEYS[args.command])
     if args.resume:
         if args.out is None or not has_checkpoint(args.out):
             raise RomannetError(f"--resume: no checkpoint in {args.out} to resume from")
         from romannet.config import load_config
 
-        return load_config(str(args.out / "config.json"), [*extra, *args.overrides])
-    config = _resolve_config(args)
-    from romannet.typed_config import override
-
-    for assignment in extra:
-        config = override(config, assignment)
-    return config
+        return load_config(str(args.out / "config.json"), [*flags, *args.overrides])
+    return _resolve_config(args, then=flags)
 
 
 def _run_training(trainer, iterations: int, out: Path) -> None:
-    """Train with a progress bar (rate, ETA, the trainer's summary) and TensorBoard scalars (its ``scalars``)."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    """Train with a progress bar (it/s, ETA, the trainer's summary) and TensorBoard scalars (its ``scalars``)."""
     from torch.utils.tensorboard import SummaryWriter
 
+    from romannet.progress import ProgressBar
+
     writer = SummaryWriter(str(out / "tensorboard"))
-    progress = Progress(TextColumn("training"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
-                        TimeRemainingColumn(), TextColumn("{task.fields[stats]}"), console=Console(stderr=True))
-    started, first = time.perf_counter(), trainer.iteration
-    with progress:
-        bar = progress.add_task("train", total=iterations, completed=trainer.iteration, rate="", stats="")
+    with ProgressBar("training", iterations, completed=trainer.iteration, summary=True) as bar:
 
         def on_iteration(row: dict) -> None:
             step = row["iteration"]
             for key, value in trainer.scalars(row).items():
                 writer.add_scalar(key, value, step)
-            speed = (step + 1 - first) / max(time.perf_counter() - started, 1e-9)
-            progress.update(bar, completed=step + 1, rate=f"{speed:.2f} it/s", stats=trainer.summary(row))
+            bar.update(step + 1, trainer.summary(row))
 
         try:
             trainer.run(iterations, on_iteration)
@@ -237,7 +236,7 @@ def _add_demo_commands(commands) -> None:
     train_demos.add_argument("--out", type=Path, help="run folder (default runs/TASK-demosN-seedS)")
     train_demos.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     _add_config_options(train_demos)
-    train_demos.set_defaults(handler=_train_demos)
+    train_demos.set_defaults(handler=_train_demos, learner="demonstrations")
 
 
 def _demos(args: argparse.Namespace) -> None:
@@ -246,6 +245,7 @@ def _demos(args: argparse.Namespace) -> None:
     from romannet.envs.policies import make_scripted_policy
     from romannet.evaluation.factory import make_env
     from romannet.learning.demos import DemoFolder, record_demos, record_demos_parallel
+    from romannet.progress import ProgressBar
     from romannet.typed_config import as_dict
 
     if args.episodes < 1:
@@ -256,10 +256,10 @@ def _demos(args: argparse.Namespace) -> None:
     env = _make_env(config)
     demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env)
     already = len(demos)
-    with _progress(args.episodes, f"{config.task.name} demos", False, already, "episodes") as advance:
+    with ProgressBar(f"{config.task.name} demos", args.episodes, already, unit="episodes", per="min") as bar:
         def on_episode(_episode: object, kept: bool) -> None:
             if kept:
-                advance()
+                bar.update()
 
         if parallel:
             record_demos_parallel(partial(make_env, config.task, config.sim, config.env),
@@ -277,16 +277,12 @@ def _train_demos(args: argparse.Namespace) -> None:
     from romannet.learning.demos import DemoFolder
     from romannet.learning.imitation import ImitationTrainer, task_kind
     from romannet.tasks import TASKS
-    from romannet.typed_config import as_dict, override, save_json
+    from romannet.typed_config import as_dict, save_json
 
-    extra = ['learner="demonstrations"']
-    extra += [f"imitation.demos={args.demos}"] if args.demos is not None else []
-    extra += [f"imitation.data={json.dumps(str(args.data))}"] if args.data is not None else []
-    extra += [f"imitation.iterations={args.iterations}"] if args.iterations is not None else []
-    extra += [f"imitation.seed={args.seed}"] if args.seed is not None else []
-    config = _training_config(args, extra)
+    config = _training_config(args)
     data = Path(config.imitation.data or Path("demos") / f"{config.task.name}-train")
-    config = override(config, f"imitation.data={json.dumps(str(data))}")  # the run names the data it learned from
+    # the run names the data it learned from
+    config = replace(config, imitation=replace(config.imitation, data=str(data)))
     imitation = config.imitation
     demos = DemoFolder.open(data)
     demos.check_config(as_dict(config))
@@ -310,7 +306,7 @@ def _show(args: argparse.Namespace) -> None:
     from romannet.evaluation.factory import make_policy
 
     env = _make_env(config)
-    policy = make_policy(args.policy, env, config.learning, config.imitation)
+    policy = make_policy(args.policy, env, config)
     case = args.case
     if args.task == "challenging-arrangements" and case is None:
         case = env.task.cases[0].name
@@ -348,29 +344,29 @@ def _add_task_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cases", type=Path, help="challenging arrangements: an arrangement file (default: the 11)")
 
 
-def _task_overrides(args: argparse.Namespace) -> list[str]:
-    """The task flags as configuration overrides; a flag that does not apply to the task is refused."""
-    overrides = [f"task.name={json.dumps(args.task)}"]
-    applies = {"--objects": "clutter-removal", "--goal-height": "block-stacking", "--cases": "challenging-arrangements"}
-    values = {"--objects": args.objects, "--goal-height": args.goal_height, "--cases": args.cases}
-    keys = {"--objects": "objects", "--goal-height": "goal_height", "--cases": "cases"}
-    for flag, value in values.items():
-        if value is None:
-            continue
-        if applies[flag] != args.task:
-            raise RomannetError(f"{flag} does not apply to task '{args.task}'")
-        overrides.append(f"task.{keys[flag]}={json.dumps(str(value) if flag == '--cases' else value)}")
-    return overrides
+def _flag_values(args: argparse.Namespace, flags: dict[str, str]) -> list[tuple[str, Any]]:
+    """(config key, value) of each flag of ``flags`` (dest -> key, a row of FLAG_KEYS) that was given."""
+    values = ((key, getattr(args, dest)) for dest, key in flags.items())
+    return [(key, str(value) if isinstance(value, Path) else value) for key, value in values if value is not None]
 
 
-def _resolve_config(args: argparse.Namespace, base: str | None = None):
-    """The preset (or a run's saved config) with the task flags and --set overrides applied."""
+def _task_values(args: argparse.Namespace) -> list[tuple[str, Any]]:
+    """The task flags' configuration values; a flag that does not apply to the task is refused."""
+    for dest, task in TASK_FLAG_TASKS.items():
+        if getattr(args, dest) is not None and task != args.task:
+            raise RomannetError(f"--{dest.replace('_', '-')} does not apply to task '{args.task}'")
+    return _flag_values(args, FLAG_KEYS["task"])
+
+
+def _resolve_config(args: argparse.Namespace, base: str | None = None,
+                    then: Sequence[tuple[str, Any]] = ()) -> RunConfig:
+    """The preset (or a run's saved config) with the task flags, --set, then the values ``then``."""
     from romannet.config import default_preset, load_config
 
-    return load_config(base or args.preset or default_preset(args.task), [*_task_overrides(args), *args.overrides])
+    return load_config(base or args.preset or default_preset(args.task), [*_task_values(args), *args.overrides, *then])
 
 
-def _make_env(config):
+def _make_env(config: RunConfig):
     from romannet.evaluation.factory import make_env
 
     return make_env(config.task, config.sim, config.env)
@@ -378,7 +374,7 @@ def _make_env(config):
 
 def _policy_base(policy: str) -> str | None:
     """A run folder's (or a pretrained policy's) saved config.json, which the evaluation of its policy must use."""
-    from romannet.evaluation.factory import PRETRAINED
+    from romannet.evaluation.pretrained import PRETRAINED
 
     if policy.startswith(PRETRAINED):
         from romannet.evaluation.pretrained import pretrained_dir
@@ -391,7 +387,9 @@ def _policy_base(policy: str) -> str | None:
 def _evaluate(args: argparse.Namespace) -> None:
     from romannet.evaluation.harness import evaluate, trial_plan
     from romannet.evaluation.metrics import format_table, summarise
-    from romannet.typed_config import save_json
+    from romannet.evaluation.records import evaluation_cases, finished_trials
+    from romannet.progress import ProgressBar
+    from romannet.typed_config import as_dict, save_json
 
     if args.runs < 1:
         raise RomannetError(f"--runs must be >= 1, got {args.runs}")
@@ -402,36 +400,29 @@ def _evaluate(args: argparse.Namespace) -> None:
     from romannet.evaluation.factory import make_policy, policy_label
 
     env = _make_env(config)
-    policy = make_policy(args.policy, env, config.learning, config.imitation)
+    policy = make_policy(args.policy, env, config)
     policy_name = policy_label(args.policy)
-    if args.case is not None and args.task != "challenging-arrangements":
-        raise RomannetError("--case applies to challenging-arrangements only")
-    if args.task == "challenging-arrangements":
-        from romannet.sim.arrangements import find_case
-
-        cases = [find_case(env.task.cases, args.case).name] if args.case else [c.name for c in env.task.cases]
-    else:
-        cases = [None]
+    cases = evaluation_cases(args.task, env.task, args.case)
     out = args.out or Path("out") / "evaluate" / f"{args.task}-{policy_name}"
     out.mkdir(parents=True, exist_ok=True)
     trials_path = out / "trials.jsonl"
     plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
     if args.resume:
-        kept = _finished_trials(out, config, policy_name, {seed for _, _, seed in plan})
+        kept = finished_trials(out, as_dict(config), policy_name, {seed for _, _, seed in plan})
     else:
         kept = {}
         trials_path.unlink(missing_ok=True)
     save_json(config, out / "config.json")
     todo = [entry for entry in plan if entry[2] not in kept]
-    with _progress(len(plan), f"{args.task} / {policy_name}", quiet=args.json, completed=len(kept)) as advance:
+    with ProgressBar(f"{args.task} / {policy_name}", len(plan), len(kept), unit="trials", per="min",
+                     quiet=args.json) as bar:
         if parallel:
             from romannet.evaluation.parallel import evaluate_parallel
 
-            new = evaluate_parallel(config.task, config.sim, config.env, args.policy, todo, args.workers,
-                                    args.ray_address, trials_path, on_trial=lambda _: advance(), split=args.split,
-                                    learning=config.learning, imitation=config.imitation)
+            new = evaluate_parallel(config, args.policy, todo, args.workers, args.ray_address, trials_path,
+                                    on_trial=lambda _: bar.update(), split=args.split)
         else:
-            new = evaluate(env, policy, policy_name, todo, trials_path, on_trial=lambda _: advance(),
+            new = evaluate(env, policy, policy_name, todo, trials_path, on_trial=lambda _: bar.update(),
                            split=args.split)
     env.close()
     by_seed = {**kept, **{record.seed: record for record in new}}
@@ -443,63 +434,6 @@ def _evaluate(args: argparse.Namespace) -> None:
     else:
         print(format_table(summary))
         print(f"written to {out}")
-
-
-def _finished_trials(out: Path, config: RunConfig, policy_name: str, seeds: set[int]) -> dict[int, TrialRecord]:
-    """The finished trial records in ``out`` that ``evaluate --resume`` keeps, by seed: the evaluation there must
-    have had this configuration and policy and the plan's seeds. A last line cut off mid-write is dropped."""
-    from romannet.evaluation.metrics import read_trials, whole_lines
-    from romannet.typed_config import as_dict
-
-    trials_path, saved = out / "trials.jsonl", out / "config.json"
-    if not trials_path.exists():
-        return {}
-    if not saved.exists() or json.loads(saved.read_text()) != json.loads(json.dumps(as_dict(config))):
-        raise RomannetError(f"--resume: {out} holds an evaluation of another configuration; evaluate into "
-                            "another --out, or without --resume")
-    text = trials_path.read_text(encoding="utf-8")
-    finished = whole_lines(text)
-    if finished != text:  # the trial being written when the evaluation stopped
-        trials_path.write_text(finished, encoding="utf-8")
-    records = read_trials(trials_path)
-    for record in records:
-        if record.policy != policy_name or record.seed not in seeds:
-            raise RomannetError(f"--resume: {trials_path} holds a trial of policy {record.policy!r}, seed "
-                                f"{record.seed}, not of this evaluation; evaluate into another --out")
-    return {record.seed: record for record in records}
-
-
-class _progress:
-    """A progress bar with rate and ETA on stderr (silent with ``quiet``), from ``completed`` of ``total`` ``unit``;
-    yields an ``advance()``."""
-
-    def __init__(self, total: int, title: str, quiet: bool, completed: int = 0, unit: str = "trials") -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-        self.progress = Progress(
-            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("{task.fields[rate]}"), TimeRemainingColumn(),
-            console=Console(stderr=True), disable=quiet, transient=False,
-        )
-        self.total, self.title, self.completed, self.unit = total, title, completed, unit
-
-    def __enter__(self):
-        import time
-
-        self.progress.start()
-        task = self.progress.add_task(self.title, total=self.total, completed=self.completed, rate="")
-        started = time.perf_counter()
-
-        def advance() -> None:
-            self.progress.advance(task)
-            done = self.progress.tasks[0].completed - self.completed
-            self.progress.update(task, rate=f"{done / (time.perf_counter() - started) * 60:.1f} {self.unit}/min")
-
-        return advance
-
-    def __exit__(self, *exc: object) -> None:
-        self.progress.stop()
 
 
 def _render(args: argparse.Namespace) -> None:

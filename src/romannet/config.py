@@ -12,10 +12,11 @@ Ravens tasks; a named preset of the other suite is refused. The command line's d
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from romannet import typed_config
 from romannet.envs.config import EnvConfig
@@ -23,6 +24,7 @@ from romannet.errors import RomannetError
 from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks import TASKS
+from romannet.tasks.base import Task
 from romannet.tasks.config import TaskConfig
 
 #: The presets and the suite of tasks each is made for.
@@ -47,31 +49,21 @@ class RunConfig:
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
 
 
-def load_config(preset: str = "cpu", overrides: tuple[str, ...] | list[str] = ()) -> RunConfig:
-    """The preset ``preset`` (a name in PRESETS, a TOML path, or a run's saved config.json) with ``key=value``
-    overrides applied."""
-    if preset.endswith(".json"):
-        try:
-            data = json.loads(Path(preset).read_text())
-        except FileNotFoundError:
-            raise RomannetError(f"config file not found: {preset}") from None
-        except json.JSONDecodeError as exc:
-            raise RomannetError(f"config file {preset} is not valid JSON: {exc}") from None
-    elif preset in PRESETS:
-        data = typed_config.load_toml(Path(str(resources.files("romannet") / "presets" / f"{preset}.toml")))
-    elif preset.endswith(".toml"):
-        data = typed_config.load_toml(Path(preset))
-    else:
-        raise RomannetError(f"unknown preset '{preset}' (expected one of {', '.join(PRESETS)} or a .toml file)")
+def load_config(preset: str = "cpu", overrides: Iterable[str | tuple[str, Any]] = ()) -> RunConfig:
+    """The preset ``preset`` (a name in PRESETS, a TOML path, or a run's saved config.json) with the overrides
+    applied in order: each a ``key=value`` string (the value TOML, as ``--set`` gives it) or a ``(key, value)``
+    pair. The overrides are parsed once and set on the preset's data, which is then built once."""
+    data = _read_preset(preset)
     data.setdefault("preset", preset)
-    task = TASKS.get(_build(data, overrides).task.name)
-    if task is None:  # an unknown task is refused where the task is made, with the list of known ones
-        return _build(data, overrides)
-    if PRESET_SUITES.get(preset, task.suite) != task.suite:
+    assignments = [typed_config.parse_override(RunConfig, item) for item in overrides]
+    task = _named_task(data, assignments)
+    if task is not None:  # an unknown task is refused where the task is made, with the list of known ones
+        data = {**data, "sim": _merged(typed_config.as_dict(task.default_workbench), data.get("sim", {}))}
+    config = typed_config.build(RunConfig, typed_config.apply_overrides(RunConfig, data, assignments))
+    if task is not None and PRESET_SUITES.get(preset, task.suite) != task.suite:
         raise RomannetError(f"preset '{preset}' is not made for task '{task.name}' (use one of "
                             f"{', '.join(name for name, suite in PRESET_SUITES.items() if suite == task.suite)})")
-    sim = _merged(typed_config.as_dict(task.default_workbench), data.get("sim", {}))
-    return _build({**data, "sim": sim}, overrides)
+    return config
 
 
 def default_preset(task: str | None) -> str:
@@ -79,11 +71,33 @@ def default_preset(task: str | None) -> str:
     return CPU_PRESETS[TASKS[task].suite] if task in TASKS else "cpu"
 
 
-def _build(data: dict, overrides: tuple[str, ...] | list[str]) -> RunConfig:
-    config = typed_config.build(RunConfig, data)
-    for assignment in overrides:
-        config = typed_config.override(config, assignment)
-    return config
+def _read_preset(preset: str) -> dict[str, Any]:
+    """The data of a preset name, a TOML file or a saved config.json."""
+    if preset.endswith(".json"):
+        try:
+            return json.loads(Path(preset).read_text())
+        except FileNotFoundError:
+            raise RomannetError(f"config file not found: {preset}") from None
+        except json.JSONDecodeError as exc:
+            raise RomannetError(f"config file {preset} is not valid JSON: {exc}") from None
+    if preset in PRESETS:
+        return typed_config.load_toml(Path(str(resources.files("romannet") / "presets" / f"{preset}.toml")))
+    if preset.endswith(".toml"):
+        return typed_config.load_toml(Path(preset))
+    raise RomannetError(f"unknown preset '{preset}' (expected one of {', '.join(PRESETS)} or a .toml file)")
+
+
+def _named_task(data: Mapping[str, Any], overrides: list[typed_config.Override]) -> type[Task] | None:
+    """The task the configuration names (the last override of ``task.name`` or of the ``task`` table, else the
+    preset's), or None where the name is unknown or not a name (the build or the task refuses it)."""
+    table = data.get("task", {})
+    for item in overrides:
+        if item.path == ("task",):
+            table = item.value
+        elif item.path == ("task", "name") and isinstance(table, Mapping):
+            table = {**table, "name": item.value}
+    name = table.get("name", TaskConfig.name) if isinstance(table, Mapping) else None
+    return TASKS.get(name) if isinstance(name, str) else None
 
 
 def _merged(base: dict, changes: object) -> object:

@@ -1,7 +1,8 @@
 """Typed configuration: dataclasses built from nested mappings (TOML presets) and ``key=value`` overrides.
 
 Every layer declares its own frozen dataclass; this module only knows how to fill one from a mapping, refuse
-unknown keys and wrong types with one line that names the key, apply dotted overrides and write it back out.
+unknown keys and wrong types with one line that names the key, apply dotted overrides (to the mapping, before the
+one build) and write it back out.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import json
 import tomllib
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -28,37 +29,81 @@ def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     """
     if not isinstance(data, Mapping):
         raise RomannetError(f"config {where or '(root)'}: expected a table, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    fields = _field_types(cls)
     unknown = sorted(set(data) - set(fields))
     if unknown:
         key = _join(where, unknown[0])
         raise RomannetError(f"unknown config key '{key}' (known here: {', '.join(sorted(fields))})")
-    values = {name: _coerce(hints[name], data[name], _join(where, name)) for name in data}
+    values = {name: _coerce(fields[name], data[name], _join(where, name)) for name in data}
     try:
         return cls(**values)
     except ValueError as exc:  # a section's own check of its values
         raise RomannetError(f"config {where or '(root)'}: {exc}") from None
 
 
+@dataclasses.dataclass(frozen=True)
+class Override:
+    """One assignment of a configuration key: its dotted path, the value, and the assignment as given (for
+    messages)."""
+
+    path: tuple[str, ...]
+    value: Any
+    text: str
+
+
+def parse_override(cls: type, assignment: str | tuple[str, Any]) -> Override:
+    """``dotted.key=value`` (the value parsed as TOML, else a string) or a ``(dotted.key, value)`` pair (the value
+    as it is), checked against the fields of dataclass ``cls``: an unknown key is refused naming it."""
+    if isinstance(assignment, str):
+        key, sep, text = assignment.partition("=")
+        if not sep or not key.strip():
+            raise RomannetError(f"override '{assignment}' is not of the form key=value")
+        value = _parse_value(text.strip())
+    else:
+        key, value = assignment
+        assignment = f"{key}={value}"
+    parts = key.strip().split(".")
+    table = cls
+    for depth, part in enumerate(parts[:-1]):
+        table = _field_types(table).get(part)
+        if not _is_table(table):
+            raise RomannetError(f"unknown config key '{'.'.join(parts[: depth + 1])}' in override '{assignment}'")
+    if parts[-1] not in _field_types(table):
+        raise RomannetError(f"unknown config key '{key.strip()}' in override '{assignment}'")
+    return Override(tuple(parts), value, assignment)
+
+
+def apply_overrides(cls: type, data: Mapping[str, Any], overrides: Iterable[Override]) -> dict[str, Any]:
+    """``data`` (what ``build(cls, data)`` takes) with the overrides' values set, in order, each at its key (a
+    table the key passes through and ``data`` lacks is added; ``data`` itself is left as it was).
+
+    A value an override replaces is checked first, with the table it stands in (that table's own checks
+    included; at the top, the value alone), and so is a table it passes through: a wrong value is refused even
+    when a later override replaces it, as if every override were built in turn."""
+    result = dict(data)
+    for item in overrides:
+        node, table, where = result, cls, ""
+        for part in item.path[:-1]:
+            table, where = _field_types(table)[part], _join(where, part)
+            child = node.get(part, {})
+            if not isinstance(child, Mapping):
+                _coerce(table, child, where)  # raises: not a table
+            node[part] = dict(child)
+            node = node[part]
+        key = item.path[-1]
+        if key in node:
+            if where:
+                build(table, node, where)
+            else:
+                _coerce(_field_types(table)[key], node[key], key)
+        node[key] = item.value
+    return result
+
+
 def override(config: T, assignment: str) -> T:
     """Return ``config`` with one ``dotted.key=value`` applied; the value is parsed as TOML, else a string."""
-    key, sep, text = assignment.partition("=")
-    if not sep or not key.strip():
-        raise RomannetError(f"override '{assignment}' is not of the form key=value")
-    value = _parse_value(text.strip())
-    data = as_dict(config)
-    node = data
-    parts = key.strip().split(".")
-    for depth, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if not isinstance(child, dict):
-            raise RomannetError(f"unknown config key '{'.'.join(parts[: depth + 1])}' in override '{assignment}'")
-        node = child
-    if parts[-1] not in node:
-        raise RomannetError(f"unknown config key '{key.strip()}' in override '{assignment}'")
-    node[parts[-1]] = value
-    return build(type(config), data)
+    cls = type(config)
+    return build(cls, apply_overrides(cls, as_dict(config), [parse_override(cls, assignment)]))
 
 
 def as_dict(config: Any) -> dict[str, Any]:
@@ -80,6 +125,17 @@ def load_toml(path: Path) -> dict[str, Any]:
 def save_json(config: Any, path: Path) -> None:
     """Write the resolved configuration beside a run so that it can be reproduced exactly."""
     path.write_text(json.dumps(as_dict(config), indent=2, sort_keys=True) + "\n")
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    """The resolved type of each field of dataclass ``cls``."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def _is_table(hint: Any) -> bool:
+    """Whether a field of this type is a table of further keys (a nested dataclass)."""
+    return isinstance(hint, type) and dataclasses.is_dataclass(hint)
 
 
 def _join(where: str, key: str) -> str:

@@ -6,6 +6,7 @@ from gymnasium.utils.env_checker import check_env
 from romannet.envs import ENV_IDS, ManipulationEnv
 from romannet.envs.policies import OraclePolicy, RandomPolicy, make_scripted_policy
 from romannet.errors import RomannetError
+from romannet.sim.actions import PixelAction
 
 
 @pytest.mark.parametrize("task", ["clutter-removal", "challenging-arrangements", "block-stacking"])
@@ -51,7 +52,7 @@ def test_oracle_policy_completes_and_random_policy_acts_legally(cpu_sim):
     random_policy.reset(0)
     observation, info = env.reset(seed=3)
     action = random_policy.act(observation, info)
-    assert env.action_space.contains(action.astype(np.int64)) and action[0] in (0, 1)
+    assert env.action_space.contains(action.to_array()) and action.primitive in ("push", "pick")
     with pytest.raises(RomannetError, match="unknown policy"):
         make_scripted_policy("expert", env)
     env.close()
@@ -59,6 +60,16 @@ def test_oracle_policy_completes_and_random_policy_acts_legally(cpu_sim):
 
 def test_world_and_pixel_actions_round_trip(cpu_sim):
     env = ManipulationEnv("clutter-removal", sim=cpu_sim, rotations=8, objects=1)
-    action = np.array([1, 3, 20, 41])
-    assert np.array_equal(env.world_to_pixel(env.pixel_to_world(action)), action)
+    action = PixelAction.from_array(np.array([1, 3, 20, 41]))
+    assert env.action_grid.nearest(env.action_grid.world(action)) == action
     env.close()
+
+
+def test_the_environment_takes_a_pixel_action_or_its_array_form(cpu_sim):
+    infos = []
+    for action in (PixelAction("pick", 3, 20, 41), np.array([1, 3, 20, 41])):
+        env = ManipulationEnv("clutter-removal", sim=cpu_sim, rotations=8, objects=1)
+        env.reset(seed=2)
+        infos.append(env.step(action)[-1])
+        env.close()
+    assert infos[0] == infos[1] and infos[0]["primitive"] == "pick"

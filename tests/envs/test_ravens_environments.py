@@ -41,7 +41,7 @@ def test_oracle_steps_reward_the_increment_and_end_above_0_99(ravens_sim):
     rewards, terminated, truncated = [], False, False
     while not (terminated or truncated):
         action = policy.act(observation, info)
-        assert action[0] == (2 if observation["holding"] else 1), "pick, then place"
+        assert action.primitive == ("place" if observation["holding"] else "pick"), "pick, then place"
         observation, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
         assert info["total_reward"] == pytest.approx(sum(rewards))

@@ -4,7 +4,7 @@ import imageio.v3 as iio
 import pytest
 
 from romannet.cli import main
-from romannet.evaluation.metrics import read_trials
+from romannet.evaluation.records import read_trials
 
 
 def test_evaluate_writes_metrics_trials_and_prints_a_table(tmp_path, capsys):

@@ -1,59 +1,18 @@
 import json
 
-import numpy as np
 import pytest
+from trial_records import act, picks, trial
 
 from romannet.errors import RomannetError
 from romannet.evaluation.metrics import (
-    ActionRecord,
-    TrialRecord,
     action_efficiency,
     completion_rate,
     format_table,
     mean_reward,
     pick_success_rate,
-    read_trials,
     success_rate,
     summarise,
-    whole_lines,
-    write_trials,
 )
-
-
-def act(primitive: str = "pick", success: bool = True, progress: float = 0.5, **extra) -> ActionRecord:
-    fields = {"rotation": 3, "row": 10, "col": 20, "x": 0.01, "y": -0.02, "theta": 0.5} | extra
-    return ActionRecord(primitive=primitive, success=success, progress=progress, **fields)
-
-
-def trial(
-    actions: list[ActionRecord],
-    done: bool = True,
-    ideal: int = 2,
-    case: str = "clutter-10",
-    run: int = 0,
-    cutoff: bool = False,
-    step_cap: bool = False,
-    task: str = "clutter",
-    policy: str = "pac",
-) -> TrialRecord:
-    return TrialRecord(
-        task=task,
-        case=case,
-        run=run,
-        seed=1000 + run,
-        policy=policy,
-        ideal_actions=ideal,
-        done=done,
-        cutoff=cutoff,
-        step_cap=step_cap,
-        actions=actions,
-        wall_time_s=1.5,
-    )
-
-
-def picks(successes: int, failures: int) -> list[ActionRecord]:
-    return [act("pick", True)] * successes + [act("pick", False)] * failures
-
 
 # --- completion rate ---
 
@@ -73,13 +32,6 @@ def test_completion_rate_counts_done_trials_over_all_trials():
 def test_completion_rate_of_no_trials_is_refused():
     with pytest.raises(RomannetError, match="no trial"):
         completion_rate([])
-
-
-def test_a_done_trial_cannot_also_be_cut_off_or_capped():
-    with pytest.raises(RomannetError, match="'done' and 'cutoff'"):
-        trial(picks(1, 0), done=True, cutoff=True)
-    with pytest.raises(RomannetError, match="'done' and 'step_cap'"):
-        trial(picks(1, 0), done=True, step_cap=True)
 
 
 # --- pick success ---
@@ -248,155 +200,6 @@ def test_format_table_has_a_row_per_case_an_all_row_and_the_fully_completed_line
 def test_format_table_refuses_something_that_is_not_a_summary():
     with pytest.raises(RomannetError, match="missing key"):
         format_table({"task": "clutter"})
-
-
-# --- records and JSONL ---
-
-
-def sample_records() -> list[TrialRecord]:
-    return [
-        trial([act("push", False, 0.0, explored=True), act("pick", True, 0.1)], ideal=10, run=0),
-        trial(picks(0, 10), done=False, cutoff=True, ideal=4, case="arrangement-00", run=1),
-        trial([], done=False, step_cap=True, ideal=6, task="stack", case="stack-4", run=2),
-    ]
-
-
-def test_jsonl_round_trip_gives_equal_records(tmp_path):
-    path = tmp_path / "eval" / "trials.jsonl"
-    records = sample_records()
-    assert write_trials(path, records[:2]) == 2
-    assert write_trials(path, records[2:]) == 1  # appends
-    assert read_trials(path) == records
-    assert len(path.read_text().splitlines()) == 3
-    for line in path.read_text().splitlines():
-        assert set(json.loads(line)) == {
-            "task",
-            "case",
-            "run",
-            "seed",
-            "policy",
-            "ideal_actions",
-            "done",
-            "cutoff",
-            "step_cap",
-            "actions",
-            "wall_time_s",
-        }
-
-
-def test_to_json_from_json_round_trip_and_plain_types():
-    record = trial([act("pick", np.bool_(True), np.float64(0.25), row=np.int64(7))])
-    data = record.to_json()
-    assert type(data["actions"][0]["row"]) is int and type(data["actions"][0]["success"]) is bool
-    assert TrialRecord.from_json(json.loads(json.dumps(data))) == record
-    assert ActionRecord.from_json(data["actions"][0]) == record.actions[0]
-
-
-def test_appending_after_an_interrupted_write_keeps_new_records_whole(tmp_path):
-    path = tmp_path / "trials.jsonl"
-    records = sample_records()
-    write_trials(path, records[:1])
-    with path.open("a") as out:
-        out.write('{"task": "clut')  # a write cut off mid-line
-    write_trials(path, records[1:])
-    lines = path.read_text().splitlines()
-    assert [TrialRecord.from_json(json.loads(line)) for line in lines[2:]] == records[1:]
-    with pytest.raises(RomannetError, match="line 2: not valid JSON"):
-        read_trials(path)
-
-
-def test_whole_lines_drops_a_line_cut_off_mid_write():
-    assert whole_lines('{"a": 1}\n{"b": 2}\n{"c"') == '{"a": 1}\n{"b": 2}\n'
-    assert whole_lines('{"a": 1}\n') == '{"a": 1}\n'
-    assert whole_lines('{"a"') == ""
-    assert whole_lines("") == ""
-
-
-def test_read_trials_skips_blank_lines(tmp_path):
-    path = tmp_path / "trials.jsonl"
-    records = sample_records()
-    path.write_text("\n".join(["", json.dumps(records[0].to_json()), "  ", json.dumps(records[1].to_json()), ""]))
-    assert read_trials(path) == records[:2]
-
-
-def write_lines(path, lines: list[str]) -> None:
-    path.write_text("".join(line + "\n" for line in lines))
-
-
-def test_a_malformed_line_is_refused_naming_file_and_line(tmp_path):
-    path = tmp_path / "trials.jsonl"
-    good = json.dumps(sample_records()[0].to_json())
-    write_lines(path, [good, good[:-5]])
-    with pytest.raises(RomannetError) as info:
-        read_trials(path)
-    message = str(info.value)
-    assert str(path) in message and "line 2" in message and "not valid JSON" in message
-    assert "\n" not in message
-    write_lines(path, ["[1, 2]"])
-    with pytest.raises(RomannetError, match="line 1: expected a JSON object"):
-        read_trials(path)
-    path.write_bytes(good.encode() + b"\n\xff\xfe\n")
-    with pytest.raises(RomannetError, match="line 2: not UTF-8"):
-        read_trials(path)
-
-
-def test_an_unknown_key_is_refused_naming_line_and_key(tmp_path):
-    path = tmp_path / "trials.jsonl"
-    data = sample_records()[0].to_json()
-    write_lines(path, [json.dumps(data), json.dumps(data | {"score": 1.0})])
-    with pytest.raises(RomannetError, match=r"trials\.jsonl, line 2: unknown key 'score'"):
-        read_trials(path)
-    data["actions"][1]["reward"] = 0.5
-    write_lines(path, [json.dumps(data)])
-    with pytest.raises(RomannetError, match=r"line 1: actions\[1\]: unknown key 'reward'"):
-        read_trials(path)
-    with pytest.raises(RomannetError, match="unknown key 'reward'"):
-        TrialRecord.from_json(data)
-
-
-def test_a_missing_key_is_refused_naming_line_and_key(tmp_path):
-    path = tmp_path / "trials.jsonl"
-    data = sample_records()[0].to_json()
-    del data["ideal_actions"]
-    write_lines(path, [json.dumps(sample_records()[1].to_json()), json.dumps(data)])
-    with pytest.raises(RomannetError, match="line 2: missing key 'ideal_actions'"):
-        read_trials(path)
-    action = sample_records()[0].to_json()["actions"][0]
-    del action["explored"]  # strict: even a field with a default must be written
-    with pytest.raises(RomannetError, match="missing key 'explored'"):
-        ActionRecord.from_json(action)
-
-
-def test_bad_values_are_refused_naming_line_and_field(tmp_path):
-    path = tmp_path / "trials.jsonl"
-    base = sample_records()[0].to_json()
-    cases = [
-        ({"run": 1.5}, "'run' must be an integer"),
-        ({"done": 1}, "'done' must be true or false"),
-        ({"ideal_actions": 0}, "'ideal_actions' must be >= 1"),
-        ({"wall_time_s": -1.0}, "'wall_time_s' must be in"),
-        ({"actions": {}}, "'actions' must be a list"),
-        ({"done": True, "cutoff": True}, "'done' and 'cutoff'"),
-    ]
-    for change, message in cases:
-        write_lines(path, [json.dumps(base | change)])
-        with pytest.raises(RomannetError, match=f"line 1: {message}"):
-            read_trials(path)
-    action = base["actions"][0]
-    for change, message in [
-        ({"primitive": "grasp"}, "'primitive' must be one of"),
-        ({"progress": 1.5}, r"'progress' must be in \[0, 1\]"),
-        ({"x": float("nan")}, "'x' must be finite"),
-        ({"row": -1}, "'row' must be >= 0"),
-    ]:
-        write_lines(path, [json.dumps(base | {"actions": [action | change]})])
-        with pytest.raises(RomannetError, match=rf"line 1: actions\[0\]: {message}"):
-            read_trials(path)
-
-
-def test_a_missing_trial_file_is_refused(tmp_path):
-    with pytest.raises(RomannetError, match="no such trial file"):
-        read_trials(tmp_path / "absent.jsonl")
 
 
 # --- partial credit (Ravens) ---

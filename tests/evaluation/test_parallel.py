@@ -23,7 +23,7 @@ def test_parallel_workers_give_the_records_and_metrics_of_one_process():
     env = make_env(config.task, config.sim, config.env)
     sequential = evaluate(env, make_policy("random", env), "random", plan)
     env.close()
-    parallel = evaluate_parallel(config.task, config.sim, config.env, "random", plan, workers=2)
+    parallel = evaluate_parallel(config, "random", plan, workers=2)
     assert _without_wall_time(parallel) == _without_wall_time(sequential)
     assert summarise(parallel, "clutter-removal", "random") == summarise(sequential, "clutter-removal", "random")
 
@@ -54,4 +54,4 @@ def test_without_ray_one_worker_runs_and_more_say_how_to_install(tmp_path, capsy
 def test_an_empty_plan_starts_no_workers(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # starting workers would now fail
     config = load_config("cpu", ["task.name='clutter-removal'", "task.objects=1"])
-    assert evaluate_parallel(config.task, config.sim, config.env, "random", iter(()), workers=2) == []
+    assert evaluate_parallel(config, "random", iter(()), workers=2) == []

@@ -29,13 +29,13 @@ def test_exported_policy_acts_like_the_run(shipped):
     assert pretrained.available() == ["tiny"]
     config = load_config(str(folder / "config.json"))
     env = make_env(config.task, config.sim, config.env)
-    from romannet.learning.policy import GreedyPolicy
+    from romannet.evaluation.policies import GreedyPolicy
 
     shipped_policy, run_policy = pretrained.load_pretrained("pretrained:tiny", env), GreedyPolicy.from_run(run, env)
     observation, info = env.reset(seed=4)
     for policy in (shipped_policy, run_policy):
         policy.reset(4)
-    assert (shipped_policy.act(observation, info) == run_policy.act(observation, info)).all()
+    assert shipped_policy.act(observation, info) == run_policy.act(observation, info)
     env.close()
 
 
@@ -81,5 +81,5 @@ def test_the_shipped_block_stacking_policy_loads_and_acts():
     observation, info = env.reset(seed=0)
     policy.reset(0)
     action = policy.act(observation, info)
-    assert env.action_space.contains(action) and action[0] == 1, "a pick first: nothing is held at the start"
+    assert env.action_space.contains(action.to_array()) and action.primitive == "pick", "a pick first: nothing is held"
     env.close()

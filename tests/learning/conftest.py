@@ -16,6 +16,7 @@ from gymnasium import spaces
 
 from romannet.distributed import ray_session
 from romannet.learning.checkpoint import load_checkpoint
+from romannet.sim.actions import PixelAction
 
 H, W, R = 12, 10, 4
 
@@ -84,13 +85,13 @@ class SyntheticOracle:
     def reset(self, seed: int) -> None:
         self.fails = seed % 6 == 4
 
-    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
         env = self.env
         target = (env.target[0], (env.target[1] + 1) % W) if self.fails else env.target
         pick_rotation = 1
         if not observation["holding"]:
-            return np.array([1, pick_rotation, *env.block])
-        return np.array([2, (pick_rotation + env.turn) % R, *target])
+            return PixelAction("pick", pick_rotation, *env.block)
+        return PixelAction("place", (pick_rotation + env.turn) % R, *target)
 
 
 class SyntheticPushEnv(gym.Env):
@@ -144,9 +145,9 @@ class SyntheticPushOracle:
     def reset(self, seed: int) -> None:
         pass
 
-    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
         block = next(block for block in self.env.blocks if block is not None)
-        return np.array([0, self.env.turn, *block])
+        return PixelAction("push", self.env.turn, *block)
 
 
 @pytest.fixture

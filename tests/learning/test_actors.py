@@ -9,9 +9,10 @@ from romannet.cli import main
 from romannet.config import load_config
 from romannet.evaluation.factory import make_env
 from romannet.learning.actors import ActorLearner, actor_trial_seed
+from romannet.learning.agent import build_model
 from romannet.learning.checkpoint import load_checkpoint
 from romannet.learning.config import MAX_ACTORS
-from romannet.learning.trainer import LOG_NAME, TRAINING_SEED_BASE, build_model
+from romannet.learning.trainer import LOG_NAME, TRAINING_SEED_BASE
 
 TINY = ["model.channels=4", "env.rotations=4", "learning.checkpoint_every=3"]
 TRAIN = ["train", "--task", "block-stacking", "--goal-height", "2", *[a for s in TINY for a in ("--set", s)]]

@@ -24,6 +24,7 @@ from romannet.learning.checkpoint import (
     save_checkpoint,
 )
 from romannet.learning.replay import PRIMITIVES, RankBasedReplay
+from romannet.sim.actions import PixelAction
 
 
 class _Net(nn.Module):
@@ -138,11 +139,11 @@ def test_arrays_generator_state_and_torch_rng_round_trip(tmp_path: Path) -> None
     for i in range(11):
         replay.add(
             iteration=i,
-            primitive=PRIMITIVES[i % len(PRIMITIVES)],
+            action=PixelAction(PRIMITIVES[i % len(PRIMITIVES)], i % 4, i, i + 1),
             success=bool(i % 2),
             label=float(rng.uniform(0.0, 1.5)),
             prediction=float(rng.uniform(0.0, 1.5)),
-            payload={"observation": rng.normal(size=(4, 5, 5)).astype(np.float32), "action": np.arange(4) + i},
+            payload={"observation": rng.normal(size=(4, 5, 5)).astype(np.float32)},
         )
     trial_rng = np.random.default_rng(2**70 + 3)
     trial_rng.integers(10, size=5)
@@ -326,7 +327,7 @@ def _inject_crash(monkeypatch: pytest.MonkeyPatch, at: int) -> list[str]:
     real_replace_latest = ckpt_module._replace_latest
     real_rename = ckpt_module.os.rename
     real_rmtree = ckpt_module.shutil.rmtree
-    for name in ("_save_torch", "_save_numpy", "_write_bytes"):
+    for name in ("_save_torch", "_save_numpy", "write_new_file"):
         monkeypatch.setattr(ckpt_module, name, wrap_file_writer(getattr(ckpt_module, name)))
     monkeypatch.setattr(ckpt_module, "_replace_latest", replace_latest)
     monkeypatch.setattr(ckpt_module.os, "rename", rename)

@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 import torch
 
+from romannet.config import RunConfig
 from romannet.errors import RomannetError
+from romannet.evaluation.policies import DemonstrationPolicy
 from romannet.learning.config import ImitationConfig, ModelConfig
 from romannet.learning.demos import DemoFolder, record_demos
 from romannet.learning.imitation import (
@@ -21,9 +23,9 @@ from romannet.learning.imitation import (
     pixel_cross_entropy,
     task_kind,
 )
-from romannet.learning.policy import DemonstrationPolicy
 from romannet.learning.runs import LOG_NAME
 from romannet.models.pac_romannet import rotate_maps, rotation_angles
+from romannet.sim.actions import PixelAction
 from romannet.typed_config import as_dict
 
 MODEL = ModelConfig(channels=4, dropout=0.0)
@@ -266,7 +268,7 @@ def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(s
     observation, _, _, _, info = env.step(pick)
     place = policy.act(observation, info)
     # absolute rotations: the oracle's pick at rotation 1, its place turned by the seed's turn from there
-    assert tuple(pick) == (1, 1, *env.block) and tuple(place) == (2, (1 + env.turn) % 4, *env.target)
+    assert pick == PixelAction("pick", 1, *env.block) and place == PixelAction("place", (1 + env.turn) % 4, *env.target)
     assert env.step(place)[2], "the one demonstration, reproduced"
 
 
@@ -278,11 +280,11 @@ def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp
     policy.reset(0)
     observation, info = env.reset(seed=0)
     pick = policy.act(observation, info)
-    assert pick[0] == 1 and pick[1] == 0, "an unrotated pick"
+    assert pick.primitive == "pick" and pick.rotation == 0, "an unrotated pick"
     seen = policy.pick[0]
     observation, _, _, _, info = env.step(np.array([1, 0, *env.block]))
     place = policy.act(observation, info)
-    assert place[0] == 2 and policy.pick is None and seen["color"] is not observation["color"]
+    assert place.primitive == "place" and policy.pick is None and seen["color"] is not observation["color"]
 
 
 def test_the_push_kind_learns_the_demonstrations_pushes(synthetic_push, tmp_path):
@@ -307,7 +309,7 @@ def test_the_push_kind_learns_the_demonstrations_pushes(synthetic_push, tmp_path
         expert, done = oracle(env), False
         while not done:
             action = policy.act(observation, info)
-            assert action.tolist() == expert.act(observation, info).tolist(), (seed, action)
+            assert action == expert.act(observation, info), (seed, action)
             observation, _, done, _, info = env.step(action)
         assert info["total_reward"] == 1.0
 
@@ -321,7 +323,7 @@ def test_the_policy_acts_as_its_tasks_kind_and_refuses_the_other_in_one_line(syn
     observation, info = env.reset(seed=0)
     for _ in range(2):
         action = policy.act(observation, info)
-        assert action.dtype == np.int64 and action[0] == 0 and env.action_space.contains(action), "a push"
+        assert action.primitive == "push" and env.action_space.contains(action.to_array()), "a push"
         observation, *_, info = env.step(action)
     assert DemonstrationPolicy.from_run(pick_place_run, synthetic[0]()).kind == "pick-place"
     for run, env, learned, wanted in ((push_run, synthetic[0](), "push", "pick-place"),
@@ -339,13 +341,14 @@ def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, 
     h, w = env.observation_space["height"].shape
     logits = torch.full((4, h, w), -10.0)
     logits[0, 1, 2], logits[1, 3, 4], logits[2, 3, 4] = 1.0, 0.9, 0.9  # joint: (0, 1, 2); position first: (1, 3, 4)
-    monkeypatch.setattr("romannet.learning.policy.pick_maps", lambda *_: logits[None])
+    monkeypatch.setattr("romannet.evaluation.policies.pick_maps", lambda *_: logits[None])
     observation, info = env.reset(seed=0)
     for imitation, pick in ((None, (1, 3, 4)), (ImitationConfig(decision="joint", rotate_pick=False), (0, 1, 2))):
-        policy = make_policy(str(run), env, imitation=imitation)  # None: the run's own, position first
+        config = None if imitation is None else RunConfig(imitation=imitation)
+        policy = make_policy(str(run), env, config)  # None: the run's own, position first
         assert policy.imitation.rotate_pick, "what the run learned stays the run's"
         policy.reset(0)
-        assert tuple(policy.act(observation, info)[1:]) == pick
+        assert policy.act(observation, info).cell == pick
 
 
 @pytest.mark.parametrize("env", ["synthetic", "synthetic_push"])

@@ -3,14 +3,17 @@ import pytest
 from safetensors.numpy import load as load_safetensors
 from safetensors.numpy import save as save_safetensors
 
+from romannet.errors import RomannetError
 from romannet.learning.replay import PRIMITIVES, RankBasedReplay
+from romannet.sim.actions import PixelAction
 
 
 def _payload(i: int) -> dict[str, np.ndarray]:
-    return {
-        "observation": np.full((4, 6, 6), i, dtype=np.float32),
-        "action": np.array([i % 3, i % 18, i, 2 * i], dtype=np.int64),
-    }
+    return {"observation": np.full((4, 6, 6), i, dtype=np.float32)}
+
+
+def _action(primitive: str, i: int) -> PixelAction:
+    return PixelAction(primitive, i % 18, i, 2 * i)
 
 
 def _random_buffer(capacity: int, count: int, seed: int) -> RankBasedReplay:
@@ -19,7 +22,7 @@ def _random_buffer(capacity: int, count: int, seed: int) -> RankBasedReplay:
     for i in range(count):
         replay.add(
             iteration=i,
-            primitive=PRIMITIVES[int(rng.integers(3))],
+            action=_action(PRIMITIVES[int(rng.integers(3))], i),
             success=bool(rng.integers(2)),
             label=float(rng.uniform(0.0, 1.5)),
             prediction=float(rng.uniform(0.0, 1.5)),
@@ -41,7 +44,8 @@ def _ranked_buffer(surprises: list[float]) -> RankBasedReplay:
     replay = RankBasedReplay(len(surprises) + 1)
     order = np.random.default_rng(0).permutation(len(surprises))
     for iteration in order:
-        replay.add(int(iteration), "pick", False, 0.0, surprises[iteration], _payload(int(iteration)))
+        i = int(iteration)
+        replay.add(i, _action("pick", i), False, 0.0, surprises[i], _payload(i))
     return replay
 
 
@@ -55,8 +59,8 @@ def test_sample_returns_none_without_candidates():
     rng = np.random.default_rng(0)
     replay = RankBasedReplay(10)
     assert replay.sample("push", True, rng) is None
-    replay.add(0, "push", True, 0.5, 0.1, _payload(0))
-    replay.add(1, "pick", False, 0.0, 0.3, _payload(1))
+    replay.add(0, _action("push", 0), True, 0.5, 0.1, _payload(0))
+    replay.add(1, _action("pick", 1), False, 0.0, 0.3, _payload(1))
     assert replay.sample("push", True, rng) is None  # the only push has the same outcome
     assert replay.sample("place", False, rng) is None  # no place at all
     assert replay.sample("pick", False, rng) is None  # the only pick has the same outcome
@@ -74,7 +78,7 @@ def test_only_same_primitive_opposite_outcome_transitions_are_returned(capacity,
         slot = replay.sample(primitive, current_success, rng, exclude_iteration=excluded)
         assert slot is not None
         t = replay.get(slot)
-        assert t.primitive == primitive
+        assert t.action.primitive == primitive
         assert t.success is not current_success
         assert t.iteration != excluded
 
@@ -84,13 +88,13 @@ def test_no_off_by_one_when_every_candidate_follows_a_non_candidate():
     replay = RankBasedReplay(40)
     for i in range(40):
         if i % 2 == 0:
-            replay.add(i, "push", True, 0.5, 0.0, _payload(i))
+            replay.add(i, _action("push", i), True, 0.5, 0.0, _payload(i))
         else:
-            replay.add(i, "pick", False, 0.0, 0.01 * i, _payload(i))
+            replay.add(i, _action("pick", i), False, 0.0, 0.01 * i, _payload(i))
     rng = np.random.default_rng(6)
     for _ in range(500):
         t = replay.get(replay.sample("pick", True, rng))  # type: ignore[arg-type]
-        assert (t.primitive, t.success, t.iteration % 2) == ("pick", False, 1)
+        assert (t.action, t.success, t.iteration % 2) == (_action("pick", t.iteration), False, 1)
         np.testing.assert_array_equal(t.payload["observation"], np.full((4, 6, 6), t.iteration, np.float32))
 
 
@@ -133,7 +137,7 @@ def test_update_prediction_changes_the_ranking():
 
 def test_oldest_transition_is_evicted_at_capacity():
     replay = RankBasedReplay(3)
-    slots = [replay.add(i, "push", True, 0.5, 0.0, _payload(i)) for i in range(5)]
+    slots = [replay.add(i, _action("push", i), True, 0.5, 0.0, _payload(i)) for i in range(5)]
     assert slots == [0, 1, 2, 0, 1]
     assert len(replay) == 3
     assert sorted(replay.get(s).iteration for s in range(3)) == [2, 3, 4]
@@ -145,37 +149,38 @@ def test_oldest_transition_is_evicted_at_capacity():
 def test_memory_is_allocated_once_and_bounded():
     replay = RankBasedReplay(8)
     empty = replay.nbytes
-    replay.add(0, "push", True, 0.5, 0.0, _payload(0))
-    payload_bytes = 8 * (4 * 6 * 6 * 4 + 4 * 8)
+    replay.add(0, _action("push", 0), True, 0.5, 0.0, _payload(0))
+    payload_bytes = 8 * (4 * 6 * 6 * 4 + 3 * 8)  # the maps, and the action's rotation, row and column
     assert replay.nbytes == empty + payload_bytes
     for i in range(1, 30):
-        replay.add(i, "place", False, 0.0, 0.0, _payload(i))
+        replay.add(i, _action("place", i), False, 0.0, 0.0, _payload(i))
     assert replay.nbytes == empty + payload_bytes
 
 
 def test_payloads_must_keep_their_keys_shapes_and_dtypes():
     replay = RankBasedReplay(4)
-    replay.add(0, "push", True, 0.5, 0.0, _payload(0))
+    replay.add(0, _action("push", 0), True, 0.5, 0.0, _payload(0))
     bad_payloads = [
-        {"observation": np.zeros((4, 6, 6), np.float32)},
+        {**_payload(1), "extra": np.zeros(2, np.float32)},
+        {**_payload(1), "action": np.zeros(3, np.int64)},  # the replay's own
         {**_payload(1), "observation": np.zeros((4, 6, 7), np.float32)},
         {**_payload(1), "observation": np.zeros((4, 6, 6), np.float64)},
     ]
     for payload in bad_payloads:
         with pytest.raises(ValueError):
-            replay.add(1, "push", True, 0.5, 0.0, payload)
+            replay.add(1, _action("push", 1), True, 0.5, 0.0, payload)
+    with pytest.raises(RomannetError, match="unknown primitive"):
+        replay.add(1, _action("throw", 1), True, 0.5, 0.0, _payload(1))
     with pytest.raises(ValueError):
-        replay.add(1, "throw", True, 0.5, 0.0, _payload(1))
-    with pytest.raises(ValueError):
-        replay.add(1, "push", True, float("nan"), 0.0, _payload(1))
+        replay.add(1, _action("push", 1), True, float("nan"), 0.0, _payload(1))
     assert len(replay) == 1
 
 
 def test_get_returns_copies():
     replay = RankBasedReplay(2)
-    replay.add(0, "pick", True, 1.0, 0.4, _payload(0))
+    replay.add(0, _action("pick", 0), True, 1.0, 0.4, _payload(0))
     t = replay.get(0)
-    assert (t.iteration, t.primitive, t.success, t.label, t.prediction) == (0, "pick", True, 1.0, 0.4)
+    assert (t.iteration, t.action, t.success, t.label, t.prediction) == (0, _action("pick", 0), True, 1.0, 0.4)
     t.payload["observation"][:] = 7.0
     assert not replay.get(0).payload["observation"].any()
 
@@ -195,9 +200,9 @@ def test_state_dict_round_trips_through_safetensors(capacity, count):
         assert restored.sample(primitive, success, rng_a) == replay.sample(primitive, success, rng_b)
     for s in range(len(replay)):
         a, b = replay.get(s), restored.get(s)
-        assert (a.iteration, a.primitive, a.success, a.label, a.prediction) == (
+        assert (a.iteration, a.action, a.success, a.label, a.prediction) == (
             b.iteration,
-            b.primitive,
+            b.action,
             b.success,
             b.label,
             b.prediction,
@@ -205,8 +210,8 @@ def test_state_dict_round_trips_through_safetensors(capacity, count):
         for key in a.payload:
             np.testing.assert_array_equal(a.payload[key], b.payload[key])
     # the write position survives too: the next add evicts the same slot in both
-    assert restored.add(999, "push", True, 0.5, 0.0, _payload(999)) == replay.add(
-        999, "push", True, 0.5, 0.0, _payload(999)
+    assert restored.add(999, _action("push", 999), True, 0.5, 0.0, _payload(999)) == replay.add(
+        999, _action("push", 999), True, 0.5, 0.0, _payload(999)
     )
 
 

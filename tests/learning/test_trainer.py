@@ -11,6 +11,7 @@ from romannet.envs import ManipulationEnv
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.learning.step import action_reward
 from romannet.learning.trainer import LOG_NAME, Trainer
+from romannet.sim.actions import PixelAction
 from romannet.tasks import make_task
 
 SMALL_MODEL = ModelConfig(channels=4, dropout=0.1)
@@ -36,7 +37,7 @@ def test_rewards_follow_the_method():
 
 def test_the_label_bootstraps_only_after_a_positive_reward(tmp_path):
     step = make_trainer(tmp_path).learning_step
-    gamma = step.config.gamma
+    gamma = step.learning.gamma
     assert step.label(0.5, 2.0) == pytest.approx(0.5 + gamma * 2.0), "eq. 2: eta = 1 after a positive reward"
     assert step.label(0.0, 2.0) == 0.0, "eta = 0: no future term"
     assert step.label(0.5, -10.0) == 0.0, "never below 0"
@@ -44,7 +45,7 @@ def test_the_label_bootstraps_only_after_a_positive_reward(tmp_path):
 
 def test_label_region_tpg_spreads_along_the_gripper_and_baseline_is_one_pixel(tmp_path):
     step = make_trainer(tmp_path).learning_step
-    label_map, mask = step.label_region(0.8, rotation=0, row=30, col=30)  # theta 0: gripper x along +columns
+    label_map, mask = step.label_region(0.8, PixelAction("pick", 0, 30, 30))  # theta 0: gripper x along +columns
     assert label_map.shape == mask.shape == (64, 64) and label_map.dtype == np.float32 and mask.dtype == bool
     assert label_map[30, 30] == pytest.approx(0.8)
     sigma_x, sigma_y = step.sigmas_px
@@ -54,27 +55,28 @@ def test_label_region_tpg_spreads_along_the_gripper_and_baseline_is_one_pixel(tm
     cols = np.flatnonzero(mask[30])
     rows = np.flatnonzero(mask[:, 30])
     assert len(cols) > len(rows), "the labelled region is longer along the gripper's x axis"
-    _, turned = step.label_region(0.8, rotation=1, row=30, col=30)  # theta 90 deg (4 rotations)
+    _, turned = step.label_region(0.8, PixelAction("pick", 1, 30, 30))  # theta 90 deg (4 rotations)
     assert len(np.flatnonzero(turned[:, 30])) == len(cols)
     baseline = make_trainer(tmp_path / "b", method="baseline").learning_step
-    label_map, mask = baseline.label_region(1.0, rotation=0, row=3, col=4)
+    label_map, mask = baseline.label_region(1.0, PixelAction("pick", 0, 3, 4))
     assert mask.sum() == 1 and mask[3, 4] and label_map[3, 4] == 1.0
 
 
 def test_previous_action_q_input_starts_at_zero_and_follows_the_executed_map(tmp_path):
     trainer = make_trainer(tmp_path)
-    trainer.start_trial(0)
-    assert trainer.prev_q is None
+    trainer.rollout.start_trial(0)
+    agent = trainer.agent
+    assert agent.prev_q is None
     row = trainer.step()
-    assert trainer.pending is not None and not trainer.pending.prev_q.any(), "zeros at the start of a trial"
-    assert trainer.prev_q is not None and trainer.prev_q.shape == (64, 64)
-    assert row["prediction"] == pytest.approx(float(trainer.prev_q[row["row"], row["col"]]), abs=1e-5)
+    assert agent.pending is not None and not agent.pending.prev_q.any(), "zeros at the start of a trial"
+    assert agent.prev_q is not None and agent.prev_q.shape == (64, 64)
+    assert row["prediction"] == pytest.approx(float(agent.prev_q[row["row"], row["col"]]), abs=1e-5)
 
 
 def test_an_iteration_that_reverses_progress_is_rewarded_zero(tmp_path, monkeypatch):
     trainer = make_trainer(tmp_path)
-    trainer.start_trial(0)
-    assert trainer.progress == 0.5, "P of the starting scene: one cube of a stack of 2"
+    trainer.rollout.start_trial(0)
+    assert trainer.rollout.info["progress"] == 0.5, "P of the starting scene: one cube of a stack of 2"
     real_step = trainer.env.step
 
     def stack_taken_apart(action):
@@ -83,13 +85,13 @@ def test_an_iteration_that_reverses_progress_is_rewarded_zero(tmp_path, monkeypa
 
     monkeypatch.setattr(trainer.env, "step", stack_taken_apart)
     row = trainer.step()
-    assert row["X"] and row["P"] == 0.25 and row["reward"] == 0.0
-    assert trainer.progress == 0.25, "the next iteration compares with this state's P"
+    assert row["X"] and row["P"] == 0.25 and row["reward"] == 0.0, "P fell from the starting scene's 0.5"
+    assert trainer.agent.progress == 0.25, "the next iteration compares with this state's P"
 
 
 def test_only_the_allowed_networks_run(tmp_path, monkeypatch):
     trainer = make_trainer(tmp_path)
-    trainer.start_trial(0)
+    trainer.rollout.start_trial(0)
     calls = []
     for name, net in trainer.model.nets.items():
         net.register_forward_hook(lambda *_, name=name: calls.append(name))

@@ -348,11 +348,16 @@ def test_channels_last_matches_default_layout():
 
 
 # ------------------------------------------------------------------------------------------ action selection
+def _flat(scored):
+    """A scored action as (primitive, rotation, row, col, q)."""
+    return (scored.action.primitive, *scored.action.cell, scored.q)
+
+
 def test_greedy_action_finds_the_maximum():
     q = {"push": torch.zeros(2, 3, 4), "pick": torch.zeros(2, 3, 4)}
     q["pick"][1, 2, 3] = 5.0
     q["push"][0, 0, 1] = 4.0
-    assert greedy_action(q) == ("pick", 1, 2, 3, 5.0)
+    assert _flat(greedy_action(q)) == ("pick", 1, 2, 3, 5.0)
 
 
 def test_greedy_action_tie_breaking():
@@ -360,9 +365,9 @@ def test_greedy_action_tie_breaking():
     q["pick"][0, 0, 0] = 2.0
     q["push"][1, 0, 0] = 2.0
     q["push"][0, 2, 1] = 2.0
-    assert greedy_action(q) == ("push", 0, 2, 1, 2.0)  # first primitive, then lowest flat index
-    assert greedy_action({"pick": q["pick"], "push": q["push"]}) == ("pick", 0, 0, 0, 2.0)
-    assert greedy_action({"place": torch.zeros(3, 2, 2)}) == ("place", 0, 0, 0, 0.0)
+    assert _flat(greedy_action(q)) == ("push", 0, 2, 1, 2.0)  # first primitive, then lowest flat index
+    assert _flat(greedy_action({"pick": q["pick"], "push": q["push"]})) == ("pick", 0, 0, 0, 2.0)
+    assert _flat(greedy_action({"place": torch.zeros(3, 2, 2)})) == ("place", 0, 0, 0, 0.0)
 
 
 def test_greedy_action_refuses_bad_maps():
@@ -381,7 +386,7 @@ def test_top_k_actions_on_hand_made_maps():
     q["push"][1, 0, 2] = 0.9
     q["place"][0, 1, 1] = 0.7
     q["push"][0, 1, 0] = 0.7
-    top = top_k_actions(q, 4)
+    top = [_flat(scored) for scored in top_k_actions(q, 4)]
     assert top == [
         ("push", 1, 0, 2, pytest.approx(0.9)),
         ("push", 0, 1, 0, pytest.approx(0.7)),
@@ -405,4 +410,4 @@ def test_top_k_actions_equals_a_full_sort_with_ties():
             ref.append(((-v, rank, flat), (p, r, i, j, v)))
     ref = [a for _, a in sorted(ref)]
     for k in (1, 7, 10, 50, 180):
-        assert top_k_actions(q, k) == ref[:k]
+        assert [_flat(scored) for scored in top_k_actions(q, k)] == ref[:k]

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from romannet.errors import RomannetError
+from romannet.sim.actions import ActionGrid, PixelAction, WorldAction
 from romannet.sim.workbench import Workbench
 
 
@@ -90,12 +91,13 @@ def test_refused_actions(bench):
         bench.pick(0.3, 0.0, 0.0)
     with pytest.raises(RomannetError, match="not finite"):
         bench.push(float("nan"), 0.0, 0.0)
+    grid = ActionGrid(16, bench.grid)
     with pytest.raises(RomannetError, match="outside the 64 x 64 map"):
-        bench.act("pick", 0, 64, 0, rotations=16)
+        grid.pose(PixelAction("pick", 0, 64, 0))
     with pytest.raises(RomannetError, match="rotation index 16"):
-        bench.act("pick", 16, 0, 0, rotations=16)
+        grid.pose(PixelAction("pick", 16, 0, 0))
     with pytest.raises(RomannetError, match="unknown primitive"):
-        bench.act("grasp", 0, 0, 0, rotations=16)
+        bench.act(WorldAction("grasp", 0.0, 0.0, 0.0))
     bench.scene.spawn("cube", (0.0, 0.0, 0.0))
     assert bench.pick(0.0, 0.0, 0.0).success
     with pytest.raises(RomannetError, match="already holds"):
@@ -107,11 +109,12 @@ def test_refused_actions(bench):
 def test_pixel_action_maps_to_the_cell_and_rotation(bench):
     bench.scene.spawn("cube", (0.0, 0.0, 0.0))
     row, col = bench.grid.cell_of(0.0, 0.0)
-    x, y, z, theta = bench.pixel_pose(4, row, col, rotations=16)
+    grid = ActionGrid(16, bench.grid)
+    x, y, theta = grid.pose(PixelAction("pick", 4, row, col))
     assert (x, y) == pytest.approx(bench.grid.cell_center(row, col))
-    assert z == pytest.approx(0.05, abs=0.002)
+    assert bench.observe().height[row, col] == pytest.approx(0.05, abs=0.002)
     assert theta == pytest.approx(4 * 2 * math.pi / 16)
-    assert bench.act("pick", 0, row, col, rotations=16).success
+    assert bench.act(grid.world(PixelAction("pick", 0, row, col))).success
 
 
 def test_suction_cup_picks_and_places(cpu_sim):
@@ -132,7 +135,7 @@ def test_same_seed_same_scene_and_outcomes(cpu_sim):
             bench.drop_random(6)
             height = bench.observe().height
             row, col = np.unravel_index(np.argmax(height), height.shape)
-            outcome = bench.act("pick", 2, int(row), int(col), rotations=8)
+            outcome = bench.act(ActionGrid(8, bench.grid).world(PixelAction("pick", 2, int(row), int(col))))
             return height, outcome.success, [o["position"] for o in bench.describe()["objects"]]
 
     first, second, other = run(5), run(5), run(6)

@@ -2,8 +2,9 @@
 
 - Observation: ``{"color": (H, W, 3) uint8, "height": (H, W) float32 metres, "holding": 0 | 1}`` on the task's
   map (rows along y, columns along x; the paper's 224 x 224, Ravens's 320 x 160).
-- Action: ``(primitive, rotation, row, column)`` as integers, primitive indexing ("push", "pick", "place"):
-  the primitive at the centre of map cell [row, column] with theta = rotation * 2 pi / R.
+- Action: a :class:`~romannet.sim.actions.PixelAction`, or its array form ``(primitive, rotation, row, column)``
+  as integers, primitive indexing ("push", "pick", "place"): the primitive at the centre of map cell
+  [row, column] with theta = rotation * 2 pi / R (``env.action_grid`` turns one into the other).
   A primitive the state or the task does not allow (a place with nothing held, a push in block stacking while
   holding...) is not executed and counts as a failed action. A Ravens pick-and-place is two steps: a pick
   (suction at the cell), then a place (at the cell, the gripper turned to theta).
@@ -17,16 +18,16 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from romannet.sim.actions import ActionGrid, PixelAction
 from romannet.sim.config import WorkbenchConfig
-from romannet.sim.workbench import PRIMITIVES, Outcome, Workbench
-from romannet.tasks import Task, WorldAction, make_task
+from romannet.sim.workbench import Outcome, Workbench
+from romannet.tasks import Task, make_task
 
 
 class ManipulationEnv(gym.Env):
@@ -44,9 +45,9 @@ class ManipulationEnv(gym.Env):
     ) -> None:
         self.task = task if isinstance(task, Task) else make_task(task, **task_options)
         self.bench = Workbench(sim or self.task.default_workbench)
-        self.rotations = rotations
+        self.action_grid = ActionGrid(rotations, self.bench.grid)
         self.render_mode = render_mode
-        rows, cols = self.bench.grid.shape
+        rows, cols = self.action_grid.shape
         max_height = self.bench.config.heightmap.max_height
         self.observation_space = spaces.Dict(
             {
@@ -55,7 +56,7 @@ class ManipulationEnv(gym.Env):
                 "holding": spaces.Discrete(2),
             }
         )
-        self.action_space = spaces.MultiDiscrete([len(PRIMITIVES), rotations, rows, cols])
+        self.action_space = spaces.MultiDiscrete(list(self.action_grid.sizes))
         self.case = ""
         self._counters: dict[str, int] = {}
         self._progress = 0.0
@@ -78,13 +79,13 @@ class ManipulationEnv(gym.Env):
                 "progress": self._progress, "allowed_primitives": self.allowed_primitives(), **self._credit()}
         return self._observation(), info
 
-    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
-        primitive_index, rotation, row, col = (int(v) for v in np.asarray(action).reshape(4))
-        primitive = PRIMITIVES[primitive_index]
-        x, y, _, theta = self.bench.pixel_pose(rotation, row, col, self.rotations)
+    def step(self, action: PixelAction | Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        action = PixelAction.of(action)
+        primitive = action.primitive
+        x, y, theta = self.action_grid.pose(action)
         counters = self._counters
         if primitive in self.allowed_primitives():
-            outcome = self.bench.act(primitive, rotation, row, col, self.rotations)
+            outcome = self.bench.act(self.action_grid.world(action))
             judgement = self.task.judge(self.bench, outcome)
             success, progress, done, detail = (judgement.sub_task_success, judgement.progress, judgement.done,
                                                outcome.detail)
@@ -136,22 +137,6 @@ class ManipulationEnv(gym.Env):
     def allowed_primitives(self) -> tuple[str, ...]:
         """The primitives the current state allows."""
         return self.task.allowed_primitives(self.bench)
-
-    def snap(self, action: WorldAction) -> WorldAction:
-        """The world action of the pixel action nearest to ``action``."""
-        return self.pixel_to_world(self.world_to_pixel(action))
-
-    def world_to_pixel(self, action: WorldAction) -> np.ndarray:
-        """The nearest pixel action (primitive, rotation, row, col) to a world action."""
-        row, col = self.bench.grid.clip(*self.bench.grid.cell_of(action.x, action.y))
-        rotation = round(action.theta / (2 * math.pi / self.rotations)) % self.rotations
-        return np.array([PRIMITIVES.index(action.primitive), rotation, row, col], dtype=np.int64)
-
-    def pixel_to_world(self, action: np.ndarray) -> WorldAction:
-        """The world pose of a pixel action."""
-        primitive, rotation, row, col = (int(v) for v in action)
-        x, y = self.bench.grid.cell_center(row, col)
-        return WorldAction(PRIMITIVES[primitive], x, y, rotation * 2 * math.pi / self.rotations)
 
     def _credit(self) -> dict[str, float]:
         """``total_reward`` for a partial-credit task, whose P is the episode's total (it starts at 0)."""

@@ -8,7 +8,7 @@ import numpy as np
 
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
-from romannet.sim.workbench import PRIMITIVES
+from romannet.sim.actions import PixelAction
 
 
 class Policy(Protocol):
@@ -20,8 +20,9 @@ class Policy(Protocol):
     def reset(self, seed: int) -> None:
         """A new trial begins."""
 
-    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        """The pixel action (primitive, rotation, row, col)."""
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
+        """The pixel action to take; ``info`` is the environment's last (its ``allowed_primitives`` say which
+        primitives the state allows)."""
         ...
 
 
@@ -37,11 +38,11 @@ class RandomPolicy:
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng([seed, 7])
 
-    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        allowed = self.env.allowed_primitives()
-        primitive = PRIMITIVES.index(allowed[int(self.rng.integers(len(allowed)))])
-        _, rotations, rows, cols = self.env.action_space.nvec
-        return np.array([primitive, self.rng.integers(rotations), self.rng.integers(rows), self.rng.integers(cols)])
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
+        allowed = info["allowed_primitives"]
+        primitive = allowed[int(self.rng.integers(len(allowed)))]
+        _, rotations, rows, cols = self.env.action_grid.sizes
+        return PixelAction(primitive, self.rng.integers(rotations), self.rng.integers(rows), self.rng.integers(cols))
 
 
 class OraclePolicy:
@@ -55,8 +56,9 @@ class OraclePolicy:
     def reset(self, seed: int) -> None:
         """The oracle keeps no state between trials."""
 
-    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        return self.env.world_to_pixel(self.env.task.oracle(self.env.bench, self.env.snap))
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
+        grid = self.env.action_grid
+        return grid.nearest(self.env.task.oracle(self.env.bench, grid.snap))
 
 
 SCRIPTED = {"random": RandomPolicy, "oracle": OraclePolicy}

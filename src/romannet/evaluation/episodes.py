@@ -14,7 +14,7 @@ from PIL import Image, ImageDraw
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
-from romannet.sim import PRIMITIVES
+from romannet.sim.actions import PixelAction
 
 _PANEL = 320  # pixels a side of the height-map panel
 _COLORS = {"push": (255, 200, 0), "pick": (0, 220, 120), "place": (80, 160, 255)}
@@ -80,19 +80,18 @@ def record_episode(env: ManipulationEnv, policy: Policy, seed: int, case: str | 
     terminated = truncated = False
     step = 0
     while not (terminated or truncated):
-        action = policy.act(observation, info)
+        action = PixelAction.of(policy.act(observation, info))  # a policy of one's own may give the array form
         camera, panel = env.bench.observe().camera.color, height_panel(observation["height"])
         q_maps = getattr(policy, "last_q", None)  # a learned policy shows the Q maps it decided from
         if q_maps:
-            chosen = q_maps[PRIMITIVES[int(action[0])]][int(action[1])]
+            chosen = q_maps[action.primitive][action.rotation]
             panel = overlay_q(panel, np.asarray(chosen))
         observation, _, terminated, truncated, info = env.step(action)
         step += 1
-        _, rotation, row, col = (int(v) for v in action)
-        draw_action(panel, observation["height"].shape[0], env.bench.grid.resolution, row, col, info["pose"][2],
-                    info["primitive"], info["sub_task_success"])
-        caption = (f"{env.case}  step {step}: {info['primitive']} r={rotation}  X={int(info['sub_task_success'])}"
-                   f"  P={info['progress']:.2f}  {info['outcome']}")
+        draw_action(panel, observation["height"].shape[0], env.bench.grid.resolution, action.row, action.col,
+                    info["pose"][2], info["primitive"], info["sub_task_success"])
+        caption = (f"{env.case}  step {step}: {info['primitive']} r={action.rotation}"
+                   f"  X={int(info['sub_task_success'])}  P={info['progress']:.2f}  {info['outcome']}")
         frames.append(compose_frame(camera, panel, caption))
     ending = "goal reached" if terminated else ("10 failures in a row" if info["cutoff"] else "step cap")
     frames.append(compose_frame(env.bench.observe().camera.color, height_panel(observation["height"]),

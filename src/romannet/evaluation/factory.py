@@ -4,16 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from romannet.config import RunConfig
 from romannet.envs.config import EnvConfig
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy, make_scripted_policy
-from romannet.learning.config import ImitationConfig, LearningConfig
+from romannet.evaluation.policies import load_run_policy
+from romannet.evaluation.pretrained import PRETRAINED, load_pretrained
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks import make_task
 from romannet.tasks.config import TaskConfig
-
-#: ``--policy pretrained:NAME`` names a policy shipped with the package (see romannet.evaluation.pretrained).
-PRETRAINED = "pretrained:"
 
 
 def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> ManipulationEnv:
@@ -21,22 +20,17 @@ def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> Manipula
     return ManipulationEnv(make_task(task.name, **task.options()), sim=sim, rotations=env.rotations)
 
 
-def make_policy(name: str, env: ManipulationEnv, learning: LearningConfig | None = None,
-                imitation: ImitationConfig | None = None) -> Policy:
+def make_policy(name: str, env: ManipulationEnv, config: RunConfig | None = None) -> Policy:
     """``random``, ``oracle``, ``pretrained:NAME`` (shipped with the package), or the greedy policy of a training
-    run's folder (of the kind its config.json says). ``learning``: the settings a trial-and-error policy evaluates
-    with (the run's own with the command line's overrides, e.g. ``learning.learn_while_evaluating``), and
-    ``imitation`` a demonstration-trained one's (e.g. ``imitation.decision``); None: the run's own."""
+    run's folder (of the kind its config.json says). ``config``: the evaluation's configuration (the run's own with
+    the command line's overrides), whose ``learning`` a trial-and-error policy evaluates with (e.g.
+    ``learning.learn_while_evaluating``) and whose ``imitation`` decision rule a demonstration-trained one decides
+    by (e.g. ``imitation.decision``); None: the run's own."""
+    learning, imitation = (None, None) if config is None else (config.learning, config.imitation)
     if name.startswith(PRETRAINED):
-        from romannet.evaluation.pretrained import load_pretrained
-
         return load_pretrained(name, env, learning)
     if Path(name).is_dir():
-        from romannet.learning.policy import DemonstrationPolicy, GreedyPolicy, read_run_config
-
-        if read_run_config(Path(name)).get("learner", "trial-and-error") == "demonstrations":
-            return DemonstrationPolicy.from_run(Path(name), env, imitation)
-        return GreedyPolicy.from_run(Path(name), env, learning)
+        return load_run_policy(Path(name), env, learning, imitation)
     return make_scripted_policy(name, env)
 
 

@@ -12,7 +12,8 @@ from pathlib import Path
 
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
-from romannet.evaluation.metrics import ActionRecord, TrialRecord, write_trials
+from romannet.evaluation.records import ActionRecord, TrialRecord, write_trials
+from romannet.sim.actions import PixelAction
 
 
 def run_trial(
@@ -27,13 +28,12 @@ def run_trial(
     actions: list[ActionRecord] = []
     terminated = truncated = False
     while not (terminated or truncated):
-        action = policy.act(observation, info)
+        action = PixelAction.of(policy.act(observation, info))  # a policy of one's own may give the array form
         observation, _, terminated, truncated, info = env.step(action)
         x, y, theta = info["pose"]
-        _, rotation, row, col = (int(v) for v in action)
         actions.append(
             ActionRecord(
-                primitive=info["primitive"], rotation=rotation, row=row, col=col, x=x, y=y, theta=theta,
+                action=action, x=x, y=y, theta=theta,
                 success=bool(info["sub_task_success"]), progress=float(info["progress"]),
                 explored=bool(policy.explored),
             )

@@ -12,26 +12,22 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from romannet.config import RunConfig
 from romannet.distributed import ordered_map, ray_session
-from romannet.envs.config import EnvConfig
-from romannet.evaluation.metrics import TrialRecord, write_trials
-from romannet.learning.config import ImitationConfig, LearningConfig
-from romannet.sim.config import WorkbenchConfig
-from romannet.tasks.config import TaskConfig
+from romannet.evaluation.records import TrialRecord, write_trials
 
 
 class _Worker:
     """One simulator and one policy in a Ray worker process."""
 
-    def __init__(self, task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig, policy: str,
-                 learning: LearningConfig | None, imitation: ImitationConfig | None) -> None:
+    def __init__(self, config: RunConfig, policy: str) -> None:
         import torch
 
         from romannet.evaluation.factory import make_env, make_policy, policy_label
 
         torch.set_num_threads(1)  # one core per worker
-        self.env = make_env(task, sim, env)
-        self.policy = make_policy(policy, self.env, learning, imitation)
+        self.env = make_env(config.task, config.sim, config.env)
+        self.policy = make_policy(policy, self.env, config)
         self.label = policy_label(policy)
 
     def run(self, case: str | None, run: int, seed: int, split: str) -> dict[str, Any]:
@@ -41,9 +37,7 @@ class _Worker:
 
 
 def evaluate_parallel(
-    task: TaskConfig,
-    sim: WorkbenchConfig,
-    env: EnvConfig,
+    config: RunConfig,
     policy: str,
     plan: Iterable[tuple[str | None, int, int]],
     workers: int,
@@ -51,18 +45,17 @@ def evaluate_parallel(
     trials_path: Path | None = None,
     on_trial: Callable[[TrialRecord], None] | None = None,
     split: str = "train",
-    learning: LearningConfig | None = None,
-    imitation: ImitationConfig | None = None,
 ) -> list[TrialRecord]:
-    """Run ``plan`` on the task's ``split`` on ``workers`` Ray workers (``learning`` and ``imitation``: as
-    ``make_policy``'s); records are appended to ``trials_path`` in plan order, each as soon as it and those before
-    it have ended. An empty plan (a resumed evaluation with every trial kept) starts no workers."""
+    """Run ``plan`` of ``policy`` on the task's ``split`` on ``workers`` Ray workers, each building its environment
+    and policy from ``config`` (as ``make_env`` and ``make_policy`` do); records are appended to ``trials_path`` in
+    plan order, each as soon as it and those before it have ended. An empty plan (a resumed evaluation with every
+    trial kept) starts no workers."""
     plan = list(plan)
     if not plan:
         return []
     with ray_session(workers, ray_address) as ray:
         actor = ray.remote(num_cpus=1)(_Worker)
-        actors = [actor.remote(task, sim, env, policy, learning, imitation) for _ in range(workers)]
+        actors = [actor.remote(config, policy) for _ in range(workers)]
         records = []
         for data in ordered_map(actors, lambda a, trial: a.run.remote(*trial, split), plan):
             record = TrialRecord.from_json(data)

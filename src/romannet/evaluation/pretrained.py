@@ -19,12 +19,13 @@ from safetensors import SafetensorError
 
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
-from romannet.evaluation.factory import PRETRAINED
+from romannet.evaluation.policies import GreedyPolicy
 from romannet.learning.checkpoint import load_checkpoint, model_difference
 from romannet.learning.config import LearningConfig, ModelConfig
-from romannet.learning.policy import GreedyPolicy
 from romannet.typed_config import build
 
+#: ``--policy pretrained:NAME`` names a policy shipped with the package.
+PRETRAINED = "pretrained:"
 WEIGHTS = "model.safetensors"
 CONFIG = "config.json"
 

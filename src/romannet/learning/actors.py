@@ -51,8 +51,9 @@ import torch
 from romannet.distributed import ray_session
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
+from romannet.learning.agent import Agent, Pending, Rollout, build_model, make_exploration
 from romannet.learning.config import MAX_ACTORS, LearningConfig, ModelConfig
-from romannet.learning.trainer import Agent, Pending, Trainer, build_model, make_exploration
+from romannet.learning.trainer import Trainer
 
 logger = logging.getLogger(__name__)
 
@@ -76,29 +77,31 @@ class Transition:
     row: dict[str, Any]  # the action's log row
 
 
-class ExperienceActor(Agent):
-    """One environment in a Ray actor process, acting with the learner's last published weights and exploration."""
+class ExperienceActor:
+    """One environment in a Ray actor process, acting with the learner's last published weights and exploration:
+    the Trainer's rollout, with a step 2 that hands each transition to the learner."""
 
     def __init__(self, make_env: Callable[[], ManipulationEnv], model: ModelConfig, learning: LearningConfig,
                  index: int, first_trial: int) -> None:
         torch.set_num_threads(1)  # one core per actor
-        env = make_env()
+        self.env, self.learning, self.index = make_env(), learning, index
+        self.model = build_model(model, self.env)
+        self.exploration = make_exploration(learning)
         rng = np.random.default_rng([learning.seed, 2, index, first_trial])  # a replacement draws anew
-        super().__init__(env, learning, build_model(model, env), make_exploration(learning), rng)
-        self.index = index
-        self.trial = first_trial
+        self.agent = Agent(self.model, learning, self.hand_on, self.exploration, rng)
+        self.rollout = Rollout(self.env, self.agent, self.trial_seed)
+        self.rollout.trial = first_trial
+        self.iteration = 0  # the actor's own count of actions
         self.version = -1  # the publication the weights are from
         self._completed: list[tuple[Pending, float]] = []
         self._rows: dict[int, dict[str, Any]] = {}
 
     def trial_seed(self, trial: int) -> int:
-        return actor_trial_seed(self.config.seed, self.index, trial)
+        return actor_trial_seed(self.learning.seed, self.index, trial)
 
-    def learn_pending(self, next_max_q: float) -> None:
-        """Hand the pending transition on: the learner learns on it."""
-        if self.pending is not None:
-            self._completed.append((self.pending, float(next_max_q)))
-            self.pending = None
+    def hand_on(self, pending: Pending, next_max_q: float) -> None:
+        """Step 2 of an actor: the learner learns on the transition."""
+        self._completed.append((pending, next_max_q))
 
     def collect(self, version: int, weights: list[Any], exploration: dict[str, Any]) -> list[Transition]:
         """Act until at least one transition is complete, with publication ``version``: ``weights`` holds the
@@ -109,9 +112,10 @@ class ExperienceActor(Agent):
             self.model.load_state_dict(ray.get(weights[0]))
             self.version = version
         self.exploration.load_state_dict(exploration)
-        self.prepare()
+        self.rollout.prepare()
         while not self._completed:
-            row = self.step()
+            row = self.rollout.step(self.iteration)
+            self.iteration += 1
             self._rows[row["iteration"]] = row
         completed, self._completed = self._completed, []
         return [Transition(self.index, pending, next_max_q, self._rows.pop(pending.iteration))
@@ -208,11 +212,11 @@ class ActorLearner(Trainer):
 
     def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
         """Train until ``iterations`` in total on the actors' experience (checkpoints, Ctrl-C as the Trainer)."""
-        with ray_session(self.config.actors, self.ray_address, flag="--actors") as ray:
+        with ray_session(self.learning.actors, self.ray_address, flag="--actors") as ray:
             actor = ray.remote(num_cpus=1)(ExperienceActor)
             self.fleet = ActorFleet(
-                ray, lambda index, trial: actor.remote(self.make_env, self.model_config, self.config, index, trial),
-                self.config.actors, self.actor_trials)
+                ray, lambda index, trial: actor.remote(self.make_env, self.model_config, self.learning, index, trial),
+                self.learning.actors, self.actor_trials)
             self.publish()
             self.fleet.start()
             try:
@@ -231,9 +235,9 @@ class ActorLearner(Trainer):
         assert self.fleet is not None, "step runs inside run()"
         transition = self.fleet.next()
         pending = transition.pending  # its maps arrive as read-only views of Ray's object store: copied
-        self.pending = dataclasses.replace(pending, iteration=self.iteration, color=pending.color.copy(),
-                                           height=pending.height.copy(), prev_q=pending.prev_q.copy())
-        learned = self.learn_pending(transition.next_max_q)
+        pending = dataclasses.replace(pending, iteration=self.iteration, color=pending.color.copy(),
+                                      height=pending.height.copy(), prev_q=pending.prev_q.copy())
+        learned = self.learn(pending, transition.next_max_q)
         row = {**transition.row, "iteration": self.iteration, "actor": transition.actor,
                "label": learned["label"], "loss": learned["loss"]}
         events = self.fleet.take_events()
@@ -241,7 +245,7 @@ class ActorLearner(Trainer):
             row["events"] = events
         self.recent[row["primitive"]].append(row["X"])
         self.iteration += 1
-        if self.iteration % self.config.publish_every == 0:
+        if self.iteration % self.learning.publish_every == 0:
             self.publish()
         return row
 

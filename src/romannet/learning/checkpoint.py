@@ -28,7 +28,6 @@ that was abandoned (a crash after they were written, and a resume from an earlie
 One process saves into a run directory at a time.
 """
 
-import hashlib
 import json
 import os
 import re
@@ -45,6 +44,7 @@ import safetensors.torch
 import torch
 
 from romannet.errors import RomannetError
+from romannet.files import file_sha256, fsync_dir, fsync_file, one_line, replace_atomically, write_new_file
 
 FORMAT = "romannet-checkpoint/1"
 CHECKPOINTS = "checkpoints"
@@ -66,7 +66,6 @@ _ANY_NAME = re.compile(r"(?:\.tmp-)?ckpt-(\d{8,})(?:-[A-Za-z0-9_]+)?")  # what `
 _TENSOR, _TUPLE, _DICT = "__tensor__", "__tuple__", "__dict__"
 _TAGS = (_TENSOR, _TUPLE, _DICT)
 _RNG_KEY = "torch"
-_HASH_CHUNK = 1 << 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,9 +134,9 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
     tmp = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{iteration:08d}-", dir=root))
     _save_torch(model, tmp / MODEL_FILE)
     _save_torch(optimizer_tensors, tmp / OPTIMIZER_TENSORS_FILE)
-    _write_bytes(tmp / OPTIMIZER_JSON_FILE, _json_bytes(optimizer_json))
+    write_new_file(tmp / OPTIMIZER_JSON_FILE, _json_bytes(optimizer_json))
     _save_numpy(arrays, tmp / ARRAYS_FILE)
-    _write_bytes(tmp / STATE_FILE, _json_bytes(checkpoint.state))
+    write_new_file(tmp / STATE_FILE, _json_bytes(checkpoint.state))
     _save_torch({_RNG_KEY: rng.detach().to("cpu", copy=True).contiguous()}, tmp / RNG_FILE)
     manifest = {
         "format": FORMAT,
@@ -147,7 +146,7 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
         "model": _describe(model.items()),
         "arrays": _describe(arrays.items()),
     }
-    _write_bytes(tmp / MANIFEST, _json_bytes(manifest))
+    write_new_file(tmp / MANIFEST, _json_bytes(manifest))
     fsync_dir(tmp)
 
     final = root / f"{_DIR_PREFIX}{iteration:08d}"
@@ -226,55 +225,24 @@ def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | Non
 def _save_torch(tensors: dict[str, torch.Tensor], path: Path) -> None:
     """Write CPU, contiguous, unshared tensors as a safetensors file and fsync it."""
     safetensors.torch.save_file(tensors, path, metadata={"format": "pt"})
-    _fsync_file(path)
+    fsync_file(path)
 
 
 def _save_numpy(arrays: dict[str, np.ndarray], path: Path) -> None:
     """Write C-contiguous numpy arrays as a safetensors file and fsync it."""
     safetensors.numpy.save_file(arrays, path, metadata={"format": "np"})
-    _fsync_file(path)
-
-
-def _write_bytes(path: Path, data: bytes) -> None:
-    """Write a new file and fsync it."""
-    with open(path, "xb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
+    fsync_file(path)
 
 
 def _json_bytes(obj: Any) -> bytes:
     return (json.dumps(obj, indent=1, ensure_ascii=False) + "\n").encode("utf-8")
 
 
-def _fsync_file(path: Path) -> None:
-    with open(path, "rb+") as f:
-        os.fsync(f.fileno())
-
-
-def fsync_dir(path: Path) -> None:
-    """Make a rename or a new entry in `path` durable (a no-op where directories cannot be opened)."""
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def _replace_latest(root: Path, name: str) -> None:
     """Point `root/latest` at the directory `name`, atomically."""
-    fd, tmp_name = tempfile.mkstemp(prefix=_LATEST_TMP_PREFIX, dir=root)
-    with os.fdopen(fd, "wb") as f:
-        f.write(name.encode("ascii") + b"\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp_name, root / LATEST)
-    fsync_dir(root)
+    fd, tmp = tempfile.mkstemp(prefix=_LATEST_TMP_PREFIX, dir=root)
+    os.close(fd)
+    replace_atomically(root / LATEST, lambda path: path.write_bytes(name.encode("ascii") + b"\n"), Path(tmp))
 
 
 def _read_latest_name(root: Path) -> str | None:
@@ -331,15 +299,6 @@ def _looks_complete(directory: Path) -> bool:
         return all((directory / name).stat().st_size == files[name]["bytes"] for name in DATA_FILES)
     except (OSError, ValueError, KeyError, TypeError):
         return False
-
-
-def file_sha256(path: Path) -> str:
-    """The hex sha256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(_HASH_CHUNK):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def _check_iteration(iteration: Any) -> int:
@@ -536,8 +495,3 @@ def model_difference(model: dict[str, torch.Tensor], expected: dict[str, torch.T
     more = f" (and {len(problems) - 1} more differences)" if len(problems) > 1 else ""
     return problems[0] + more
 
-
-def one_line(error: BaseException) -> str:
-    """An exception's message on one line (its type's name when it has none)."""
-    text = " ".join(str(error).split())
-    return text if text else type(error).__name__

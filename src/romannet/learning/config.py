@@ -25,8 +25,9 @@ class ModelConfig:
     dropout: float = 0.1
     #: The previous action's Q map as an input (False: the RoManNet ablation, ``--no-prev-q``).
     use_prev_q: bool = True
-    #: The networks' arithmetic (``PACRoManNet``): bfloat16 ran a train-demos step 2.6x faster on a Xeon with AMX
-    #: (benchmarks/precision.py) and runs slower on CPUs without bfloat16 units; float32 is the default everywhere.
+    #: The networks' arithmetic (``PACRoManNet``): bfloat16 is faster on a Xeon with AMX (measured in
+    #: benchmarks/results/precision.json, ``python -m benchmarks.timings.precision``) and runs slower on CPUs without
+    #: bfloat16 units; float32 is the default everywhere.
     precision: Literal["float32", "bfloat16"] = "float32"
 
 
@@ -52,9 +53,10 @@ class LearningConfig:
     #: peak, k standard deviations (the baseline labels the executed pixel only, as VPG).
     label_sigmas: float = 2.0
     # LAE (eq. 7-9) and the epsilon-greedy baselines. RoManNet's code uses sigma = 0.33; our loss, a mean over
-    # the labelled region, settles near 0.02 (stacking) and 0.005-0.02 (clutter), where 0.33 drove epsilon to
-    # 0.01-0.05 within 250 iterations and pick success on clutter stalled at 10%. sigma = 0.03 keeps
-    # f(L) = tanh(L / 2 sigma) near 0.3 at those losses (chosen on training logs: benchmarks/results_findings.md).
+    # the labelled region, settles far lower than that sigma is made for, where 0.33 drove epsilon near 0 early in
+    # training and clutter's pick success stalled. sigma = 0.03 keeps f(L) = tanh(L / 2 sigma) well above 0 at
+    # those losses (chosen on training logs; the losses, epsilons and pick rates: docs/findings.md, "LAE's
+    # epsilon collapsed").
     initial_epsilon: float = 0.5
     lae_beta: float = 0.25
     lae_sigma: float = 0.03
@@ -125,7 +127,7 @@ class ImitationConfig:
     #: ``shift_px`` cells (24: 15 cm at the ravens-cpu map's 6.25 mm). Chosen on 30 training seeds, learning
     #: place-red-in-green from 1 demonstration for 300 iterations (with the pick at yaw 0, the default then): 92%
     #: mean reward, against 13% with the shift alone, 28% with shifts of 8 cells, and 8% with neither (500
-    #: iterations); see docs/results.md.
+    #: iterations); see docs/findings.md.
     rotate: bool = True
     shift_px: int = 24
     checkpoint_every: int = 100

@@ -43,7 +43,6 @@ corrupt file is reported in one line, never skipped.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from itertools import count
@@ -57,7 +56,7 @@ import safetensors.numpy
 from romannet.distributed import ordered_map, ray_session
 from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
-from romannet.learning.checkpoint import file_sha256, fsync_dir, one_line
+from romannet.files import file_sha256, one_line, replace_atomically
 from romannet.sim import PRIMITIVES
 
 FORMAT = "romannet-demos/2"
@@ -256,7 +255,7 @@ class DemoFolder:
             return False
         path = self.folder / f"episode-{len(self):06d}.safetensors"
         arrays = {name: getattr(episode, name) for name in ARRAYS}
-        _atomically(path, lambda tmp: safetensors.numpy.save_file(arrays, tmp, metadata={"format": FORMAT}))
+        replace_atomically(path, lambda tmp: safetensors.numpy.save_file(arrays, tmp, metadata={"format": FORMAT}))
         entry.update(file=path.name, primitives=[PRIMITIVES[int(p)] for p in episode.actions[:, 0]],
                      bytes=path.stat().st_size, sha256=file_sha256(path))
         self.index["episodes"].append(entry)
@@ -265,7 +264,7 @@ class DemoFolder:
 
     def _write_index(self) -> None:
         data = (json.dumps(self.index, indent=1) + "\n").encode("utf-8")
-        _atomically(self.folder / INDEX, lambda tmp: tmp.write_bytes(data))
+        replace_atomically(self.folder / INDEX, lambda tmp: tmp.write_bytes(data))
 
 
 def record_demos(env: gym.Env, oracle: Policy, demos: DemoFolder, episodes: int,
@@ -320,16 +319,6 @@ def _add_until(demos: DemoFolder, candidates: Iterable[Episode], episodes: int,
         if rejected_in_a_row >= MAX_REJECTED_IN_A_ROW:
             raise RomannetError(f"the oracle's last {rejected_in_a_row} episodes (up to seed {episode.seed}) all "
                                 f"ended with a total of at most {KEEP_ABOVE}: is the task's oracle solving it?")
-
-
-def _atomically(path: Path, write: Callable[[Path], Any]) -> None:
-    """Write ``path`` through a temporary file in the same folder, fsynced and renamed into place."""
-    tmp = path.with_name(f".tmp-{path.name}")
-    write(tmp)
-    with open(tmp, "rb+") as handle:
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-    fsync_dir(path.parent)
 
 
 def _first_difference(a: Any, b: Any, key: str = "") -> tuple[str, Any, Any] | None:

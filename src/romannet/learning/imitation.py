@@ -89,10 +89,7 @@ from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_check
 from romannet.learning.config import Decision, ImitationConfig, ModelConfig
 from romannet.learning.demos import DemoFolder, Episode
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
-from romannet.models import PACRoManNet, greedy_action
-from romannet.sim import PRIMITIVES
-
-PUSH, PICK, PLACE = (PRIMITIVES.index(name) for name in ("push", "pick", "place"))
+from romannet.models import PACRoManNet
 
 Kind = Literal["pick-place", "push"]
 #: Each kind's networks, which are also the primitives of the consecutive demonstration steps one sample is made
@@ -128,10 +125,10 @@ def pixel_cross_entropy(logits: Tensor, rotation: int, row: int, col: int) -> Te
 def greedy_cell(logits: Tensor, decision: Decision) -> tuple[int, int, int]:
     """The decision's (rotation, row, column) on (R, H, W) ``logits`` (the first, on ties; see
     ``ImitationConfig.decision``)."""
-    if decision == "joint":
-        _, rotation, row, col, _ = greedy_action({"maps": logits})
-        return rotation, row, col
     _, h, w = logits.shape
+    if decision == "joint":
+        rotation, cell = divmod(int(torch.argmax(logits.reshape(-1))), h * w)  # the first maximum's flat index
+        return rotation, *divmod(cell, w)
     cell = int(torch.argmax(torch.logsumexp(logits, 0).reshape(-1)))
     rotation = int(torch.argmax(logits.reshape(-1, h * w)[:, cell]))
     return rotation, *divmod(cell, w)
@@ -261,7 +258,7 @@ def demo_sample(episode: Episode, t: int, kind: Kind) -> DemoSample:
 
 class ImitationTrainer(IterativeRun):
     """Learning the networks of the task's ``kind`` from the first ``config.demos`` demonstrations of ``demos``,
-    into ``run_dir``."""
+    into ``run_dir`` (``config`` is kept as ``imitation``)."""
 
     def __init__(self, demos: DemoFolder, model: ModelConfig, config: ImitationConfig, run_dir: Path,
                  kind: Kind) -> None:
@@ -269,7 +266,7 @@ class ImitationTrainer(IterativeRun):
             raise RomannetError(f"{demos.folder} holds {len(demos)} demonstrations, fewer than the {config.demos} "
                                 f"asked for: record more with `romannet demos --episodes {config.demos}`")
         demos.check_files(config.demos)
-        self.demos, self.config, self.run_dir = demos, config, run_dir
+        self.demos, self.imitation, self.run_dir = demos, config, run_dir
         self.kind, self.steps = kind, learnable_steps(demos, config.demos, kind)
         torch.manual_seed(config.seed)
         self.model = build_model(model, demos.rotations, self.kind)
@@ -277,12 +274,16 @@ class ImitationTrainer(IterativeRun):
         self.rng = np.random.default_rng([config.seed, 2])
         self.iteration = 0
 
+    @property
+    def checkpoint_every(self) -> int:
+        return self.imitation.checkpoint_every
+
     def sample(self) -> tuple[tuple[int, int], DemoSample]:
         """A uniformly drawn sample's (episode, step), and the (augmented) sample."""
         k, t = self.steps[int(self.rng.integers(len(self.steps)))]
         sample = demo_sample(self.demos.episode(k), t, self.kind)
-        if self.config.shift_px or self.config.rotate:
-            sample = perturb(sample, self.demos.rotations, self.config.shift_px, self.config.rotate, self.rng)
+        if self.imitation.shift_px or self.imitation.rotate:
+            sample = perturb(sample, self.demos.rotations, self.imitation.shift_px, self.imitation.rotate, self.rng)
         return (k, t), sample
 
     def losses(self, sample: DemoSample) -> dict[str, Tensor]:
@@ -290,8 +291,8 @@ class ImitationTrainer(IterativeRun):
         color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
         if self.kind == "push":
             return {"push": pixel_cross_entropy(push_maps(self.model, color, height)[0], *sample.actions[0])}
-        pick_label, place_label = labels(sample, self.demos.rotations, self.config.rotate_pick)
-        picks = pick_maps(self.model, color, height, self.config.rotate_pick)[0]
+        pick_label, place_label = labels(sample, self.demos.rotations, self.imitation.rotate_pick)
+        picks = pick_maps(self.model, color, height, self.imitation.rotate_pick)[0]
         places = place_maps(self.model, color, height, pick_q_input(picks[pick_label[0]])[None])[0]
         return {"pick": pixel_cross_entropy(picks, *pick_label), "place": pixel_cross_entropy(places, *place_label)}
 
@@ -301,14 +302,14 @@ class ImitationTrainer(IterativeRun):
         self.model.train()
         self.optimizer.zero_grad()
         drawn, totals = [], dict.fromkeys(NETWORKS[self.kind], 0.0)
-        for _ in range(self.config.batch_size):
+        for _ in range(self.imitation.batch_size):
             where, sample = self.sample()
             losses = self.losses(sample)
-            (sum(losses.values()) / self.config.batch_size).backward()
+            (sum(losses.values()) / self.imitation.batch_size).backward()
             drawn.append(list(where))
             totals = {name: total + float(losses[name].detach()) for name, total in totals.items()}
         self.optimizer.step()
-        n = self.config.batch_size
+        n = self.imitation.batch_size
         means = {f"{name}_loss": total / n for name, total in totals.items()}
         row = {"iteration": self.iteration, "samples": drawn, **means, "loss": sum(totals.values()) / n}
         self.iteration += 1

@@ -22,8 +22,9 @@ are computed with `np.flatnonzero` over the very storage arrays that are then in
 always starts at slot 0), and `sample` returns that slot, so the returned transition is always a candidate.
 
 Storage: the per-transition fields live in arrays of length `capacity`, allocated up front; the payload
-arrays (observation and action, given by the trainer) are allocated as (capacity, ...) on the first `add`,
-so the memory is bounded and known (`nbytes`). When full, each `add` overwrites the oldest transition.
+arrays (the maps given by the trainer, and the action's rotation, row and column under "action") are allocated
+as (capacity, ...) on the first `add`, so the memory is bounded and known (`nbytes`). When full, each `add`
+overwrites the oldest transition.
 """
 
 from dataclasses import dataclass
@@ -31,17 +32,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from romannet.sim import PRIMITIVES
+from romannet.sim.actions import PixelAction
 
 _PAYLOAD_PREFIX = "payload."
+_ACTION = "action"  # the payload's (rotation, row, col) of each transition, beside its primitive's code
 
 
 @dataclass(frozen=True)
 class Transition:
     """One stored transition. label, prediction: the expected-reward label and the net's prediction at the
-    executed pixel (reward units). payload: copies of the trainer's arrays (observation, action, ...)."""
+    executed pixel (reward units). payload: copies of the trainer's arrays (observation, ...)."""
 
     iteration: int
-    primitive: str
+    action: PixelAction
     success: bool
     label: float
     prediction: float
@@ -86,7 +89,7 @@ class RankBasedReplay:
     def add(
         self,
         iteration: int,
-        primitive: str,
+        action: PixelAction,
         success: bool,
         label: float,
         prediction: float,
@@ -94,12 +97,15 @@ class RankBasedReplay:
     ) -> int:
         """Store a transition, evicting the oldest when full; returns its slot index.
 
-        payload: numpy arrays with the same keys, shapes and dtypes at every call.
+        payload: numpy arrays with the same keys, shapes and dtypes at every call (not "action").
         """
-        code = _primitive_code(primitive)
+        code = _primitive_code(action.primitive)
         if not (np.isfinite(label) and np.isfinite(prediction)):
             raise ValueError(f"label and prediction must be finite, got {label}, {prediction}")
+        if _ACTION in payload:
+            raise ValueError(f"the payload's {_ACTION!r} is the replay's own (the action's cell)")
         arrays = {key: np.asarray(value) for key, value in payload.items()}
+        arrays[_ACTION] = np.array(action.cell, dtype=np.int64)
         if self._payload is None:
             self._payload = {
                 key: np.empty((self._capacity, *a.shape), dtype=a.dtype) for key, a in arrays.items()
@@ -145,14 +151,15 @@ class RankBasedReplay:
     def get(self, index: int) -> Transition:
         """The transition in slot `index` (its payload copied)."""
         self._check_index(index)
-        payload = self._payload if self._payload is not None else {}
+        payload = {key: a[index].copy() for key, a in (self._payload or {}).items()}
+        rotation, row, col = (int(v) for v in payload.pop(_ACTION))
         return Transition(
             iteration=int(self._iteration[index]),
-            primitive=PRIMITIVES[self._primitive[index]],
+            action=PixelAction(PRIMITIVES[self._primitive[index]], rotation, row, col),
             success=bool(self._success[index]),
             label=float(self._label[index]),
             prediction=float(self._prediction[index]),
-            payload={key: a[index].copy() for key, a in payload.items()},
+            payload=payload,
         )
 
     def update_prediction(self, index: int, prediction: float) -> None:

@@ -12,15 +12,19 @@ LOG_NAME = "log.jsonl"
 
 
 class IterativeRun:
-    """Base of the trainers: ``run`` calls ``step`` until ``iterations``, saving every ``config.checkpoint_every``.
+    """Base of the trainers: ``run`` calls ``step`` until ``iterations``, saving every ``checkpoint_every``.
 
-    A subclass sets ``run_dir``, ``config`` (with ``checkpoint_every``) and ``iteration``, and implements ``step``
-    (one iteration, returning its JSON-able log row with an ``"iteration"`` key) and ``save``.
+    A subclass sets ``run_dir`` and ``iteration``, says ``checkpoint_every`` (from its configuration), and
+    implements ``step`` (one iteration, returning its JSON-able log row with an ``"iteration"`` key) and ``save``.
     """
 
     run_dir: Path
-    config: Any
     iteration: int = 0
+
+    @property
+    def checkpoint_every(self) -> int:
+        """Iterations between two checkpoints."""
+        raise NotImplementedError
     _stop_requested: bool = False
 
     def step(self) -> dict[str, Any]:
@@ -46,7 +50,7 @@ class IterativeRun:
                 log.write(json.dumps(row) + "\n")
                 if on_iteration is not None:
                     on_iteration(row)
-                if self.iteration % self.config.checkpoint_every == 0:
+                if self.iteration % self.checkpoint_every == 0:
                     log.flush()
                     self.save()
             log.flush()

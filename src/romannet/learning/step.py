@@ -11,9 +11,9 @@ Given an executed action and its outcome:
   pixel alone for the baseline, and the robust loss over that labelled region.
 
 `LearningStep` holds the model, its optimiser and what the label maps need. learning/trainer.py's `Trainer`
-learns with it in step 2 of every iteration, adding replay, exploration and checkpoints; learning/policy.py's
-`GreedyPolicy` learns with it within an evaluation trial, as the paper's evaluation does, with a fresh optimiser
-every trial.
+learns with it in step 2 of every iteration, adding replay, exploration and checkpoints; the evaluation's
+`GreedyPolicy` (evaluation/policies.py) learns with it within an evaluation trial, as the paper's evaluation does,
+with a fresh optimiser every trial.
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ import math
 import numpy as np
 import torch
 
-from romannet.envs.manipulation import ManipulationEnv
 from romannet.learning.config import LearningConfig
 from romannet.learning.rewards import (
     anisotropic_gaussian,
@@ -34,6 +33,7 @@ from romannet.learning.rewards import (
 )
 from romannet.learning.robust_loss import masked_mean_robust_loss
 from romannet.models import PACRoManNet
+from romannet.sim.actions import ActionGrid, PixelAction
 
 
 def make_optimizer(model: PACRoManNet, learning: LearningConfig) -> torch.optim.SGD:
@@ -53,57 +53,57 @@ def action_reward(learning: LearningConfig, primitive: str, success: bool, progr
 
 
 class LearningStep:
-    """The model, its SGD optimiser (`make_optimizer`) and what the label maps need: their shape (H, W), the R
-    rotations of the environment and the TPG sigmas (sigma_x, sigma_y) in pixels at its map resolution."""
+    """The model, its SGD optimiser (`make_optimizer`) and what the label maps need: the environment's action grid
+    (the maps' shape (H, W), the R rotations) and the TPG sigmas (sigma_x, sigma_y) in pixels at its resolution."""
 
-    def __init__(self, model: PACRoManNet, learning: LearningConfig, env: ManipulationEnv) -> None:
-        self.model, self.config = model, learning
-        self.shape: tuple[int, int] = env.bench.grid.shape
-        self.rotations = env.rotations
-        self.sigmas_px = learning.tpg.sigmas_px(env.bench.grid.resolution)
+    def __init__(self, model: PACRoManNet, learning: LearningConfig, action_grid: ActionGrid) -> None:
+        self.model, self.learning, self.action_grid = model, learning, action_grid
+        self.sigmas_px = learning.tpg.sigmas_px(action_grid.grid.resolution)
         self.optimizer = make_optimizer(model, learning)
 
     def reset_optimizer(self) -> None:
         """A fresh optimiser (no momentum yet) on the model's parameters."""
-        self.optimizer = make_optimizer(self.model, self.config)
+        self.optimizer = make_optimizer(self.model, self.learning)
 
     def label(self, reward: float, next_max_q: float) -> float:
         """The label of an action of reward ``reward`` whose next state's greedy Q is ``next_max_q`` (0 across the
         end of a trial): the expected reward of eq. 2, never below 0."""
-        return max(0.0, expected_reward(reward, float(next_max_q), self.config.gamma))  # eq. 2
+        return max(0.0, expected_reward(reward, float(next_max_q), self.learning.gamma))  # eq. 2
 
-    def learn(self, color: np.ndarray, height: np.ndarray, prev_q: np.ndarray, primitive: str, rotation: int,
-              row: int, col: int, label: float) -> tuple[float, float]:
+    def learn(self, color: np.ndarray, height: np.ndarray, prev_q: np.ndarray, action: PixelAction,
+              label: float) -> tuple[float, float]:
         """One SGD step on the executed rotation's map; returns (loss, prediction at the executed pixel).
 
         color: (H, W, 3) uint8; height: (H, W) float32 metres; prev_q: (H, W) float32, the previous-action Q input
-        the action was decided with; (rotation, row, col): the executed action of ``primitive``.
+        the action was decided with; action: the executed action.
         """
         self.model.train()
-        prediction = self.model.forward_rotation(color[None], height[None], prev_q[None], primitive, rotation)[0]
-        label_map, mask = self.label_region(label, rotation, row, col)
+        prediction = self.model.forward_rotation(color[None], height[None], prev_q[None], action.primitive,
+                                                 action.rotation)[0]
+        label_map, mask = self.label_region(label, action)
         loss = masked_mean_robust_loss(prediction, torch.from_numpy(label_map), torch.from_numpy(mask),
-                                       self.config.loss_alpha, self.config.loss_scale)
+                                       self.learning.loss_alpha, self.learning.loss_scale)
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()
-        return float(loss.detach()), float(prediction[row, col].detach())
+        return float(loss.detach()), float(prediction[action.row, action.col].detach())
 
-    def label_region(self, label: float, rotation: int, row: int, col: int) -> tuple[np.ndarray, np.ndarray]:
+    def label_region(self, label: float, action: PixelAction) -> tuple[np.ndarray, np.ndarray]:
         """The label map (H, W) float32 and the labelled region (H, W) bool of one executed action.
 
         TPG methods: R_tpg = max(spike, spike * G) (eq. 4-6) with the label as the spike, G's x axis along the
         gripper at the executed rotation; the region is where G is within ``label_sigmas`` standard deviations.
         The baseline: the executed pixel only (VPG).
         """
-        if self.config.method == "baseline":
-            mask = np.zeros(self.shape, dtype=bool)
-            mask[row, col] = True
+        shape, cell = self.action_grid.shape, (action.row, action.col)
+        if self.learning.method == "baseline":
+            mask = np.zeros(shape, dtype=bool)
+            mask[cell] = True
             return np.where(mask, np.float32(label), np.float32(0.0)), mask
-        theta = rotation * 2 * math.pi / self.rotations
+        theta = self.action_grid.theta(action.rotation)
         sigma_x, sigma_y = self.sigmas_px
-        tpg = self.config.tpg
-        label_map = tpg_reward_map(label, self.shape, (row, col), theta, sigma_x, sigma_y, tpg.normalisation)
-        region = anisotropic_gaussian(self.shape, (row, col), theta, sigma_x, sigma_y, "peak")
-        mask = region >= math.exp(-(self.config.label_sigmas**2) / 2)
+        tpg = self.learning.tpg
+        label_map = tpg_reward_map(label, shape, cell, theta, sigma_x, sigma_y, tpg.normalisation)
+        region = anisotropic_gaussian(shape, cell, theta, sigma_x, sigma_y, "peak")
+        mask = region >= math.exp(-(self.learning.label_sigmas**2) / 2)
         return label_map.astype(np.float32), mask

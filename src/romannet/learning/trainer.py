@@ -20,16 +20,15 @@ Checkpoints hold the weights, optimiser, replay, the exploration and random-gene
 trial's seed and actions; resuming replays those actions in the deterministic simulator, so a resumed run
 continues exactly as an uninterrupted one.
 
-Acting (steps 1, 3 and 4) is `Agent`'s; `Trainer` adds learning (step 2) in the same process. The reward, the
-label and the SGD step are learning/step.py's, shared with the evaluation's `GreedyPolicy`; the Trainer adds
-replay, exploration and checkpoints. The actors of ``romannet train --actors N`` (learning/actors.py) are Agents
-that hand each transition to a learner instead.
+The decision cycle is learning/agent.py's `Agent` (decide, learn on the previous transition, explore, reward),
+written once for the Trainer, the actors of ``romannet train --actors N`` (learning/actors.py) and the
+evaluation's greedy policy; the label and the SGD step are learning/step.py's. The Trainer adds what is its own:
+what step 2 does with a transition (`learn`: the label, the SGD step, the LAE update, replay) and checkpoints.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,169 +36,20 @@ import numpy as np
 import torch
 
 from romannet.envs.manipulation import ManipulationEnv
+from romannet.learning.agent import Agent, Pending, Rollout, build_model, make_exploration
 from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from romannet.learning.config import LearningConfig, ModelConfig
-from romannet.learning.exploration import DecayingEpsilonGreedy, LossAdjustedExploration, choose_action
 from romannet.learning.replay import RankBasedReplay
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
-from romannet.learning.step import LearningStep, action_reward
-from romannet.models import PACRoManNet, greedy_action, top_k_actions
+from romannet.learning.step import LearningStep
 from romannet.sim import PRIMITIVES
+from romannet.sim.actions import PixelAction
 
 #: Training scenes come from seeds at and above this; evaluation uses seeds 0, 1, 2, ... (``--seed`` + k).
 TRAINING_SEED_BASE = 1_000_000_000
 
 
-@dataclass
-class Pending:
-    """The last executed transition, waiting for the next state's Q value to be labelled (eq. 2)."""
-
-    iteration: int
-    color: np.ndarray  # (H, W, 3) uint8
-    height: np.ndarray  # (H, W) float32 metres
-    prev_q: np.ndarray  # (H, W) float32: the Q map that was the input for this decision
-    primitive: str
-    rotation: int
-    row: int
-    col: int
-    reward: float
-    success: bool
-    prediction: float  # Q at the executed pixel when it was chosen
-
-
-def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
-    """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
-    return PACRoManNet(channels=model.channels, rotations=env.rotations, use_prev_q=model.use_prev_q,
-                       primitives=env.task.primitives, dropout=model.dropout, precision=model.precision)
-
-
-def decision_mode(model: PACRoManNet, norm: str) -> None:
-    """Dropout off; batch norm with the statistics of the observation at hand (``norm="batch"``, as the
-    one-observation learning step normalises, and as VPG's nets run in training mode throughout) or with the
-    running statistics (``"running"``, PyTorch's eval mode), which lag behind the weights early in a run."""
-    model.train(norm == "batch")
-    for module in model.modules():
-        if isinstance(module, torch.nn.Dropout):
-            module.eval()
-
-
-def decide(model: PACRoManNet, observation: dict[str, Any], prev_q: np.ndarray | None,
-           primitives: tuple[str, ...], norm: str = "batch") -> dict[str, torch.Tensor]:
-    """Q maps {primitive: (R, H, W)} of the allowed networks for one observation (no gradients)."""
-    mode = model.training
-    decision_mode(model, norm)
-    with torch.no_grad():
-        q_maps = model(observation["color"][None], observation["height"][None],
-                       None if prev_q is None else prev_q[None], primitives)
-    model.train(mode)
-    return {primitive: maps[0] for primitive, maps in q_maps.items()}
-
-
-def make_exploration(learning: LearningConfig) -> LossAdjustedExploration | DecayingEpsilonGreedy:
-    """LAE (eq. 7-8) for PAC-RoManNet, decaying epsilon-greedy for the baseline and TPG methods."""
-    if learning.method == "pac-romannet":
-        return LossAdjustedExploration(epsilon=learning.initial_epsilon, beta=learning.lae_beta,
-                                       sigma=learning.lae_sigma, alpha=learning.lae_alpha, window=learning.lae_window)
-    return DecayingEpsilonGreedy(start=learning.initial_epsilon, decay=learning.epsilon_decay,
-                                 floor=learning.epsilon_floor)
-
-
-class Agent:
-    """Acting by trial and error on one environment: decide, act (eq. 9), reward (eq. 3), trial after trial.
-
-    What becomes of a transition once its next state's greedy Q is known is up to `learn_pending`: the Trainer
-    learns on it in this process, an actor of ``--actors`` hands it to the learner.
-    """
-
-    def __init__(self, env: ManipulationEnv, learning: LearningConfig, model: PACRoManNet,
-                 exploration: LossAdjustedExploration | DecayingEpsilonGreedy, rng: np.random.Generator) -> None:
-        self.env, self.config, self.model = env, learning, model
-        self.exploration = exploration
-        self.rng = rng
-        self.iteration = 0
-        self.trial = 0
-        self.trial_actions: list[list[int]] = []
-        self.pending: Pending | None = None
-        self.prev_q: np.ndarray | None = None
-        self.recent: dict[str, deque[bool]] = {p: deque(maxlen=learning.recent_window) for p in PRIMITIVES}
-        self.observation: dict[str, Any] = {}
-        self.progress = 0.0  # P of the current state, for the reversal rule of the TPG reward
-
-    # -- the paper's algorithm ---------------------------------------------------------------------------
-
-    def step(self) -> dict[str, Any]:
-        """One training iteration: decide, learn on the previous transition, act. Returns its log row."""
-        observation, allowed = self.observation, self.env.allowed_primitives()
-        q_maps = decide(self.model, observation, self.prev_q, allowed, self.config.decision_norm)
-        greedy = greedy_action(q_maps)
-        learned = self.learn_pending(next_max_q=greedy[4])  # eq. 2 bootstraps with s_t's greedy Q
-        # The action candidates: the top k of each allowed network's Q maps, so exploring tries every primitive.
-        candidates = [action for primitive, maps in q_maps.items()
-                      for action in top_k_actions({primitive: maps}, self.config.top_k)]
-        epsilon = self.exploration.epsilon
-        (primitive, rotation, row, col, q_value), explored = choose_action(candidates, greedy, epsilon, self.rng)
-        action = np.array([PRIMITIVES.index(primitive), rotation, row, col], dtype=np.int64)
-        next_observation, _, terminated, truncated, info = self.env.step(action)
-        success, progress = bool(info["sub_task_success"]), float(info["progress"])
-        reward = action_reward(self.config, primitive, success, progress, self.progress)  # eq. 3
-        self.progress = progress
-        self.pending = Pending(self.iteration, observation["color"], observation["height"], self._prev_q_input(),
-                               primitive, rotation, row, col, reward, success, float(q_value))
-        self.prev_q = q_maps[primitive][rotation].numpy().astype(np.float32)  # the previous-action Q input
-        self.trial_actions.append(action.tolist())
-        self.recent[primitive].append(success)
-        x, y, theta = info["pose"]
-        row_log = {
-            "iteration": self.iteration, "trial": self.trial, "primitive": primitive, "rotation": rotation,
-            "row": row, "col": col, "x": x, "y": y, "theta": theta, "X": success, "P": progress,
-            "reward": reward, "prediction": float(q_value), "epsilon": epsilon, "explored": explored,
-            "label": None, "loss": None, "done": bool(terminated), "trial_end": bool(terminated or truncated),
-        }
-        if learned is not None:
-            row_log.update(label=learned["label"], loss=learned["loss"])
-        self.iteration += 1
-        if terminated or truncated:
-            self.learn_pending(next_max_q=0.0)  # no future reward across the end of a trial
-            self.start_trial(self.trial + 1)
-        else:
-            self.observation = next_observation
-        return row_log
-
-    def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
-        """Learn on the pending transition (if any), now that s_{t+1}'s greedy Q ``next_max_q`` is known."""
-        raise NotImplementedError
-
-    # -- trials ----------------------------------------------------------------------------------------------
-
-    def trial_seed(self, trial: int) -> int:
-        """Training trials draw their scenes from seeds of their own, never those of evaluation (0, 1, ...)."""
-        return TRAINING_SEED_BASE + self.config.seed * 1_000_003 + trial
-
-    def start_trial(self, trial: int) -> None:
-        """Reset the environment for trial number ``trial``; the previous-action Q input starts at zeros."""
-        self.trial = trial
-        self.observation, info = self.env.reset(seed=self.trial_seed(trial))
-        self.progress = float(info["progress"])
-        self.trial_actions = []
-        self.prev_q = None
-
-    def _prev_q_input(self) -> np.ndarray:
-        if self.prev_q is None:
-            return np.zeros(self.env.bench.grid.shape, dtype=np.float32)
-        return self.prev_q
-
-    def prepare(self) -> None:
-        """The first trial starts when the run does (a resumed run has rebuilt its current one)."""
-        if not self.observation:
-            self.start_trial(self.trial)
-
-    def recent_success(self, primitive: str) -> float | None:
-        """Success rate of the last ``recent_window`` actions of ``primitive`` (None before the first)."""
-        outcomes = self.recent[primitive]
-        return sum(outcomes) / len(outcomes) if outcomes else None
-
-
-class Trainer(Agent, IterativeRun):
+class Trainer(IterativeRun):
     """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``.
 
     ``learning_step`` (learning/step.py) holds the optimiser and takes the SGD steps; the Trainer adds the replay
@@ -208,40 +58,61 @@ class Trainer(Agent, IterativeRun):
 
     def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path) -> None:
         torch.manual_seed(learning.seed)  # before the model is built: its initial weights follow the seed
-        super().__init__(env, learning, build_model(model, env), make_exploration(learning),
-                         np.random.default_rng([learning.seed, 1]))
-        self.run_dir = run_dir
-        self.learning_step = LearningStep(self.model, learning, env)
+        self.env, self.learning, self.run_dir = env, learning, run_dir
+        self.model = build_model(model, env)
+        self.exploration = make_exploration(learning)
+        self.rng = np.random.default_rng([learning.seed, 1])  # exploration's draws and replay's
+        self.agent = Agent(self.model, learning, self.learn, self.exploration, self.rng)
+        self.rollout = Rollout(env, self.agent, self.trial_seed)
+        self.learning_step = LearningStep(self.model, learning, env.action_grid)
         self.replay = RankBasedReplay(learning.replay_capacity)
+        self.iteration = 0
+        self.recent: dict[str, deque[bool]] = {p: deque(maxlen=learning.recent_window) for p in PRIMITIVES}
 
-    # -- learning (step 2) ---------------------------------------------------------------------------------
+    @property
+    def checkpoint_every(self) -> int:
+        return self.learning.checkpoint_every
 
-    def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
-        """Label the pending transition (eq. 2), train on it, update exploration (LAE, eq. 8), replay one."""
-        pending, self.pending = self.pending, None
-        if pending is None:
-            return None
+    def trial_seed(self, trial: int) -> int:
+        """Training trials draw their scenes from seeds of their own, never those of evaluation (0, 1, ...)."""
+        return TRAINING_SEED_BASE + self.learning.seed * 1_000_003 + trial
+
+    # -- the paper's algorithm ---------------------------------------------------------------------------
+
+    def prepare(self) -> None:
+        self.rollout.prepare()
+
+    def step(self) -> dict[str, Any]:
+        """One training iteration: decide, learn on the previous transition, explore, act, reward."""
+        row = self.rollout.step(self.iteration)
+        self.recent[row["primitive"]].append(row["X"])
+        self.iteration += 1
+        return row
+
+    def learn(self, pending: Pending, next_max_q: float) -> dict[str, float]:
+        """Step 2: label a transition (eq. 2), train on it, update exploration (LAE, eq. 8), replay one."""
         label = self.learning_step.label(pending.reward, next_max_q)  # eq. 2
-        loss, _ = self.learning_step.learn(pending.color, pending.height, pending.prev_q, pending.primitive,
-                                           pending.rotation, pending.row, pending.col, label)
+        loss, _ = self.learning_step.learn(pending.color, pending.height, pending.prev_q, pending.action, label)
         self.exploration.update(loss)  # LAE eq. 7-8 (the epsilon-greedy baselines only count the step)
-        payload = {"color": pending.color, "height": pending.height, "prev_q": pending.prev_q,
-                   "action": np.array([pending.rotation, pending.row, pending.col], dtype=np.int64)}
-        self.replay.add(pending.iteration, pending.primitive, pending.success, label, pending.prediction, payload)
-        for _ in range(self.config.replays_per_iteration):  # stochastic rank-based prioritized replay
-            index = self.replay.sample(pending.primitive, pending.success, self.rng,
+        maps = {"color": pending.color, "height": pending.height, "prev_q": pending.prev_q}
+        self.replay.add(pending.iteration, pending.action, pending.success, label, pending.prediction, maps)
+        for _ in range(self.learning.replays_per_iteration):  # stochastic rank-based prioritized replay
+            index = self.replay.sample(pending.action.primitive, pending.success, self.rng,
                                        exclude_iteration=pending.iteration)
             if index is None:
                 break
             past = self.replay.get(index)
-            rotation, row, col = (int(v) for v in past.payload["action"])
             _, prediction = self.learning_step.learn(past.payload["color"], past.payload["height"],
-                                                     past.payload["prev_q"], past.primitive, rotation, row, col,
-                                                     past.label)
+                                                     past.payload["prev_q"], past.action, past.label)
             self.replay.update_prediction(index, prediction)
         return {"label": label, "loss": loss}
 
     # -- the progress bar, checkpoints -----------------------------------------------------------------
+
+    def recent_success(self, primitive: str) -> float | None:
+        """Success rate of the last ``recent_window`` actions of ``primitive`` (None before the first)."""
+        outcomes = self.recent[primitive]
+        return sum(outcomes) / len(outcomes) if outcomes else None
 
     def scalars(self, row: dict[str, Any]) -> dict[str, float]:
         """The TensorBoard scalars of one iteration's log row."""
@@ -267,40 +138,41 @@ class Trainer(Agent, IterativeRun):
 
     def checkpoint_contents(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """The checkpoint's arrays (replay, previous-action Q, pending maps) and JSON state, beside the weights."""
+        agent = self.agent
         arrays = {f"replay.{k}": v for k, v in self.replay.state_dict().items()}
-        if self.prev_q is not None:
-            arrays["prev_q"] = self.prev_q
+        if agent.prev_q is not None:
+            arrays["prev_q"] = agent.prev_q
         state: dict[str, Any] = {
             "iteration": self.iteration,
-            "trial": self.trial,
-            "trial_actions": self.trial_actions,
+            "trial": self.rollout.trial,
+            "trial_actions": self.rollout.trial_actions,
             "exploration": self.exploration.state_dict(),
             "rng": self.rng.bit_generator.state,
             "recent": {p: [bool(v) for v in d] for p, d in self.recent.items()},
             "pending": None,
         }
-        if self.pending is not None:
-            pending = self.pending
+        if agent.pending is not None:
+            pending = agent.pending
             for name in ("color", "height", "prev_q"):
                 arrays[f"pending.{name}"] = getattr(pending, name)
-            state["pending"] = {k: getattr(pending, k) for k in (
-                "iteration", "primitive", "rotation", "row", "col", "reward", "success", "prediction")}
+            action = pending.action
+            state["pending"] = {"iteration": pending.iteration, "primitive": action.primitive,
+                                "rotation": action.rotation, "row": action.row, "col": action.col,
+                                "reward": pending.reward, "success": pending.success,
+                                "prediction": pending.prediction}
         return arrays, state
 
     def resume(self) -> None:
         """Continue from the latest checkpoint in ``run_dir``: replay the current trial's actions."""
         checkpoint = self.restore_learning()
-        state = checkpoint.state
-        self.start_trial(int(state["trial"]))
-        for action in state["trial_actions"]:  # the simulator is deterministic: this rebuilds the scene
-            self.observation, _, _, _, info = self.env.step(np.array(action, dtype=np.int64))
-            self.progress = float(info["progress"])
-        self.trial_actions = [list(a) for a in state["trial_actions"]]
-        self.prev_q = checkpoint.arrays.get("prev_q")
+        state, arrays = checkpoint.state, checkpoint.arrays
+        self.rollout.rebuild(int(state["trial"]), state["trial_actions"])
+        self.agent.prev_q = arrays.get("prev_q")
         if state["pending"] is not None:
-            arrays = checkpoint.arrays
-            self.pending = Pending(color=arrays["pending.color"], height=arrays["pending.height"],
-                                   prev_q=arrays["pending.prev_q"], **state["pending"])
+            saved = dict(state["pending"])
+            action = PixelAction(saved.pop("primitive"), saved.pop("rotation"), saved.pop("row"), saved.pop("col"))
+            self.agent.pending = Pending(color=arrays["pending.color"], height=arrays["pending.height"],
+                                         prev_q=arrays["pending.prev_q"], action=action, **saved)
 
     def restore_learning(self) -> Checkpoint:
         """Load the latest checkpoint's weights, optimiser, replay, exploration, random states, success window and
@@ -319,4 +191,3 @@ class Trainer(Agent, IterativeRun):
         torch.set_rng_state(checkpoint.torch_rng)
         truncate_log(self.run_dir / LOG_NAME, self.iteration)
         return checkpoint
-

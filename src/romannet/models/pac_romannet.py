@@ -35,9 +35,10 @@ Choices the paper leaves open, made here:
 * Batching: all R rotations (times the B observations) go through a network as one batch; the rotated input
   stack is computed once and shared by the networks that run. Only the requested networks run.
 * Dropout sits on the head input of each GR-ConvNet (p = ``dropout``), active in training mode only.
-* Batch norm: call ``model.eval()`` (and ``torch.no_grad()``) when choosing actions, so that BN uses its
-  running statistics rather than statistics across the batch of rotations; the learning step decides its own
-  mode for ``forward_rotation``.
+* Batch norm follows the module's mode, which the caller sets: the learners' decisions
+  (``romannet.learning.agent.decision_mode``) normalise with the statistics of the observation at hand by
+  default (``decision_norm = "batch"``) or with the running statistics (``"running"``, ``model.eval()``); the
+  learning step trains ``forward_rotation`` in training mode.
 * Memory format: ``channels_last=True`` (default) runs the convolutions in NHWC order. Measured on 2 CPU
   threads, one network, 18 rotations: 64 x 64 at ch=16 0.093 s -> 0.072 s, 224 x 224 at ch=32 (320 x 320
   padded) 6.6 s -> 4.2 s; a one-sample training step at 224 0.65 s -> 0.57 s. The parameters stay
@@ -49,7 +50,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Mapping, Sequence
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import torch
 import torch.nn.functional as F
@@ -57,13 +58,14 @@ from torch import Tensor, nn
 
 from romannet.models.grconvnet import GRConvNet
 from romannet.sim import PRIMITIVES
+from romannet.sim.actions import PixelAction
 
 __all__ = [
     "IMAGENET_MEAN",
     "IMAGENET_STD",
     "PRIMITIVES",
-    "Action",
     "PACRoManNet",
+    "ScoredAction",
     "greedy_action",
     "rotate_maps",
     "rotation_angles",
@@ -77,8 +79,11 @@ IMAGENET_STD: tuple[float, float, float] = (0.229, 0.224, 0.225)
 HEIGHT_OFFSET = 0.01  # metres
 HEIGHT_SCALE = 0.03  # metres
 
-# (primitive, rotation index r, row i, column j, Q value)
-Action = tuple[str, int, int, int, float]
+class ScoredAction(NamedTuple):
+    """A pixel action and its Q value (the network's output at its cell of its primitive's map)."""
+
+    action: PixelAction
+    q: float
 
 
 def rotation_angles(rotations: int) -> Tensor:
@@ -167,9 +172,9 @@ class PACRoManNet(nn.Module):
         dropout: dropout probability on the GR-ConvNet heads.
         channels_last: NHWC convolutions (faster on CPU, same results within round-off).
         precision: the GR-ConvNets' arithmetic: ``"float32"``, or ``"bfloat16"`` (autocast; the weights, the
-            rotations and the returned maps stay float32). On a Xeon with AMX, bfloat16 made a train-demos step
-            2.6x faster (``benchmarks/precision.py``); CPUs without bfloat16 units run it slower. Maps agree with
-            float32 to about 1% of their spread.
+            rotations and the returned maps stay float32). On a Xeon with AMX, bfloat16 makes a train-demos step
+            faster; CPUs without bfloat16 units run it slower. The speed-up and how far the maps lie from
+            float32's: benchmarks/results/precision.json (``python -m benchmarks.timings.precision``).
 
     Attributes:
         nets: ``nn.ModuleDict`` primitive -> ``GRConvNet(in_channels, channels, heads=1)``.
@@ -366,34 +371,34 @@ def _flatten_maps(
     return names, shapes, offsets, flat
 
 
-def _decode(names, shapes, offsets, index: int, value: float) -> Action:
+def _decode(names, shapes, offsets, index: int, value: float) -> ScoredAction:
     k = bisect.bisect_right(offsets, index) - 1
     local = index - offsets[k]
     _, h, w = shapes[k]
     r, rest = divmod(local, h * w)
     i, j = divmod(rest, w)
-    return names[k], int(r), int(i), int(j), float(value)
+    return ScoredAction(PixelAction(names[k], r, i, j), float(value))
 
 
-def greedy_action(q_maps: Mapping[str, Tensor]) -> Action:
+def greedy_action(q_maps: Mapping[str, Tensor]) -> ScoredAction:
     """The best action over all given Q maps.
 
     Args:
         q_maps: ``{primitive: (R, H, W)}`` (e.g. ``{p: q[p][0] for p in q}`` from ``PACRoManNet.forward``).
 
     Returns:
-        ``(primitive, r, i, j, q)``: rotation index, row, column and the Q value. Ties go to the primitive
-        that comes first in ``q_maps``' order, then to the lowest flat index ``r * H * W + i * W + j``.
+        The pixel action (primitive, rotation index r, row i, column j) and its Q value. Ties go to the
+        primitive that comes first in ``q_maps``' order, then to the lowest flat index ``r * H * W + i * W + j``.
     """
     names, shapes, offsets, flat = _flatten_maps(q_maps)
     index = int(torch.argmax(flat))  # torch.argmax returns the first maximal index
     return _decode(names, shapes, offsets, index, float(flat[index]))
 
 
-def top_k_actions(q_maps: Mapping[str, Tensor], k: int) -> list[Action]:
+def top_k_actions(q_maps: Mapping[str, Tensor], k: int) -> list[ScoredAction]:
     """The k best actions over all given Q maps, best first (for exploration among the top k).
 
-    Same tuple layout and tie order as ``greedy_action`` (equal values: earlier primitive, then lower flat
+    Same tie order as ``greedy_action`` (equal values: earlier primitive, then lower flat
     index); the set is exact at the k-th value too. A ``k`` above the number of candidates returns them all.
     """
     if k < 1:

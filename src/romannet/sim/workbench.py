@@ -17,8 +17,8 @@ carried to the place at 0.1 m/s instead of jumping there, and the gripper holdin
 pick and the place.
 
 Poses are metres and radians in the world frame (see :mod:`romannet.sim.scene`); theta turns the gripper's x axis
-(the jaws' closing direction, the push direction) to (cos theta, sin theta). A pixel action (rotation r of R,
-row i, column j) maps to x, y of cell [i, j], theta = r * 2 pi / R, z from the height map.
+(the jaws' closing direction, the push direction) to (cos theta, sin theta); a pixel action's pose comes from
+:class:`~romannet.sim.actions.ActionGrid`.
 
 The height map fuses every camera view of the configuration (see :func:`~romannet.sim.heightmap.fuse_views`).
 """
@@ -34,6 +34,7 @@ import pybullet
 
 from romannet.errors import RomannetError
 from romannet.sim import PRIMITIVES
+from romannet.sim.actions import WorldAction
 from romannet.sim.arrangements import ArrangementCase
 from romannet.sim.camera import Camera, CameraImage
 from romannet.sim.config import WorkbenchConfig
@@ -258,22 +259,11 @@ class Workbench:
             return Outcome("place", False, "the block left the workspace", changed, released, where)
         return Outcome("place", True, f"released the {released.shape.name}", changed, released, where)
 
-    def act(self, primitive: str, rotation: int, row: int, col: int, rotations: int) -> Outcome:
-        """Execute a pixel action: primitive at cell [row, col] with rotation index ``rotation`` of ``rotations``."""
-        x, y, _, theta = self.pixel_pose(rotation, row, col, rotations)
-        if primitive not in PRIMITIVES:
-            raise RomannetError(f"unknown primitive {primitive!r} (expected one of {', '.join(PRIMITIVES)})")
-        return getattr(self, primitive)(x, y, theta)
-
-    def pixel_pose(self, rotation: int, row: int, col: int, rotations: int) -> tuple[float, float, float, float]:
-        """World pose (x, y, z, theta) of a pixel action; z is the height-map value of the cell."""
-        rows, cols = self.grid.shape
-        if not 0 <= row < rows or not 0 <= col < cols:
-            raise RomannetError(f"pixel ({row}, {col}) is outside the {rows} x {cols} map")
-        if rotations < 1 or not 0 <= rotation < rotations:
-            raise RomannetError(f"rotation index {rotation} is not in 0..{rotations - 1}")
-        x, y = self.grid.cell_center(row, col)
-        return x, y, float(self.observe().height[row, col]), rotation * 2 * math.pi / rotations
+    def act(self, action: WorldAction) -> Outcome:
+        """Execute a world action (see :class:`~romannet.sim.actions.ActionGrid` for a pixel action's)."""
+        if action.primitive not in PRIMITIVES:
+            raise RomannetError(f"unknown primitive {action.primitive!r} (expected one of {', '.join(PRIMITIVES)})")
+        return getattr(self, action.primitive)(action.x, action.y, action.theta)
 
     # -- looking ahead ------------------------------------------------------------------------------------
 

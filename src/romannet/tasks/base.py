@@ -17,6 +17,7 @@ import numpy as np
 import pybullet
 
 from romannet.errors import RomannetError
+from romannet.sim.actions import WorldAction
 from romannet.sim.config import WorkbenchConfig
 from romannet.sim.scene import SceneObject
 from romannet.sim.workbench import Outcome, Workbench
@@ -25,16 +26,6 @@ from romannet.sim.workbench import Outcome, Workbench
 CONSECUTIVE_FAILURES_CUTOFF = 10
 #: The splits a trial is drawn from (the Ravens protocol: training and test episodes).
 MODES = ("train", "test")
-
-
-@dataclass(frozen=True)
-class WorldAction:
-    """A primitive at a world pose: x, y in metres (workspace frame), theta in radians."""
-
-    primitive: str
-    x: float
-    y: float
-    theta: float
 
 
 @dataclass(frozen=True)
@@ -127,7 +118,7 @@ def look_ahead(bench: Workbench, action: WorldAction, judge: Callable[[Outcome],
     """Execute ``action``, judge its outcome with the scene as the action left it, and undo it all."""
     snapshot = bench.snapshot()
     try:
-        return judge(getattr(bench, action.primitive)(action.x, action.y, action.theta))
+        return judge(bench.act(action))
     finally:
         bench.restore(snapshot)
 

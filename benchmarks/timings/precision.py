@@ -1,6 +1,6 @@
 """Time the networks in float32 and in bfloat16 (``model.precision``), in the same process, on the same weights.
 
-    python benchmarks/precision.py [--repeats 5]
+    python -m benchmarks.timings.precision [--repeats 5]
 
 Two cases, each the work that dominates a run:
 
@@ -23,7 +23,7 @@ from collections.abc import Callable
 
 import torch
 
-from record import write
+from benchmarks.common import write
 from romannet.config import RunConfig, load_config
 from romannet.models import PACRoManNet
 from romannet.sim.heightmap import MapGrid

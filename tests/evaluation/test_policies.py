@@ -7,7 +7,7 @@ import torch
 from romannet.cli import main
 from romannet.config import load_config
 from romannet.evaluation.factory import make_env, make_policy
-from romannet.learning.policy import GreedyPolicy
+from romannet.evaluation.policies import GreedyPolicy
 from romannet.typed_config import override
 
 TINY = ["--set", "model.channels=4", "--set", "env.rotations=4"]
@@ -27,7 +27,7 @@ def _episode(policy, env, seed, steps=3):
     actions = []
     for _ in range(steps):
         action = policy.act(observation, info)
-        actions.append(action.tolist())
+        actions.append(action)
         observation, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             break
@@ -87,7 +87,7 @@ def test_evaluate_with_fixed_weights_from_the_command_line(run, tmp_path, capsys
     assert saved["learning"]["learn_while_evaluating"] is False
     config = load_config(str(out / "config.json"))
     env = make_env(config.task, config.sim, config.env)
-    policy = make_policy(str(run), env, config.learning)
+    policy = make_policy(str(run), env, config)
     assert policy.learning.learn_while_evaluating is False
     _episode(policy, env, seed=3)
     assert _parameters_equal_trained(policy)

@@ -1,6 +1,6 @@
 """How often a Ravens task's first layout of a scene leaves no room, so that the scene is drawn again.
 
-    python benchmarks/ravens_layouts.py [--seeds 1100] [--split train]
+    python -m benchmarks.diagnostics.ravens_layouts [--seeds 1100] [--split train]
 
 Resets every Ravens task on its split's first ``--seeds`` seeds (train: 0, 2, 4, ...; the Table V demonstrations
 use the first 1,000 kept ones) on the task's own workbench (a layout's draws do not depend on the map's resolution),
@@ -15,8 +15,7 @@ import argparse
 import time
 from collections import Counter
 
-from ravens_oracles import RAVENS
-from record import write
+from benchmarks.common import ravens_tasks, write
 from romannet.sim.workbench import Workbench
 from romannet.tasks import make_task
 
@@ -41,7 +40,7 @@ def main() -> None:
     args = parser.parse_args()
     seeds = list(range(args.split == "test", 2 * args.seeds, 2))
     rows = {}
-    for name in RAVENS:
+    for name in ravens_tasks():
         started = time.perf_counter()
         again = drawn_again(name, seeds)
         rows[name] = {"seeds_drawn_again": again, "wall_time_s": round(time.perf_counter() - started, 1)}

@@ -1,7 +1,7 @@
 """Learning curves of a training run from its log.jsonl: success rate of each primitive and trials completed,
 per window of iterations, as a PNG and a JSON file.
 
-    python benchmarks/learning_curve.py RUN_DIR [--window 100] [--name NAME]
+    python -m benchmarks.diagnostics.learning_curve RUN_DIR [--window 100] [--name NAME]
 
 Writes benchmarks/results/NAME.png and NAME.json (NAME defaults to the run folder's name).
 """
@@ -17,7 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from record import RESULTS, read_log, write
+from benchmarks.common import RESULTS, read_log, write
 
 
 def curves(rows: list[dict], window: int) -> list[dict]:

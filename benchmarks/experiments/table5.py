@@ -1,8 +1,8 @@
 """The paper's Table V: PAC-RoManNet learned from 1, 10, 100 (and 1000) demonstrations on the Ravens-10 tasks.
 
-    python benchmarks/table5.py list
-    python benchmarks/table5.py run [--tasks T ...] [--demos 1 10 100] [--iterations K] [--set KEY=VALUE ...]
-                                    [--demo-workers W] [--eval-workers W]
+    python -m benchmarks.experiments.table5 list
+    python -m benchmarks.experiments.table5 run [--tasks T ...] [--demos 1 10 100] [--iterations K]
+                                                [--set KEY=VALUE ...] [--demo-workers W] [--eval-workers W]
 
 For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
 seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes; with
@@ -14,8 +14,8 @@ the same trials as in one process; resumed when interrupted, so a cell withdrawn
 its out/table5/T-demosN folder deleted too). Each cell writes
 benchmarks/results/table5-T-N.json with its commands, model and imitation settings, wall times (training: summed
 over resumed parts; evaluation: of its last part, with ``evaluation_resumed`` true when an earlier part's trials
-were kept), machine and test reward; `python benchmarks/paper_results.py tables` puts them in docs/results.md
-beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
+were kept), machine and test reward; `python -m benchmarks.reporting.results_tables tables` puts them in
+docs/results.md beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ import sys
 import time
 from pathlib import Path
 
-from record import RESULTS, timed_training, write
-from romannet.evaluation.metrics import whole_lines
+from benchmarks.common import RESULTS, timed_training, write
+from romannet.evaluation.records import whole_lines
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")

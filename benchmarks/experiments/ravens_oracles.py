@@ -1,7 +1,7 @@
 """The oracle's scores on every Ravens task: the proof that each is solvable in our physics (target: a mean
 reward of at least 0.95).
 
-    python benchmarks/ravens_oracles.py [--runs 20] [--only NAME ...] [--preset ravens-cpu] [--record NAME]
+    python -m benchmarks.experiments.ravens_oracles [--runs 20] [--only NAME ...] [--preset ravens-cpu] [--record NAME]
 
 Runs ``romannet evaluate --policy oracle`` on each registered Ravens task (seeds 0 to runs - 1); writes
 benchmarks/results/ravens-oracles.json (a row per task and preset, merged with the rows already there) and
@@ -17,10 +17,9 @@ import sys
 import time
 from pathlib import Path
 
-from record import RESULTS, write
-from romannet.tasks import TASKS
+from benchmarks.common import RESULTS, ravens_tasks, write
 
-RAVENS = sorted(name for name, task in TASKS.items() if task.suite == "ravens")
+RAVENS = ravens_tasks()
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """What a stack-block-pyramid cell's first pick and place do, on its evaluation's test episodes.
 
-    python benchmarks/pyramid_diagnostic.py --demos 1 [--episodes 20]
+    python -m benchmarks.diagnostics.pyramid_diagnostic --demos 1 [--episodes 20]
 
 For the first ``--episodes`` trials of a Table V cell (out/table5/stack-block-pyramid-demosN/trials.jsonl): the
 trial's scene is reset from its seed (test split, as the evaluation reset it) and its first pick and place are
@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from record import write
+from benchmarks.common import write
 from romannet.config import load_config
 from romannet.evaluation.factory import make_env
-from romannet.evaluation.metrics import read_trials
+from romannet.evaluation.records import read_trials
 from romannet.sim import PRIMITIVES
 from romannet.tasks.ravens.base import Target, planar_pose, yaw_difference
 

@@ -1,6 +1,6 @@
 """Resident memory of a long CPU-preset training run: the replay buffer is bounded, so memory must level off.
 
-    python benchmarks/memory.py [--run runs/memory-10k] [--iterations 10000]
+    python -m benchmarks.timings.memory [--run runs/memory-10k] [--iterations 10000]
 
 Runs (or resumes, when the run folder holds a checkpoint) `romannet train --task block-stacking --goal-height 2
 --preset cpu --seed 1 --iterations N --out RUN` in a subprocess and samples its resident set size (VmRSS of
@@ -18,7 +18,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from record import write
+from benchmarks.common import write
 from romannet.learning.checkpoint import checkpoint_iteration
 
 SAMPLE_EVERY_S = 30

@@ -1,7 +1,7 @@
 """Time the learner: one decision (all rotations of the allowed networks), one learning step and one whole
 training iteration (decide, learn, act), at the CPU and paper presets.
 
-    python benchmarks/learner.py [--repeats 5] [--paper-repeats 2] [--consecutive 100] [--trained RUN_DIR]
+    python -m benchmarks.timings.learner [--repeats 5] [--paper-repeats 2] [--consecutive 100] [--trained RUN_DIR]
 
 Target (issue: the learner): at most 0.3 s a whole iteration at the CPU preset on 2 cores, judged on the mean
 over --consecutive iterations in a row (trial resets included), not on the median of single steps.
@@ -19,11 +19,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from record import write
+from benchmarks.common import write
 from romannet.config import load_config
 from romannet.envs import ManipulationEnv
+from romannet.learning.agent import decide
 from romannet.learning.checkpoint import load_checkpoint
-from romannet.learning.trainer import Trainer, decide
+from romannet.learning.trainer import Trainer
+from romannet.sim.actions import PixelAction
 from romannet.tasks import make_task
 
 
@@ -36,17 +38,18 @@ def time_preset(preset: str, repeats: int, consecutive: int, trained: Path | Non
         trainer = Trainer(env, config.model, config.learning, Path(run_dir))
         if trained is not None:
             trainer.model.load_state_dict(load_checkpoint(trained).model)
-        trainer.start_trial(0)
+        rollout = trainer.rollout
+        rollout.start_trial(0)
         allowed = env.allowed_primitives()
         decisions, learns, iterations = [], [], []
         for _ in range(repeats):
             start = time.perf_counter()
-            decide(trainer.model, trainer.observation, trainer.prev_q, allowed)
+            decide(trainer.model, rollout.observation, trainer.agent.prev_q, allowed)
             decisions.append(time.perf_counter() - start)
-            height = trainer.observation["height"]
+            height = rollout.observation["height"]
             start = time.perf_counter()
-            trainer.learning_step.learn(trainer.observation["color"], height, np.zeros_like(height), "pick", 0, 10, 10,
-                                        1.0)
+            trainer.learning_step.learn(rollout.observation["color"], height, np.zeros_like(height),
+                                        PixelAction("pick", 0, 10, 10), 1.0)
             learns.append(time.perf_counter() - start)
         for _ in range(repeats):
             start = time.perf_counter()
@@ -60,7 +63,7 @@ def time_preset(preset: str, repeats: int, consecutive: int, trained: Path | Non
     env.close()
     return {
         "map": "{} x {}".format(*env.bench.grid.shape),
-        "rotations": env.rotations,
+        "rotations": env.action_grid.rotations,
         "channels": config.model.channels,
         "decision_push_and_pick_s": statistics.median(decisions),
         "learning_step_s": statistics.median(learns),

@@ -1,6 +1,6 @@
 """Time the workbench: render + height map, and one primitive, at the CPU and paper presets.
 
-    python benchmarks/workbench.py [--repeats 10]
+    python -m benchmarks.timings.workbench [--repeats 10]
 
 Target (issue: the simulated workbench): at the CPU preset, render + height map + one primitive under 0.15 s
 on 2 cores. Writes benchmarks/results/workbench.json.
@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from record import write
+from benchmarks.common import write
 from romannet.config import load_config
 from romannet.sim.workbench import Workbench
 

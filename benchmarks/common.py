@@ -1,4 +1,5 @@
-"""Writing benchmark results: every file says the machine, the command and the date that made it."""
+"""The benchmarks' one shared helper module: writing results (every file says the machine, the command and the
+date that made it), reading a training log, timing a resumable training run, and the Ravens tasks' names."""
 
 from __future__ import annotations
 
@@ -43,12 +44,20 @@ def machine() -> dict[str, Any]:
     }
 
 
+def command() -> str:
+    """The command running, as typed: ``python -m MODULE ARGS`` for a module run with ``-m`` (whose ``sys.argv[0]``
+    is its file's absolute path), ``python SCRIPT ARGS`` otherwise."""
+    spec = getattr(sys.modules["__main__"], "__spec__", None)
+    program = ["-m", spec.name] if spec is not None and spec.name else sys.argv[:1]
+    return " ".join(["python", *program, *sys.argv[1:]])
+
+
 def write(name: str, results: dict[str, Any]) -> Path:
     """Write ``results`` to benchmarks/results/<name>.json with the machine, command and date."""
     RESULTS.mkdir(parents=True, exist_ok=True)
     record = {
         "benchmark": name,
-        "command": " ".join(["python", *sys.argv]),
+        "command": command(),
         "date": datetime.date.today().isoformat(),
         "machine": machine(),
         "results": results,
@@ -92,3 +101,10 @@ def timed_training(command: list[str], run_dir: Path, iterations: int) -> float:
     if checkpoint_iteration(run_dir) < iterations:
         raise RuntimeError(f"{run_dir}: training stopped before {iterations} iterations; run again to resume")
     return spent
+
+
+def ravens_tasks() -> list[str]:
+    """The registered Ravens tasks' names, sorted."""
+    from romannet.tasks import TASKS  # here, not at the top: it loads pybullet, which most callers do not need
+
+    return sorted(name for name, task in TASKS.items() if task.suite == "ravens")

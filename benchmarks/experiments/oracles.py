@@ -1,6 +1,6 @@
 """The oracles' scores on every simulated task: the proof that each task is solvable in our physics.
 
-    python benchmarks/oracles.py [--runs 30] [--only NAME ...] [--record NAME]
+    python -m benchmarks.experiments.oracles [--runs 30] [--only NAME ...] [--record NAME]
 
 Runs ``romannet evaluate --policy oracle`` (CPU preset) for clutter removal with 10 and 30 objects, the 11
 challenging arrangements and block stacking to heights 2-5; writes benchmarks/results/oracles.json and each
@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from record import RESULTS, write
+from benchmarks.common import RESULTS, write
 
 CASES = {
     "clutter-10": ["--task", "clutter-removal", "--objects", "10"],

@@ -1,17 +1,19 @@
 """The paper's simulation results, reproduced at the CPU preset: Tables I-III and the Fig. 4 ablation.
 
-    python benchmarks/paper_results.py list                      # the experiments and which are done
-    python benchmarks/paper_results.py run [NAME ...]            # train (resuming), evaluate, record; skips done
-                                                                 # (default: the tables' runs, then diagnostics)
-    python benchmarks/paper_results.py tables                    # docs/results.md and docs/*.png from the records
-    python benchmarks/paper_results.py export [NAME ...]         # the package's pretrained models from their runs
+    python -m benchmarks.experiments.paper_results list                # the experiments and which are done
+    python -m benchmarks.experiments.paper_results run [NAME ...]      # train (resuming), evaluate, record; skips
+                                                                       # done (default: the tables' runs, then the
+                                                                       # diagnostics)
+    python -m benchmarks.experiments.paper_results export [NAME ...]   # the package's pretrained models from their
+                                                                       # runs
 
 Every experiment is one training run (`romannet train ... --preset cpu --iterations 2500 --seed S`, in
 runs/paper/NAME; an interrupted run resumes from its checkpoint the next time) followed by greedy evaluations
 (`romannet evaluate --policy runs/paper/NAME --runs 30 --seed 0`, evaluation seeds 0-29, never seen in training).
 Each writes benchmarks/results/paper-NAME.json: the commands, seed, iterations, training wall time (summed over
 resumed parts), the machine, the metrics and the run's learning curve. The tables are generated from those files
-only. Settings were chosen on training logs, never on the evaluation seeds.
+only, by ``python -m benchmarks.reporting.results_tables tables`` (docs/results.md and docs/*.png), which reads the
+experiments defined here. Settings were chosen on training logs, never on the evaluation seeds.
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from learning_curve import curves
-from record import RESULTS, read_log, timed_training, write
+from benchmarks.common import RESULTS, read_log, timed_training, write
+from benchmarks.diagnostics.learning_curve import curves
 from romannet.evaluation.pretrained import export_pretrained, pretrained_root
 from romannet.learning.checkpoint import checkpoint_iteration
 
@@ -129,8 +131,9 @@ def ideal_actions(config: dict) -> int:
 
 
 def learning_curve(run_dir: Path) -> list[dict]:
-    """Per window of training iterations: the rates of learning_curve.curves, the action success rate (the
-    fraction of actions whose primitive succeeded) and the action efficiency of the trials completed in it."""
+    """Per window of training iterations: the rates of ``benchmarks.diagnostics.learning_curve.curves``, the
+    action success rate (the fraction of actions whose primitive succeeded) and the action efficiency of the trials
+    completed in it."""
     rows = read_log(run_dir)
     ideal = ideal_actions(json.loads((run_dir / "config.json").read_text()))
     lengths: dict[int, int] = {}
@@ -169,7 +172,6 @@ def main() -> None:
     commands.add_parser("list", help="the experiments and their state")
     run_parser = commands.add_parser("run", help="train, evaluate and record experiments not yet recorded")
     run_parser.add_argument("names", nargs="*", help="experiments to run (default: all, in order)")
-    commands.add_parser("tables", help="write docs/results.md and the ablation plots from the records")
     export_parser = commands.add_parser("export", help="write the package's pretrained policies from their runs")
     export_parser.add_argument("names", nargs="*", help=f"policies among {', '.join(PRETRAINED)} (default: all)")
     args = parser.parse_args()
@@ -181,10 +183,10 @@ def main() -> None:
     elif args.command == "run":
         unknown = [n for n in args.names if n not in known]
         if unknown:
-            sys.exit(f"unknown experiments {unknown}; see `python benchmarks/paper_results.py list`")
+            sys.exit(f"unknown experiments {unknown}; see `python -m benchmarks.experiments.paper_results list`")
         for name in args.names or known:
             run(known[name])
-    elif args.command == "export":
+    else:
         unknown = [n for n in args.names if n not in PRETRAINED]
         if unknown:
             sys.exit(f"unknown pretrained policies {unknown}; shipped from runs: {', '.join(PRETRAINED)}")
@@ -194,10 +196,6 @@ def main() -> None:
                 sys.exit(f"pretrained:{name}: its experiment {experiment} is not recorded yet")
             print(f"pretrained:{name} <- {experiment}:", export_pretrained(known[experiment].run_dir,
                                                                       pretrained_root() / name))
-    else:
-        from results_tables import write_tables
-
-        print("written", write_tables())
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """How close one decision comes to the machine: our batched decision against the anchor's per-rotation loop,
 and both against a large matrix product (the roofline), at the CPU and paper presets.
 
-    cd benchmarks && python compute.py [--repeats 3] [--paper-repeats 2] [--no-variants]
+    python -m benchmarks.timings.compute [--repeats 3] [--paper-repeats 2] [--no-variants]
 
 * Ours: one decision as the trainer makes it in block stacking with an empty gripper: the push and pick networks
   (not place), all R rotations in one batch, ``PACRoManNet.forward(color, height, prev_q, ("push", "pick"))``,
@@ -48,7 +48,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from record import write
+from benchmarks.common import write
 from romannet.config import load_config
 from romannet.models.pac_romannet import PACRoManNet, rotate_maps, rotation_padding, unrotate_maps
 from romannet.sim.heightmap import MapGrid

@@ -1,18 +1,19 @@
 """What the Table V cells' policies did, action by action, from their evaluations' trial records.
 
-    python benchmarks/table5_actions.py [--edge 5]
+    python -m benchmarks.diagnostics.table5_actions [--edge 5]
 
-For every recorded cell (its evaluation's out/table5/T-demosN/trials.jsonl, written by `benchmarks/table5.py run`):
-how its 100 test episodes ended (goal reached, the 10-failure cutoff, the step cap); its picks, how many succeeded,
-the failed ones within ``--edge`` cells of the map's edge, and the success of each episode's first, second and third
-pick; its places, how many raised the episode's total reward and how many lay within ``--edge`` cells of the edge;
-the actions that repeat the episode's previous one exactly (primitive, rotation and cell), and the episodes whose
-last 5 actions are one; its pushes, and how many started within ``--edge`` cells of the edge. The map's shape comes
-from the evaluation's saved configuration. Beside them, the training's final loss: the mean over its last 100
-iterations (runs/table5/T-demosN/log.jsonl), in all and per network; and how many distinct cells its places chose,
-and how many places fell on the three commonest. Writes benchmarks/results/table5-actions.json, the source of the
-action counts quoted in the findings. A cell whose evaluation folder is not on this machine (a run made elsewhere)
-keeps the counts that file already holds for it; one with neither is an error.
+For every recorded cell (its evaluation's out/table5/T-demosN/trials.jsonl, written by `python -m
+benchmarks.experiments.table5 run`): how its 100 test episodes ended (goal reached, the 10-failure cutoff, the step
+cap); its picks, how many succeeded, the failed ones within ``--edge`` cells of the map's edge, and the success of
+each episode's first, second and third pick; its places, how many raised the episode's total reward and how many lay
+within ``--edge`` cells of the edge; the actions that repeat the episode's previous one exactly (primitive, rotation
+and cell), and the episodes whose last 5 actions are one; its pushes, and how many started within ``--edge`` cells
+of the edge. The map's shape comes from the evaluation's saved configuration. Beside them, the training's final
+loss: the mean over its last 100 iterations (runs/table5/T-demosN/log.jsonl), in all and per network; and how many
+distinct cells its places chose, and how many places fell on the three commonest. Writes
+benchmarks/results/table5-actions.json, the source of the action counts quoted in the findings (docs/findings.md). A
+cell whose evaluation folder is not on this machine (a run made elsewhere) keeps the counts that file already holds
+for it; one with neither is an error.
 """
 
 from __future__ import annotations
@@ -23,10 +24,10 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from pick_diagnostic import edge_distance
-from record import RESULTS, read_log, write
+from benchmarks.common import RESULTS, read_log, write
+from benchmarks.diagnostics.pick_diagnostic import edge_distance
 from romannet.config import load_config
-from romannet.evaluation.metrics import TrialRecord, read_trials
+from romannet.evaluation.records import ActionRecord, TrialRecord, read_trials
 from romannet.sim.heightmap import MapGrid
 
 OUT = Path("out/table5")
@@ -35,35 +36,39 @@ RUNS = Path("runs/table5")
 
 def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -> dict[str, Any]:
     """The action counts of one cell's trials on a (H, W) map."""
-    picks = [a for t in trials for a in t.actions if a.primitive == "pick"]
-    pushes = [a for t in trials for a in t.actions if a.primitive == "push"]
-    places = [a for t in trials for a in t.actions if a.primitive == "place"]
+    picks = [a for t in trials for a in t.actions if a.action.primitive == "pick"]
+    pushes = [a for t in trials for a in t.actions if a.action.primitive == "push"]
+    places = [a for t in trials for a in t.actions if a.action.primitive == "place"]
     raised = 0
     for trial in trials:
         total = 0.0
         for action in trial.actions:
             raised += action.primitive == "place" and action.progress > total
             total = action.progress
-    nth_pick = [[a.success for a in t.actions if a.primitive == "pick"] for t in trials]
-    chosen = [[(a.primitive, a.rotation, a.row, a.col) for a in t.actions] for t in trials]
-    place_cells = Counter((a.row, a.col) for a in places)
+    nth_pick = [[a.success for a in t.actions if a.action.primitive == "pick"] for t in trials]
+    chosen = [[(a.action.primitive, *a.action.cell) for a in t.actions] for t in trials]
+    place_cells = Counter((a.action.row, a.action.col) for a in places)
+
+    def at_edge(record: ActionRecord) -> bool:
+        return edge_distance(record.action.row, record.action.col, shape) <= edge
+
     return {
         "episodes": len(trials),
         "done": sum(t.done for t in trials), "cutoff": sum(t.cutoff for t in trials),
         "step_cap": sum(t.step_cap for t in trials),
         "picks": len(picks), "successful_picks": sum(a.success for a in picks),
-        "failed_picks_at_edge": sum(not a.success and edge_distance(a.row, a.col, shape) <= edge for a in picks),
+        "failed_picks_at_edge": sum(not a.success and at_edge(a) for a in picks),
         "pick_success_by_index": [
             {"index": k + 1, "picks": sum(len(p) > k for p in nth_pick), "successful": sum(p[k] for p in nth_pick
                                                                                            if len(p) > k)}
             for k in range(3)],
         "places": len(places), "places_that_raised_reward": raised,
-        "places_at_edge": sum(edge_distance(a.row, a.col, shape) <= edge for a in places),
+        "places_at_edge": sum(at_edge(a) for a in places),
         "distinct_place_cells": len(place_cells),
         "places_on_3_commonest_cells": sum(count for _, count in place_cells.most_common(3)),
         "repeated_actions": sum(c[k] == c[k - 1] for c in chosen for k in range(1, len(c))),
         "episodes_ending_in_5_repeats": sum(len(c) >= 5 and len(set(c[-5:])) == 1 for c in chosen),
-        "pushes": len(pushes), "pushes_at_edge": sum(edge_distance(a.row, a.col, shape) <= edge for a in pushes),
+        "pushes": len(pushes), "pushes_at_edge": sum(at_edge(a) for a in pushes),
     }
 
 

@@ -1,7 +1,7 @@
 """The learner must learn: train on block stacking to height 2 at the CPU preset (1,500 iterations), evaluate the
 greedy policy and the random policy over 30 runs each, and compare.
 
-    python benchmarks/learning_check.py [--run runs/stack2-learning-check] [--skip-training] [--actors N]
+    python -m benchmarks.experiments.learning_check [--run runs/stack2-learning-check] [--skip-training] [--actors N]
 
 Pass: the learned policy's pick success and completion both at least twice the random policy's.
 Writes benchmarks/results/learning-check.json and the learning curve (learning-check-curve.png / .json).
@@ -17,7 +17,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from record import write
+from benchmarks.common import write
 
 TRAIN = ["romannet", "train", "--task", "block-stacking", "--goal-height", "2", "--preset", "cpu",
          "--iterations", "1500", "--seed", "0", "--set", "learning.learning_rate=0.001"]
@@ -56,7 +56,7 @@ def main() -> None:
                "learned": learned, "random": random, "ratio_learned_over_random": ratio, "passed": passed}
     print(json.dumps(results, indent=2))
     write(name, results)
-    subprocess.run(["python", str(Path(__file__).parent / "learning_curve.py"), str(args.run),
+    subprocess.run(["python", "-m", "benchmarks.diagnostics.learning_curve", str(args.run),
                     "--name", f"{name}-curve"], check=True)
 
 

@@ -1,6 +1,6 @@
 """A Table V cell trained longer: its run continued to more iterations, each length evaluated on training seeds.
 
-    python benchmarks/table5_budget.py --task towers-of-hanoi --demos 10 --iterations 1000 2000
+    python -m benchmarks.experiments.table5_budget --task towers-of-hanoi --demos 10 --iterations 1000 2000
 
 The cell's run (runs/table5/T-demosN, 500 iterations) is copied to runs/budget/T-demosN-it500; each longer length
 copies the one before it and continues it (`romannet train-demos --task T --out runs/budget/T-demosN-itK --resume
@@ -21,9 +21,9 @@ import subprocess
 from collections import defaultdict
 from pathlib import Path
 
-from record import read_log, write
-from romannet.evaluation.metrics import read_trials
-from table5_actions import final_losses
+from benchmarks.common import read_log, write
+from benchmarks.diagnostics.table5_actions import final_losses
+from romannet.evaluation.records import read_trials
 
 RUNS, OUT = Path("runs/budget"), Path("out/budget")
 TRAIN_SEEDS = ["--runs", "30", "--seed", "2", "--seed-step", "2", "--split", "train"]
@@ -61,7 +61,7 @@ def main() -> None:
         subprocess.run(["romannet", "evaluate", "--task", args.task, "--policy", str(run), *TRAIN_SEEDS,
                         "--out", str(OUT / name), "--json", "--resume"], check=True, stdout=subprocess.DEVNULL)
         metrics = json.loads((OUT / name / "metrics.json").read_text())
-        picks = [a for t in read_trials(OUT / name / "trials.jsonl") for a in t.actions if a.primitive == "pick"]
+        picks = [a for t in read_trials(OUT / name / "trials.jsonl") for a in t.actions if a.action.primitive == "pick"]
         log = read_log(run)
         losses = final_losses(log)
         results.append({"iterations": length, "mean_reward": metrics["mean_reward"],

@@ -1,6 +1,7 @@
 """Where a demonstration-trained PickNet picks: on its own demonstration, and on the test split's scenes.
 
-    python benchmarks/pick_diagnostic.py --task assembling-kits --run runs/table5/assembling-kits-demos1 [--seeds 10]
+    python -m benchmarks.diagnostics.pick_diagnostic --task assembling-kits
+                                                     --run runs/table5/assembling-kits-demos1 [--seeds 10]
 
 For a `train-demos` run folder: PickNet's best-scored pick (rotation, row, column) on the first observation of the
 run's first demonstration beside the oracle's pick there; then, on the first ``--seeds`` odd test seeds (the Ravens
@@ -16,11 +17,11 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from record import write
+from benchmarks.common import write
 from romannet.config import load_config
 from romannet.evaluation.factory import make_env
+from romannet.evaluation.policies import DemonstrationPolicy
 from romannet.learning.demos import DemoFolder
-from romannet.learning.policy import DemonstrationPolicy
 from romannet.sim import PRIMITIVES
 
 PICK = PRIMITIVES.index("pick")
@@ -33,8 +34,7 @@ def edge_distance(row: int, col: int, shape: tuple[int, int]) -> int:
 
 def best_pick(policy: DemonstrationPolicy, observation: dict[str, Any]) -> tuple[int, int, int]:
     """The policy's greedy pick (rotation, row, column) for an observation with nothing held."""
-    _, rotation, row, col = (int(v) for v in policy.act({**observation, "holding": False}, {}))
-    return rotation, row, col
+    return policy.act({**observation, "holding": False}, {}).cell
 
 
 def main() -> None:

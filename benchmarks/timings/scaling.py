@@ -1,7 +1,7 @@
 """Scaling out with Ray at the CPU preset: evaluation trials per minute with 1 and 2 workers, and acting steps per
 second with 1 and 2 actors.
 
-    python benchmarks/scaling.py [--trials 10] [--iterations 100] [--warmup 10] [--record scaling]
+    python -m benchmarks.timings.scaling [--trials 10] [--iterations 100] [--warmup 10] [--record scaling]
 
 * Evaluation: the oracle on block stacking to height 2, ``--trials`` trials (seeds 0, 1, ...), as ``romannet
   evaluate`` runs them with 1 worker (one process, no Ray) and with ``--workers 2``. Timed from the call to the
@@ -27,7 +27,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from record import write
+from benchmarks.common import write
 from romannet.config import load_config
 from romannet.distributed import ray_session
 from romannet.evaluation.factory import make_env, make_policy
@@ -54,7 +54,7 @@ def time_evaluation(config: Any, trials: int, workers: int) -> dict[str, Any]:
         records = evaluate(env, make_policy("oracle", env), "oracle", plan, on_trial=mark)
         env.close()
     else:
-        records = evaluate_parallel(config.task, config.sim, config.env, "oracle", plan, workers, on_trial=mark)
+        records = evaluate_parallel(config, "oracle", plan, workers, on_trial=mark)
     wall = ended[-1] - started
     steady = (ended[-1] - ended[workers - 1]) / 60  # after each worker's first trial, which includes its set-up
     metrics = summarise(records, config.task.name, "oracle")

@@ -1,0 +1,1 @@
+"""Tools that look into runs and evaluations; each records what it finds."""

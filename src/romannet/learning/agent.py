@@ -1,0 +1,231 @@
+"""The agent of trial-and-error PAC-RoManNet, written once: the paper's decision cycle (section III).
+
+Every action goes through these steps, in this order:
+
+1. decide: Q maps of the networks the state allows (``info["allowed_primitives"]``), all rotations in one batch,
+   fed the colour and height maps and the previous action's Q map (zeros at the start of a trial);
+2. learn on the previous transition, now that s_t's greedy Q is known (eq. 2 bootstraps with it): what becomes
+   of it is the ``learn`` hook's (the Trainer labels it, trains, updates LAE and replays; an Ape-X actor hands it
+   to the learner; the evaluation's greedy policy takes one SGD step on it);
+3. explore: with probability epsilon a uniform choice among the action candidates, the top k of each allowed
+   network's Q maps (eq. 9; per network, so that exploring tries every primitive, which a single top k dominated
+   by one network would not), else the greedy action; no exploration at all when there is none to draw from;
+4. act: the caller executes the chosen action in its environment;
+5. reward: from the outcome's X and P, the TPG task-progress reward R_tp = W(Phi) X P (eq. 3; 0 on progress
+   reversal), or X for the baseline method.
+
+`Agent` does steps 1-3 and 5; `Rollout` adds step 4 and the trials of a training environment (its scenes, the
+log row of every action, the current trial's actions for an exact resume), for the Trainer and the actors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from romannet.envs.manipulation import ManipulationEnv
+from romannet.learning.config import LearningConfig, ModelConfig
+from romannet.learning.exploration import DecayingEpsilonGreedy, LossAdjustedExploration, choose_action
+from romannet.learning.step import action_reward
+from romannet.models import PACRoManNet, ScoredAction, greedy_action, top_k_actions
+from romannet.sim.actions import PixelAction
+
+Exploration = LossAdjustedExploration | DecayingEpsilonGreedy
+
+
+@dataclass
+class Pending:
+    """The last executed transition, waiting for the next state's Q value to be labelled (eq. 2)."""
+
+    iteration: int
+    color: np.ndarray  # (H, W, 3) uint8
+    height: np.ndarray  # (H, W) float32 metres
+    prev_q: np.ndarray  # (H, W) float32: the Q map that was the input for this decision
+    action: PixelAction
+    reward: float
+    success: bool
+    prediction: float  # Q at the executed pixel when it was chosen
+
+
+#: What a learner does with a completed transition and s_{t+1}'s greedy Q (0 across the end of a trial); it
+#: returns the label and loss it learned with, if it learned.
+Learn = Callable[[Pending, float], dict[str, float] | None]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One pass of steps 1-3: the chosen action and its Q, whether it explored with which epsilon, and what the
+    learner reported of the previous transition (None if nothing was learned)."""
+
+    action: PixelAction
+    q: float
+    explored: bool
+    epsilon: float
+    learned: dict[str, float] | None
+
+
+def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
+    """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
+    return PACRoManNet(channels=model.channels, rotations=env.action_grid.rotations, use_prev_q=model.use_prev_q,
+                       primitives=env.task.primitives, dropout=model.dropout, precision=model.precision)
+
+
+def decision_mode(model: PACRoManNet, norm: str) -> None:
+    """Dropout off; batch norm with the statistics of the observation at hand (``norm="batch"``, as the
+    one-observation learning step normalises, and as VPG's nets run in training mode throughout) or with the
+    running statistics (``"running"``, PyTorch's eval mode), which lag behind the weights early in a run."""
+    model.train(norm == "batch")
+    for module in model.modules():
+        if isinstance(module, torch.nn.Dropout):
+            module.eval()
+
+
+def decide(model: PACRoManNet, observation: dict[str, Any], prev_q: np.ndarray | None,
+           primitives: tuple[str, ...], norm: str = "batch") -> dict[str, torch.Tensor]:
+    """Q maps {primitive: (R, H, W)} of the allowed networks for one observation (no gradients)."""
+    mode = model.training
+    decision_mode(model, norm)
+    with torch.no_grad():
+        q_maps = model(observation["color"][None], observation["height"][None],
+                       None if prev_q is None else prev_q[None], primitives)
+    model.train(mode)
+    return {primitive: maps[0] for primitive, maps in q_maps.items()}
+
+
+def make_exploration(learning: LearningConfig) -> Exploration:
+    """LAE (eq. 7-8) for PAC-RoManNet, decaying epsilon-greedy for the baseline and TPG methods."""
+    if learning.method == "pac-romannet":
+        return LossAdjustedExploration(epsilon=learning.initial_epsilon, beta=learning.lae_beta,
+                                       sigma=learning.lae_sigma, alpha=learning.lae_alpha, window=learning.lae_window)
+    return DecayingEpsilonGreedy(start=learning.initial_epsilon, decay=learning.epsilon_decay,
+                                 floor=learning.epsilon_floor)
+
+
+class Agent:
+    """Steps 1-3 and 5 of the decision cycle with one model; ``learn`` is step 2's hook, ``exploration`` and ``rng``
+    step 3's (None: always greedy)."""
+
+    def __init__(self, model: PACRoManNet, learning: LearningConfig, learn: Learn,
+                 exploration: Exploration | None = None, rng: np.random.Generator | None = None) -> None:
+        self.model, self.learning, self.learn = model, learning, learn
+        self.exploration, self.rng = exploration, rng
+        self.pending: Pending | None = None
+        self.prev_q: np.ndarray | None = None  # the previous-action Q input; None (zeros) at a trial's start
+        self.last_q: dict[str, torch.Tensor] = {}  # the Q maps of the last decision
+        self.progress = 0.0  # P of the state the pending action was chosen in, for eq. 3's reversal rule
+
+    def start_trial(self) -> None:
+        """A new trial: no previous action, so no previous-action Q input and nothing to learn on."""
+        self.pending = None
+        self.prev_q = None
+
+    def act(self, observation: dict[str, Any], info: dict[str, Any], iteration: int = 0) -> Decision:
+        """Steps 1-3 on the observation and the environment's last ``info``; the chosen action becomes the
+        pending transition (of ``iteration``) until its outcome is rewarded (``reward``) and learned on."""
+        if self.pending is None:  # a trial's first action: P of the scene it starts from
+            self.progress = float(info["progress"])
+        q_maps = decide(self.model, observation, self.prev_q, tuple(info["allowed_primitives"]),
+                        self.learning.decision_norm)  # step 1
+        greedy = greedy_action(q_maps)
+        learned = self.learn_pending(next_max_q=greedy.q)  # step 2: eq. 2 bootstraps with s_t's greedy Q
+        choice, explored, epsilon = self.explore(q_maps, greedy)  # step 3
+        action = choice.action
+        self.pending = Pending(iteration, observation["color"], observation["height"],
+                               self._prev_q_input(observation), action, 0.0, False, choice.q)
+        self.prev_q = q_maps[action.primitive][action.rotation].numpy().astype(np.float32)
+        self.last_q = q_maps
+        return Decision(action, choice.q, explored, epsilon, learned)
+
+    def explore(self, q_maps: dict[str, torch.Tensor], greedy: ScoredAction) -> tuple[ScoredAction, bool, float]:
+        """Step 3, eq. 9: (the chosen action, whether it explored, epsilon)."""
+        if self.exploration is None or self.rng is None:
+            return greedy, False, 0.0
+        candidates = [action for primitive, maps in q_maps.items()
+                      for action in top_k_actions({primitive: maps}, self.learning.top_k)]
+        epsilon = self.exploration.epsilon
+        choice, explored = choose_action(candidates, greedy, epsilon, self.rng)
+        return choice, explored, epsilon
+
+    def reward(self, info: dict[str, Any]) -> float:
+        """Step 5: the pending action's reward (eq. 3) from its outcome's X and P (``info``)."""
+        assert self.pending is not None, "reward follows act"
+        success, progress = bool(info["sub_task_success"]), float(info["progress"])
+        reward = action_reward(self.learning, self.pending.action.primitive, success, progress, self.progress)
+        self.pending.reward, self.pending.success = reward, success
+        self.progress = progress
+        return reward
+
+    def end_trial(self) -> dict[str, float] | None:
+        """The trial ended: its last transition is learned on with no future reward (eq. 2 with Q = 0)."""
+        return self.learn_pending(next_max_q=0.0)
+
+    def learn_pending(self, next_max_q: float) -> dict[str, float] | None:
+        """Hand the pending transition (if any) to the ``learn`` hook."""
+        pending, self.pending = self.pending, None
+        return None if pending is None else self.learn(pending, float(next_max_q))
+
+    def _prev_q_input(self, observation: dict[str, Any]) -> np.ndarray:
+        if self.prev_q is None:
+            return np.zeros(observation["height"].shape, dtype=np.float32)
+        return self.prev_q
+
+
+class Rollout:
+    """An agent's trials on a training environment: scenes from ``trial_seed(trial)``, step 4 (the action
+    executed), the log row of every action, and the current trial's actions (a resume replays them)."""
+
+    def __init__(self, env: ManipulationEnv, agent: Agent, trial_seed: Callable[[int], int]) -> None:
+        self.env, self.agent, self.trial_seed = env, agent, trial_seed
+        self.trial = 0
+        self.trial_actions: list[list[int]] = []
+        self.observation: dict[str, Any] = {}
+        self.info: dict[str, Any] = {}
+
+    def prepare(self) -> None:
+        """The first trial starts when the run does (a resumed run has rebuilt its current one)."""
+        if not self.observation:
+            self.start_trial(self.trial)
+
+    def start_trial(self, trial: int) -> None:
+        """Reset the environment for trial number ``trial``."""
+        self.trial = trial
+        self.observation, self.info = self.env.reset(seed=self.trial_seed(trial))
+        self.trial_actions = []
+        self.agent.start_trial()
+
+    def step(self, iteration: int) -> dict[str, Any]:
+        """One action through the whole cycle; returns its log row (the label and loss are those the learner
+        reported of the previous action, if it learned)."""
+        agent = self.agent
+        decision = agent.act(self.observation, self.info, iteration)  # steps 1-3
+        action = decision.action
+        observation, _, terminated, truncated, info = self.env.step(action)  # step 4
+        reward = agent.reward(info)  # step 5, eq. 3
+        self.trial_actions.append(action.to_array().tolist())
+        x, y, theta = info["pose"]
+        learned = decision.learned or {"label": None, "loss": None}
+        row = {
+            "iteration": iteration, "trial": self.trial, "primitive": action.primitive, "rotation": action.rotation,
+            "row": action.row, "col": action.col, "x": x, "y": y, "theta": theta, "X": agent.pending.success,
+            "P": agent.progress, "reward": reward, "prediction": decision.q, "epsilon": decision.epsilon,
+            "explored": decision.explored, "label": learned["label"], "loss": learned["loss"],
+            "done": bool(terminated), "trial_end": bool(terminated or truncated),
+        }
+        if terminated or truncated:
+            agent.end_trial()
+            self.start_trial(self.trial + 1)
+        else:
+            self.observation, self.info = observation, info
+        return row
+
+    def rebuild(self, trial: int, actions: list[list[int]]) -> None:
+        """Rebuild trial ``trial`` after ``actions`` (the simulator is deterministic), for a resume."""
+        self.start_trial(trial)
+        for action in actions:
+            self.observation, _, _, _, self.info = self.env.step(np.array(action, dtype=np.int64))
+            self.agent.progress = float(self.info["progress"])
+        self.trial_actions = [list(action) for action in actions]

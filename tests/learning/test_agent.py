@@ -1,0 +1,89 @@
+import numpy as np
+import pytest
+import torch
+
+from romannet.config import load_config
+from romannet.envs import ManipulationEnv
+from romannet.learning.agent import Agent, Rollout, build_model, decide, make_exploration
+from romannet.learning.config import LearningConfig, ModelConfig
+from romannet.models import greedy_action
+from romannet.sim.actions import PixelAction
+from romannet.tasks import make_task
+
+
+@pytest.fixture(scope="module")
+def env():
+    environment = ManipulationEnv(make_task("block-stacking", goal_height=2), sim=load_config("cpu").sim, rotations=4)
+    yield environment
+    environment.close()
+
+
+def _agent(env, exploration=None, rng=None):
+    torch.manual_seed(0)
+    handed = []
+    agent = Agent(build_model(ModelConfig(channels=4), env), LearningConfig(), lambda p, q: handed.append((p, q)),
+                  exploration, rng)
+    return agent, handed
+
+
+def test_without_exploration_the_agent_is_greedy_over_the_allowed_networks(env):
+    agent, handed = _agent(env)
+    observation, info = env.reset(seed=1)
+    decision = agent.act(observation, info)
+    q_maps = decide(agent.model, observation, None, info["allowed_primitives"])
+    assert set(q_maps) == {"push", "pick"}, "nothing is placed while the gripper is empty"
+    greedy = greedy_action(q_maps)
+    assert isinstance(decision.action, PixelAction) and decision.action == greedy.action
+    assert decision.q == pytest.approx(greedy.q) and not decision.explored and decision.epsilon == 0.0
+    assert handed == [] and decision.learned is None, "nothing to learn on at a trial's start"
+    assert agent.pending.action == decision.action and not agent.pending.prev_q.any()
+    chosen = decision.action
+    assert np.array_equal(agent.prev_q, agent.last_q[chosen.primitive][chosen.rotation].numpy())
+
+
+def test_each_transition_is_rewarded_then_handed_on_with_the_next_greedy_q_and_0_at_the_end(env):
+    agent, handed = _agent(env)
+    observation, info = env.reset(seed=2)
+    first = agent.act(observation, info)
+    observation, _, _, _, info = env.step(first.action)
+    reward = agent.reward(info)
+    assert agent.pending.reward == reward and agent.pending.success == info["sub_task_success"]
+    second = agent.act(observation, info)
+    (pending, next_q), = handed
+    assert pending.action == first.action and next_q == pytest.approx(greedy_action(agent.last_q).q)
+    assert agent.pending.action == second.action
+    agent.end_trial()
+    assert handed[-1][0].action == second.action and handed[-1][1] == 0.0 and agent.pending is None
+
+
+def test_progress_reversal_earns_nothing_and_p_is_taken_from_the_trials_first_state(env):
+    agent, _ = _agent(env)
+    observation, info = env.reset(seed=3)
+    agent.act(observation, {**info, "progress": 1.0})
+    assert agent.progress == 1.0
+    assert agent.reward({**info, "sub_task_success": True, "progress": 0.5}) == 0.0
+    assert agent.progress == 0.5
+
+
+def test_exploring_draws_among_the_top_k_of_every_network(env):
+    learning = LearningConfig(initial_epsilon=1.0, method="tpg", epsilon_floor=1.0)
+    agent, _ = _agent(env, make_exploration(learning), np.random.default_rng(0))
+    agent.learning = learning
+    observation, info = env.reset(seed=4)
+    primitives = {agent.act(observation, info).action.primitive for _ in range(40)}
+    assert primitives == {"push", "pick"}
+
+
+def test_a_rollout_rebuilds_a_trial_from_its_actions(env):
+    agent, _ = _agent(env)
+    rollout = Rollout(env, agent, lambda trial: 100 + trial)
+    rollout.prepare()
+    rows = [rollout.step(i) for i in range(2)]
+    assert [row["iteration"] for row in rows] == [0, 1] and not rows[-1]["trial_end"]
+    first = PixelAction(rows[0]["primitive"], rows[0]["rotation"], rows[0]["row"], rows[0]["col"])
+    assert rollout.trial_actions[0] == first.to_array().tolist()
+    height = rollout.observation["height"].copy()
+    actions, trial = [list(a) for a in rollout.trial_actions], rollout.trial
+    again = Rollout(env, _agent(env)[0], lambda trial: 100 + trial)
+    again.rebuild(trial, actions)
+    assert np.array_equal(again.observation["height"], height) and again.trial_actions == actions

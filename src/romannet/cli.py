@@ -183,24 +183,9 @@ def _training_config(args: argparse.Namespace) -> RunConfig:
 
 
 def _run_training(trainer, iterations: int, out: Path) -> None:
-    """Train with a progress bar (it/s, ETA, the trainer's summary) and TensorBoard scalars (its ``scalars``)."""
-    from torch.utils.tensorboard import SummaryWriter
+    from romannet.learning.runs import train_with_progress
 
-    from romannet.progress import ProgressBar
-
-    writer = SummaryWriter(str(out / "tensorboard"))
-    with ProgressBar("training", iterations, completed=trainer.iteration, summary=True) as bar:
-
-        def on_iteration(row: dict) -> None:
-            step = row["iteration"]
-            for key, value in trainer.scalars(row).items():
-                writer.add_scalar(key, value, step)
-            bar.update(step + 1, trainer.summary(row))
-
-        try:
-            trainer.run(iterations, on_iteration)
-        finally:
-            writer.close()
+    train_with_progress(trainer, iterations, out)
     state = "stopped (Ctrl-C); resume with --resume" if trainer.interrupted else "finished"
     print(f"{state} at iteration {trainer.iteration} of {iterations}; run in {out}")
 
@@ -373,15 +358,9 @@ def _make_env(config: RunConfig):
 
 
 def _policy_base(policy: str) -> str | None:
-    """A run folder's (or a pretrained policy's) saved config.json, which the evaluation of its policy must use."""
-    from romannet.evaluation.pretrained import PRETRAINED
+    from romannet.evaluation.factory import policy_config_path
 
-    if policy.startswith(PRETRAINED):
-        from romannet.evaluation.pretrained import pretrained_dir
-
-        return str(pretrained_dir(policy) / "config.json")
-    path = Path(policy) / "config.json"
-    return str(path) if Path(policy).is_dir() else None
+    return policy_config_path(policy)
 
 
 def _evaluate(args: argparse.Namespace) -> None:
@@ -437,12 +416,8 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
-    import imageio.v3 as iio
-    import numpy as np
-
     from romannet.config import load_config
-    from romannet.sim.arrangements import find_case, load_arrangements
-    from romannet.sim.workbench import Workbench
+    from romannet.sim.render import render_scene
     from romannet.typed_config import save_json
 
     config = load_config(args.preset or "cpu", args.overrides)
@@ -450,28 +425,9 @@ def _render(args: argparse.Namespace) -> None:
         raise RomannetError("--case needs --cases FILE")
     if args.cases is None and args.objects < 0:
         raise RomannetError(f"--objects must be >= 0, got {args.objects}")
-    case = None
-    if args.cases is not None:
-        cases = load_arrangements(args.cases)
-        case = find_case(cases, args.case) if args.case else cases[0]
-    with Workbench(config.sim, seed=args.seed) as bench:
-        if case is not None:
-            bench.load_case(case)
-        else:
-            bench.drop_random(args.objects)
-        observation = bench.observe()
-        scene = bench.describe()
-    if case is not None:
-        scene["case"] = {"name": case.name, "description": case.description, "file": str(args.cases)}
-    args.out.mkdir(parents=True, exist_ok=True)
-    iio.imwrite(args.out / "color.png", observation.color)
-    np.save(args.out / "heightmap.npy", observation.height)
-    iio.imwrite(args.out / "camera.png", observation.camera.color)
-    np.save(args.out / "camera_depth.npy", observation.camera.depth)
-    (args.out / "scene.json").write_text(json.dumps(scene, indent=2) + "\n")
+    scene, shape = render_scene(config.sim, args.out, args.seed, args.objects, args.cases, args.case)
     save_json(config, args.out / "config.json")
-    count = len(scene["objects"])
-    print(f"rendered {count} objects, heightmap {observation.height.shape[0]} x {observation.height.shape[1]} "
+    print(f"rendered {len(scene['objects'])} objects, heightmap {shape[0]} x {shape[1]} "
           f"at {config.sim.heightmap.resolution} m, to {args.out}")
 
 

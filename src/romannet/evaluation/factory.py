@@ -9,7 +9,7 @@ from romannet.envs.config import EnvConfig
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy, make_scripted_policy
 from romannet.evaluation.policies import load_run_policy
-from romannet.evaluation.pretrained import PRETRAINED, load_pretrained
+from romannet.evaluation.pretrained import PRETRAINED, load_pretrained, pretrained_dir
 from romannet.sim.config import WorkbenchConfig
 from romannet.tasks import make_task
 from romannet.tasks.config import TaskConfig
@@ -32,6 +32,14 @@ def make_policy(name: str, env: ManipulationEnv, config: RunConfig | None = None
     if Path(name).is_dir():
         return load_run_policy(Path(name), env, learning, imitation)
     return make_scripted_policy(name, env)
+
+
+def policy_config_path(name: str) -> str | None:
+    """The saved config.json of a run folder's (or a pretrained) policy, which the evaluation of that policy must
+    start from (its workbench, action grid and model); None for the scripted policies."""
+    if name.startswith(PRETRAINED):
+        return str(pretrained_dir(name) / "config.json")
+    return str(Path(name) / "config.json") if Path(name).is_dir() else None
 
 
 def policy_label(name: str) -> str:

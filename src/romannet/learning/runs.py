@@ -38,6 +38,14 @@ class IterativeRun:
     def prepare(self) -> None:
         """Called once before the first iteration of ``run``."""
 
+    def scalars(self, row: dict[str, Any]) -> dict[str, float]:
+        """The TensorBoard scalars of one iteration's log row."""
+        raise NotImplementedError
+
+    def summary(self, row: dict[str, Any]) -> str:
+        """The progress bar's text after one iteration."""
+        raise NotImplementedError
+
     def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
         """Train until ``iterations`` in total, checkpointing every ``checkpoint_every`` and on Ctrl-C."""
         self.prepare()
@@ -77,3 +85,25 @@ def truncate_log(path: Path, iterations: int) -> None:
     rows = [line for line in path.read_text().splitlines() if line.strip()]
     kept = [line for line in rows if json.loads(line)["iteration"] < iterations]
     path.write_text("".join(line + "\n" for line in kept))
+
+
+def train_with_progress(trainer: IterativeRun, iterations: int, out: Path) -> None:
+    """``trainer.run`` to ``iterations`` with a progress bar (it/s, ETA, the trainer's ``summary`` of each row) and
+    TensorBoard scalars (its ``scalars`` of each row) in ``out/tensorboard``."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from romannet.progress import ProgressBar
+
+    writer = SummaryWriter(str(out / "tensorboard"))
+    with ProgressBar("training", iterations, completed=trainer.iteration, summary=True) as bar:
+
+        def on_iteration(row: dict[str, Any]) -> None:
+            step = row["iteration"]
+            for key, value in trainer.scalars(row).items():
+                writer.add_scalar(key, value, step)
+            bar.update(step + 1, trainer.summary(row))
+
+        try:
+            trainer.run(iterations, on_iteration)
+        finally:
+            writer.close()

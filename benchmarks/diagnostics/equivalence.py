@@ -141,7 +141,7 @@ def main() -> None:
         print(f"{name:20s} {compared:36s} {'same' if difference is None else 'DIFFERENT: ' + difference}")
     after_commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=REPO, check=True,
                                   capture_output=True, text=True).stdout.strip()
-    path = write(args.record, {"before": before_commit, "after": after_commit,
+    path = write(args.record, {"before": before_commit, "after": after_commit, "torch_threads_per_command": 1,
                                "all_same": all(entry["same"] for entry in comparisons.values()),
                                "compared": comparisons})
     print(f"written to {path}")

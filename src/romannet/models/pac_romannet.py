@@ -39,10 +39,10 @@ Choices the paper leaves open, made here:
   (``romannet.learning.agent.decision_mode``) normalise with the statistics of the observation at hand by
   default (``decision_norm = "batch"``) or with the running statistics (``"running"``, ``model.eval()``); the
   learning step trains ``forward_rotation`` in training mode.
-* Memory format: ``channels_last=True`` (default) runs the convolutions in NHWC order. Measured on 2 CPU
-  threads, one network, 18 rotations: 64 x 64 at ch=16 0.093 s -> 0.072 s, 224 x 224 at ch=32 (320 x 320
-  padded) 6.6 s -> 4.2 s; a one-sample training step at 224 0.65 s -> 0.57 s. The parameters stay
-  contiguous (safetensors-friendly) and the outputs equal the NCHW path within float round-off (~1e-6).
+* Memory format: ``channels_last=True`` (default) runs the convolutions in NHWC order, which was the faster
+  on 2 CPU threads at both presets, for decisions and for the learning step (``benchmarks/timings/learner.py``
+  times both as they run). The parameters stay contiguous (safetensors-friendly) and the outputs equal the NCHW
+  path within float round-off (~1e-6).
 """
 
 from __future__ import annotations

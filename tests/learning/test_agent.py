@@ -4,7 +4,7 @@ import torch
 
 from romannet.config import load_config
 from romannet.envs import ManipulationEnv
-from romannet.learning.agent import Agent, Rollout, build_model, decide, make_exploration
+from romannet.learning.agent import Agent, Rollout, build_model, decide, make_exploration, object_mask
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.models import greedy_action
 from romannet.sim.actions import PixelAction
@@ -87,3 +87,31 @@ def test_a_rollout_rebuilds_a_trial_from_its_actions(env):
     again = Rollout(env, _agent(env)[0], lambda trial: 100 + trial)
     again.rebuild(trial, actions)
     assert np.array_equal(again.observation["height"], height) and again.trial_actions == actions
+
+
+def test_the_object_mask_keeps_the_cells_near_objects_and_everything_on_an_empty_table():
+    height = np.zeros((20, 20), np.float32)
+    assert object_mask(height, 0.01, 0.01, 0.02).all(), "an empty table: every cell"
+    height[10, 10] = 0.05
+    mask = object_mask(height, 0.01, 0.01, 0.02)
+    assert mask[10, 10] and mask[10, 12] and mask[8, 10] and not mask[10, 13] and not mask[12, 12]
+    assert mask.sum() == 13, "a disk of radius 2 cells"
+    assert object_mask(height, 0.01, 0.01, 0.0).sum() == 1
+
+
+def test_with_the_object_mask_every_choice_and_the_bootstrap_keep_near_objects(env):
+    learning = LearningConfig(action_mask="objects", initial_epsilon=1.0, method="tpg", epsilon_floor=1.0)
+    torch.manual_seed(0)
+    handed = []
+    agent = Agent(build_model(ModelConfig(channels=4), env), learning, lambda p, q: handed.append(q),
+                  make_exploration(learning), np.random.default_rng(0), env.action_grid.grid.resolution)
+    observation, info = env.reset(seed=5)
+    mask = object_mask(observation["height"], env.action_grid.grid.resolution, 0.01, 0.02)
+    assert 0 < mask.sum() < mask.size
+    for _ in range(30):
+        decision = agent.act(observation, info)
+        assert decision.explored and mask[decision.action.row, decision.action.col]
+    kept = {p: torch.where(torch.from_numpy(mask), q, torch.tensor(float("-inf"))) for p, q in agent.last_q.items()}
+    assert handed[-1] == pytest.approx(greedy_action(kept).q), "eq. 2 bootstraps with the best allowed action"
+    with pytest.raises(ValueError, match="resolution"):
+        Agent(agent.model, learning, lambda p, q: None)

@@ -23,6 +23,15 @@ def test_task_progress_reward_is_weight_times_success_times_progress():
     assert task_progress_reward(1.0, False, 0.75, 0.5) == 0.0
 
 
+def test_a_progress_offset_rewards_success_before_any_progress_and_keeps_the_goal_at_the_weight():
+    assert task_progress_reward(0.5, True, 0.0, 0.0, progress_offset=1.0) == 0.25, "W (0 + 1) / (1 + 1)"
+    assert task_progress_reward(1.0, True, 1.0, 0.9, progress_offset=1.0) == 1.0
+    assert task_progress_reward(1.0, False, 0.5, 0.0, progress_offset=1.0) == 0.0
+    assert task_progress_reward(1.0, True, 0.25, 0.5, progress_offset=1.0) == 0.0, "reversal still earns nothing"
+    with pytest.raises(ValueError, match="progress_offset"):
+        task_progress_reward(1.0, True, 0.5, 0.0, progress_offset=-0.5)
+
+
 def test_task_progress_reward_is_zero_when_progress_is_reversed():
     assert task_progress_reward(1.0, True, 0.25, 0.5) == 0.0, "a successful pick off the stack earns nothing"
 

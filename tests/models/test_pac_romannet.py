@@ -411,3 +411,25 @@ def test_top_k_actions_equals_a_full_sort_with_ties():
     ref = [a for _, a in sorted(ref)]
     for k in (1, 7, 10, 50, 180):
         assert [_flat(scored) for scored in top_k_actions(q, k)] == ref[:k]
+
+
+def test_a_zero_initialised_head_starts_every_q_map_at_zero_and_draws_the_rest_alike():
+    torch.manual_seed(5)
+    xavier = PACRoManNet(channels=4, rotations=4, primitives=("push", "pick"))
+    torch.manual_seed(5)
+    zero = PACRoManNet(channels=4, rotations=4, primitives=("push", "pick"), head_init="zero")
+    for name, value in xavier.state_dict().items():
+        if "head_conv" in name:
+            assert not zero.state_dict()[name].any(), name
+        else:
+            assert torch.equal(value, zero.state_dict()[name]), name
+    color, height = torch.randint(0, 255, (1, 16, 16, 3), dtype=torch.uint8), torch.rand(1, 16, 16) * 0.05
+    zero.eval()
+    with torch.no_grad():
+        assert all(not q.any() for q in zero(color, height).values())
+    zero.train()
+    loss = zero.forward_rotation(color, height, None, "pick", 1).sub(1.0).pow(2).mean()
+    loss.backward()
+    assert zero.nets["pick"].head_conv[0].weight.grad.abs().sum() > 0, "it learns from there"
+    with pytest.raises(ValueError, match="head_init"):
+        PACRoManNet(channels=4, rotations=4, head_init="ones")

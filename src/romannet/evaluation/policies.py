@@ -59,7 +59,8 @@ class GreedyPolicy:
         # Unseeded: ``reset`` replaces the initial weights with ``weights`` before any use.
         self.model = build_model(model, env)
         self.learning_step = LearningStep(self.model, self.learning, env.action_grid)
-        self.agent = Agent(self.model, self.learning, self.learn_within_trial)
+        self.agent = Agent(self.model, self.learning, self.learn_within_trial,
+                           resolution=env.action_grid.grid.resolution)
         self.weights = weights
 
     @classmethod

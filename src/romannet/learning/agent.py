@@ -9,7 +9,9 @@ Every action goes through these steps, in this order:
    to the learner; the evaluation's greedy policy takes one SGD step on it);
 3. explore: with probability epsilon a uniform choice among the action candidates, the top k of each allowed
    network's Q maps (eq. 9; per network, so that exploring tries every primitive, which a single top k dominated
-   by one network would not), else the greedy action; no exploration at all when there is none to draw from;
+   by one network would not), else the greedy action; no exploration at all when there is none to draw from.
+   With ``learning.action_mask = "objects"`` both choices (and step 2's greedy Q) keep to the cells near
+   objects (`object_mask`);
 4. act: the caller executes the chosen action in its environment;
 5. reward: from the outcome's X and P, the TPG task-progress reward R_tp = W(Phi) X P (eq. 3; 0 on progress
    reversal), or X for the baseline method.
@@ -26,6 +28,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from scipy import ndimage
 
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.learning.config import LearningConfig, ModelConfig
@@ -71,7 +74,8 @@ class Decision:
 def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
     """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
     return PACRoManNet(channels=model.channels, rotations=env.action_grid.rotations, use_prev_q=model.use_prev_q,
-                       primitives=env.task.primitives, dropout=model.dropout, precision=model.precision)
+                       primitives=env.task.primitives, dropout=model.dropout, precision=model.precision,
+                       head_init=model.head_init)
 
 
 def decision_mode(model: PACRoManNet, norm: str) -> None:
@@ -105,14 +109,38 @@ def make_exploration(learning: LearningConfig) -> Exploration:
                                  floor=learning.epsilon_floor)
 
 
+def object_mask(height: np.ndarray, resolution: float, min_height: float, dilation: float) -> np.ndarray:
+    """(H, W) bool: the cells within ``dilation`` metres of a cell of ``height`` (H, W, metres) above ``min_height``
+    metres, at ``resolution`` metres a cell; every cell where no cell is that high (an empty table)."""
+    occupied = height > min_height
+    if not occupied.any():
+        return np.ones(height.shape, dtype=bool)
+    radius = int(dilation / resolution)
+    if radius == 0:
+        return occupied
+    offsets = np.arange(-radius, radius + 1)
+    disk = offsets[:, None] ** 2 + offsets[None, :] ** 2 <= radius**2
+    return ndimage.binary_dilation(occupied, structure=disk)
+
+
+def masked(q_maps: dict[str, torch.Tensor], mask: np.ndarray) -> dict[str, torch.Tensor]:
+    """The Q maps {primitive: (R, H, W)} with -inf outside ``mask`` (H, W), so that no choice falls there."""
+    keep = torch.from_numpy(mask)
+    return {primitive: maps.masked_fill(~keep, float("-inf")) for primitive, maps in q_maps.items()}
+
+
 class Agent:
     """Steps 1-3 and 5 of the decision cycle with one model; ``learn`` is step 2's hook, ``exploration`` and ``rng``
     step 3's (None: always greedy)."""
 
     def __init__(self, model: PACRoManNet, learning: LearningConfig, learn: Learn,
-                 exploration: Exploration | None = None, rng: np.random.Generator | None = None) -> None:
+                 exploration: Exploration | None = None, rng: np.random.Generator | None = None,
+                 resolution: float | None = None) -> None:
+        """``resolution``: the maps' metres a cell, which ``learning.action_mask = "objects"`` needs."""
+        if learning.action_mask == "objects" and resolution is None:
+            raise ValueError("the objects action mask needs the maps' resolution")
         self.model, self.learning, self.learn = model, learning, learn
-        self.exploration, self.rng = exploration, rng
+        self.exploration, self.rng, self.resolution = exploration, rng, resolution
         self.pending: Pending | None = None
         self.prev_q: np.ndarray | None = None  # the previous-action Q input; None (zeros) at a trial's start
         self.last_q: dict[str, torch.Tensor] = {}  # the Q maps of the last decision
@@ -130,9 +158,14 @@ class Agent:
             self.progress = float(info["progress"])
         q_maps = decide(self.model, observation, self.prev_q, tuple(info["allowed_primitives"]),
                         self.learning.decision_norm)  # step 1
-        greedy = greedy_action(q_maps)
+        choices = q_maps
+        if self.learning.action_mask == "objects":
+            learning = self.learning
+            choices = masked(q_maps, object_mask(observation["height"], self.resolution, learning.mask_height_m,
+                                                 learning.mask_dilation_m))
+        greedy = greedy_action(choices)
         learned = self.learn_pending(next_max_q=greedy.q)  # step 2: eq. 2 bootstraps with s_t's greedy Q
-        choice, explored, epsilon = self.explore(q_maps, greedy)  # step 3
+        choice, explored, epsilon = self.explore(choices, greedy)  # step 3
         action = choice.action
         self.pending = Pending(iteration, observation["color"], observation["height"],
                                self._prev_q_input(observation), action, 0.0, False, choice.q)
@@ -145,7 +178,8 @@ class Agent:
         if self.exploration is None or self.rng is None:
             return greedy, False, 0.0
         candidates = [action for primitive, maps in q_maps.items()
-                      for action in top_k_actions({primitive: maps}, self.learning.top_k)]
+                      for action in top_k_actions({primitive: maps}, self.learning.top_k)
+                      if action.q > float("-inf")]  # none outside the action mask
         epsilon = self.exploration.epsilon
         choice, explored = choose_action(candidates, greedy, epsilon, self.rng)
         return choice, explored, epsilon

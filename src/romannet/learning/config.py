@@ -29,6 +29,9 @@ class ModelConfig:
     #: benchmarks/results/precision.json, ``python -m benchmarks.timings.precision``) and runs slower on CPUs without
     #: bfloat16 units; float32 is the default everywhere.
     precision: Literal["float32", "bfloat16"] = "float32"
+    #: The Q heads' last convolution at the start: "xavier" (default, as every other layer: a fresh network's Q
+    #: maps are then far above the rewards' [0, 1]) or "zero" (Q = 0 everywhere at the start, below every label).
+    head_init: Literal["xavier", "zero"] = "xavier"
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,12 @@ class LearningConfig:
     epsilon_floor: float = 0.1
     #: The action candidates an exploring step draws from: the top k of each allowed network's Q maps.
     top_k: int = 10
+    #: Where actions are chosen (greedy, exploring, and the greedy Q that eq. 2 bootstraps with): "all" cells
+    #: (the paper), or "objects": cells within ``mask_dilation_m`` of a cell higher than ``mask_height_m`` (a
+    #: dynamic action space such as SPOT's "common sense"; beyond the paper), every cell when none is.
+    action_mask: Literal["all", "objects"] = "all"
+    mask_height_m: float = 0.01
+    mask_dilation_m: float = 0.02
     #: Stochastic rank-based prioritized replay: transitions kept, and replayed per iteration.
     replay_capacity: int = 2000
     replays_per_iteration: int = 1
@@ -91,6 +100,8 @@ class LearningConfig:
             raise ValueError(f"actors must be in [1, {MAX_ACTORS}], got {self.actors}")
         if self.publish_every < 1:
             raise ValueError(f"publish_every must be >= 1, got {self.publish_every}")
+        if self.mask_height_m < 0 or self.mask_dilation_m < 0:
+            raise ValueError("mask_height_m and mask_dilation_m must be >= 0")
 
 
 @dataclass(frozen=True)

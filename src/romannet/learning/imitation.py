@@ -110,7 +110,8 @@ class DemoSample:
 def build_model(model: ModelConfig, rotations: int, kind: Kind) -> PACRoManNet:
     """The kind's networks (PickNet and PlaceNet, or PushNet), R rotations as the environment's action grid."""
     return PACRoManNet(channels=model.channels, rotations=rotations, use_prev_q=model.use_prev_q,
-                       primitives=NETWORKS[kind], dropout=model.dropout, precision=model.precision)
+                       primitives=NETWORKS[kind], dropout=model.dropout, precision=model.precision,
+                       head_init=model.head_init)
 
 
 def pixel_cross_entropy(logits: Tensor, rotation: int, row: int, col: int) -> Tensor:

@@ -30,7 +30,8 @@ Normalisation = Literal["paper", "peak"]
 Primitive = Literal["push", "pick", "place"]
 
 
-def task_progress_reward(weight: float, sub_task_success: bool, progress: float, previous_progress: float) -> float:
+def task_progress_reward(weight: float, sub_task_success: bool, progress: float, previous_progress: float,
+                         progress_offset: float = 0.0) -> float:
     """The task-progress reward R_tp = W(Phi) X P (eq. 3), a scalar; 0 for an action that reverses progress.
 
     weight: W(Phi), the weight of the executed primitive (>= 0, unitless).
@@ -38,7 +39,12 @@ def task_progress_reward(weight: float, sub_task_success: bool, progress: float,
     progress: P in [0, 1], the progress towards the overall goal after the action.
     previous_progress: P before the action, in [0, 1]. The paper (section III-C): "actions which reverse the
     progress receive 0 reward", so a successful pick of a cube off the stack being built earns nothing.
+    progress_offset: p0 >= 0; P enters eq. 3 as (P + p0) / (1 + p0), still 1 at the goal (0: the paper's P). The
+    paper leaves W(Phi) open; with p0 > 0 a successful action keeps a reward when P is still 0 (clutter's first
+    pushes, before any block is picked) and the reward varies less within a trial.
     """
+    if progress_offset < 0.0:
+        raise ValueError(f"progress_offset must be >= 0, got {progress_offset}")
     if weight < 0.0:
         raise ValueError(f"weight must be >= 0, got {weight}")
     for name, value in (("progress", progress), ("previous progress", previous_progress)):
@@ -46,7 +52,7 @@ def task_progress_reward(weight: float, sub_task_success: bool, progress: float,
             raise ValueError(f"{name} must be in [0, 1], got {value}")
     if progress < previous_progress:  # progress reversal
         return 0.0
-    return weight * float(sub_task_success) * progress  # eq. 3
+    return weight * float(sub_task_success) * (progress + progress_offset) / (1.0 + progress_offset)  # eq. 3
 
 
 def anisotropic_gaussian(
@@ -166,6 +172,7 @@ class TPGConfig:
     sigma_y_m: the Gaussian's standard deviation across the gripper, in metres.
     anisotropy: sigma_x / sigma_y (the paper: 2), so sigma_x runs along the gripper's x axis.
     normalisation: "peak" (default, G(centre) = 1) or "paper" (eq. 4's 1 / (2 pi sigma_x sigma_y)).
+    progress_offset: p0 of `task_progress_reward` (default 0: the paper's P).
     """
 
     push_weight: float = 0.5
@@ -174,8 +181,11 @@ class TPGConfig:
     sigma_y_m: float = 0.01
     anisotropy: float = 2.0
     normalisation: Normalisation = "peak"
+    progress_offset: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.progress_offset < 0.0:
+            raise ValueError(f"progress_offset must be >= 0, got {self.progress_offset}")
         if min(self.push_weight, self.pick_weight, self.place_weight) < 0.0:
             raise ValueError("TPG weights must be >= 0")
         if self.sigma_y_m <= 0.0 or self.anisotropy <= 0.0:

@@ -49,7 +49,8 @@ def action_reward(learning: LearningConfig, primitive: str, success: bool, progr
     and before the action."""
     if learning.method == "baseline":
         return baseline_reward(success)
-    return task_progress_reward(learning.tpg.weight(primitive), success, progress, previous_progress)
+    return task_progress_reward(learning.tpg.weight(primitive), success, progress, previous_progress,
+                                learning.tpg.progress_offset)
 
 
 class LearningStep:

@@ -62,7 +62,8 @@ class Trainer(IterativeRun):
         self.model = build_model(model, env)
         self.exploration = make_exploration(learning)
         self.rng = np.random.default_rng([learning.seed, 1])  # exploration's draws and replay's
-        self.agent = Agent(self.model, learning, self.learn, self.exploration, self.rng)
+        self.agent = Agent(self.model, learning, self.learn, self.exploration, self.rng,
+                           env.action_grid.grid.resolution)
         self.rollout = Rollout(env, self.agent, self.trial_seed)
         self.learning_step = LearningStep(self.model, learning, env.action_grid)
         self.replay = RankBasedReplay(learning.replay_capacity)

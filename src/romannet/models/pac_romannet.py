@@ -171,6 +171,8 @@ class PACRoManNet(nn.Module):
         primitives: which networks to build, a subset of ``("push", "pick", "place")`` in any order.
         dropout: dropout probability on the GR-ConvNet heads.
         channels_last: NHWC convolutions (faster on CPU, same results within round-off).
+        head_init: each GR-ConvNet's head convolution at the start: ``"xavier"`` as every layer, or ``"zero"``
+            (weights and bias 0: every Q map starts at 0; the earlier layers are drawn as with ``"xavier"``).
         precision: the GR-ConvNets' arithmetic: ``"float32"``, or ``"bfloat16"`` (autocast; the weights, the
             rotations and the returned maps stay float32). On a Xeon with AMX, bfloat16 makes a train-demos step
             faster; CPUs without bfloat16 units run it slower. The speed-up and how far the maps lie from
@@ -191,8 +193,11 @@ class PACRoManNet(nn.Module):
         *,
         channels_last: bool = True,
         precision: Literal["float32", "bfloat16"] = "float32",
+        head_init: Literal["xavier", "zero"] = "xavier",
     ) -> None:
         super().__init__()
+        if head_init not in ("xavier", "zero"):
+            raise ValueError(f"head_init must be 'xavier' or 'zero', got {head_init!r}")
         if precision not in ("float32", "bfloat16"):
             raise ValueError(f"precision must be 'float32' or 'bfloat16', got {precision!r}")
         self.precision = precision
@@ -210,6 +215,10 @@ class PACRoManNet(nn.Module):
         self.nets = nn.ModuleDict()
         for p in primitives:
             self.nets[p] = GRConvNet(self.in_channels, channels, 1, dropout, channels_last=channels_last)
+            if head_init == "zero":
+                for head in self.nets[p].head_conv:
+                    nn.init.zeros_(head.weight)
+                    nn.init.zeros_(head.bias)
         self.register_buffer("_mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("_std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
 

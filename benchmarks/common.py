@@ -5,43 +5,18 @@ from __future__ import annotations
 
 import datetime
 import json
-import os
-import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from romannet.files import whole_lines
 from romannet.learning.checkpoint import checkpoint_iteration
 from romannet.learning.runs import LOG_NAME
+from romannet.provenance import machine
 
 RESULTS = Path(__file__).parent / "results"
-
-
-def machine() -> dict[str, Any]:
-    """What ran the benchmark."""
-    import numpy
-    import pybullet  # noqa: F401  (its version is not exported; numpy and torch are)
-    import torch
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "torch": torch.__version__,
-        "torch_threads": torch.get_num_threads(),
-        "platform": platform.platform(),
-    }
 
 
 def command() -> str:
@@ -69,7 +44,7 @@ def write(name: str, results: dict[str, Any]) -> Path:
 
 def read_log(run_dir: Path) -> list[dict[str, Any]]:
     """The rows of a training run's log (``run_dir/log.jsonl``), one per iteration."""
-    text = (run_dir / LOG_NAME).read_text()
+    text = whole_lines((run_dir / LOG_NAME).read_text())  # a last row cut off mid-write is no row
     return [json.loads(line) for line in text.splitlines() if line.strip()]
 
 
@@ -85,7 +60,8 @@ def timed_training(command: list[str], run_dir: Path, iterations: int) -> float:
     spent = json.loads(clock.read_text())["training_s"] if clock.exists() else 0.0
     if checkpoint_iteration(run_dir) < iterations:
         run_dir.mkdir(parents=True, exist_ok=True)
-        resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else []
+        # a run that stopped before its first checkpoint starts afresh
+        resume = ["--resume"] if checkpoint_iteration(run_dir) > 0 else ["--overwrite"]
         started = time.monotonic()
         process = subprocess.Popen([*command, *resume])
         while True:

@@ -24,3 +24,35 @@ def fine_sim() -> WorkbenchConfig:
 def ravens_sim() -> WorkbenchConfig:
     """The Ravens CPU preset's workbench (three 320 x 240 views, a 160 x 80 map at 0.00625 m, suction)."""
     return load_config("ravens-cpu").sim
+
+
+_HOLD = """
+import sys, time
+from romannet.files import locked_folder
+with locked_folder(sys.argv[1], sys.argv[2]):
+    print("held", flush=True)
+    time.sleep(120)
+"""
+
+
+@pytest.fixture
+def hold_lock():
+    """hold(folder, command): a process that holds ``folder``'s lock as ``command`` would, once it says so; killed
+    (kill -9) at the end of the test if still alive."""
+    import subprocess
+    import sys
+
+    holders = []
+
+    def hold(folder, command="romannet train --out held"):
+        holder = subprocess.Popen([sys.executable, "-c", _HOLD, str(folder), command], stdout=subprocess.PIPE,
+                                  text=True)
+        holders.append(holder)
+        assert holder.stdout.readline().strip() == "held"
+        return holder
+
+    yield hold
+    for holder in holders:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()

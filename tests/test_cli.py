@@ -85,3 +85,34 @@ def test_every_flag_of_the_table_is_a_flag_of_its_commands_and_sets_a_config_key
         for key in flags.values():
             parse_override(RunConfig, (key, None))  # refuses an unknown key
     assert set(TASK_FLAG_TASKS) <= set(FLAG_KEYS["task"])
+
+
+def test_render_records_its_provenance_and_refuses_clutter_the_workspace_cannot_hold(tmp_path, capsys):
+    out = tmp_path / "render"
+    assert main(["render", "--objects", "1", "--out", str(out)]) == 0
+    provenance = json.loads((out / "config.json").read_text())["provenance"]
+    assert [record["command"] for record in provenance] == [f"romannet render --objects 1 --out {out}"]
+    assert provenance[0]["romannet"] == __version__
+    assert main(["render", "--objects", "1000", "--out", str(tmp_path / "many")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--objects = 1000: the workspace holds at most 54 dropped blocks" in err[0]
+    assert main(["render", "--objects", "60", "--set", "sim.workspace.x=[-0.4, 0.4]", "--set",
+                 "sim.workspace.y=[-0.4, 0.4]", "--seed", "-1", "--out", str(tmp_path / "wide")]) == 2
+    assert "--seed must be >= 0" in capsys.readouterr().err, "a wider workspace holds 60 (174)"
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoints").mkdir()
+    (run / "checkpoints" / "latest").write_text("ckpt-00000002\n")
+    assert main(["render", "--objects", "1", "--out", str(run)]) == 2
+    assert "holds a training run (checkpoints), not a rendered scene" in capsys.readouterr().err
+
+
+def test_git_commit_is_the_checkouts_or_none_and_never_fails(tmp_path, monkeypatch):
+    from romannet import provenance
+
+    commit = provenance.git_commit()
+    assert commit is None or len(commit) == 40
+    monkeypatch.setattr(provenance, "_PACKAGE", tmp_path)  # not in a checkout
+    assert provenance.git_commit() is None
+    monkeypatch.setenv("PATH", str(tmp_path))  # no git at all
+    assert provenance.git_commit() is None

@@ -92,3 +92,59 @@ def test_a_wrong_value_is_refused_even_when_a_later_override_replaces_it(tmp_pat
 def test_an_override_names_the_unknown_part_of_its_key(assignment, unknown):
     with pytest.raises(RomannetError, match=rf"unknown config key '{unknown}' in override '{assignment}'"):
         load_config("cpu", [assignment])
+
+
+@pytest.mark.parametrize(
+    ("assignment", "message"),
+    [
+        ("learning.seed=-5", "config learning: seed must be >= 0, got -5"),
+        ("learning.gamma=1.5", "config learning: gamma must be in [0.0, 1.0], got 1.5"),
+        ("learning.learning_rate=0", "config learning: learning_rate must be > 0.0"),
+        ("learning.lae_beta=1.0", "config learning: lae_beta must be in [0.0, 1.0)"),
+        ("learning.replay_capacity=0", "config learning: replay_capacity must be >= 1"),
+        ("learning.loss_alpha=nan", "config learning: loss_alpha must be a number"),
+        ("model.channels=0", "config model: channels must be >= 1, got 0"),
+        ("model.dropout=1.0", "config model: dropout must be in [0.0, 1.0)"),
+        ("imitation.seed=-1", "config imitation: seed must be >= 0"),
+        ("imitation.learning_rate=-0.1", "config imitation: learning_rate must be > 0.0"),
+        ("env.rotations=0", "config env: rotations must be >= 1"),
+        ("task.objects=0", "config task: objects must be >= 1"),
+        ("task.goal_height=9", "config task: goal_height must be in [2, 5], got 9"),
+        ("sim.camera.width=0", "config sim.camera: width must be >= 1"),
+        ("sim.camera.far=0.05", "config sim.camera: far must be > 0.1"),
+        ("sim.camera.depth_noise_std=-0.001", "config sim.camera: depth_noise_std must be >= 0.0"),
+        ("sim.heightmap.resolution=0", "config sim.heightmap: resolution must be > 0.0"),
+        ("sim.physics.timestep=inf", "config sim.physics: timestep must be > 0.0, got inf"),
+        ("sim.physics.max_settle_steps=0", "config sim.physics: max_settle_steps must be >= 1"),
+    ],
+)
+def test_every_numeric_setting_is_range_checked_in_one_line_naming_its_section(assignment, message):
+    with pytest.raises(RomannetError) as refused:
+        load_config("cpu", [assignment])
+    assert message in str(refused.value) and len(str(refused.value).splitlines()) == 1
+
+
+def test_clutter_is_capped_at_what_the_workspace_holds():
+    from romannet.config import clutter_capacity
+    from romannet.sim.config import RAVENS_WORKBENCH, WorkspaceConfig
+
+    assert clutter_capacity(WorkspaceConfig()) == 54, "0.448 m squared over the shapes' mean largest face"
+    assert clutter_capacity(RAVENS_WORKBENCH.workspace) == 136
+    clutter = ["task.name='clutter-removal'"]
+    assert load_config("cpu", [*clutter, "task.objects=54"]).task.objects == 54
+    with pytest.raises(RomannetError, match=r"task.objects \(--objects\) = 1000: the workspace holds at most 54"):
+        load_config("cpu", [*clutter, "task.objects=1000"])
+    assert load_config("cpu", ["task.objects=1000"]).task.objects == 1000, "only clutter removal drops them"
+
+
+def test_a_saved_config_json_is_read_back_without_its_provenance(tmp_path):
+    from romannet.config import RunConfig
+    from romannet.typed_config import save_json, saved_provenance
+
+    path = tmp_path / "config.json"
+    config = load_config("cpu", ["model.channels=4"])
+    records = [{"romannet": "0.1.0", "command": "romannet train", "date": "2026-01-01T00:00:00+00:00"}]
+    save_json(config, path, records)
+    assert saved_provenance(path) == records
+    assert load_config(str(path)) == config
+    assert "provenance" not in as_dict(RunConfig()), "no configuration key"

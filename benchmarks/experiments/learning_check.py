@@ -25,7 +25,7 @@ TRAIN = ["romannet", "train", "--task", "block-stacking", "--goal-height", "2", 
 
 def evaluate(policy: str, out: Path) -> dict:
     command = ["romannet", "evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", policy,
-               "--runs", "30", "--seed", "0", "--preset", "cpu", "--out", str(out), "--json"]
+               "--runs", "30", "--seed", "0", "--preset", "cpu", "--out", str(out), "--json", "--overwrite"]
     metrics = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
     return {"command": " ".join(command), **{k: metrics[k] for k in ("completion_rate", "pick_success_rate",
                                                                        "action_efficiency")}}

@@ -37,7 +37,7 @@ def main() -> None:
     for name in args.only or CASES:
         out = Path("out/benchmarks/oracles") / name
         command = ["romannet", "evaluate", *CASES[name], "--policy", "oracle", "--runs", str(args.runs),
-                   "--preset", "cpu", "--seed", "0", "--out", str(out), "--json"]
+                   "--preset", "cpu", "--seed", "0", "--out", str(out), "--json", "--overwrite"]
         started = time.perf_counter()
         metrics = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
         results[name] = {"command": " ".join(command), "wall_time_s": round(time.perf_counter() - started, 1),

@@ -118,7 +118,7 @@ def _train(experiment: Experiment) -> tuple[str, float]:
 def _evaluate(experiment: Experiment, label: str, arguments: tuple[str, ...]) -> dict:
     out = EVAL_ROOT / experiment.name / label
     command = ["romannet", "evaluate", *arguments, "--policy", str(experiment.run_dir), "--runs", str(RUNS),
-               "--seed", "0", "--preset", "cpu", "--out", str(out), "--json"]
+               "--seed", "0", "--preset", "cpu", "--out", str(out), "--json", "--overwrite"]
     started = time.monotonic()
     metrics = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
     return {"command": " ".join(command), "wall_time_s": round(time.monotonic() - started, 1), **metrics}

@@ -4,6 +4,8 @@
         --set model.head_init=zero --set learning.action_mask=objects [--iterations 2500] [--seed 0]
     python -m benchmarks.experiments.probes run today --task clutter-removal --objects 10 \
         --policy pretrained:clutter-removal
+    python -m benchmarks.experiments.probes run mask-zero-offset1-memory --task clutter-removal --objects 10 \
+        --policy runs/probes/mask-zero-offset1 --set learning.failure_memory=true
     python -m benchmarks.experiments.probes list
 
 A probe trains ``romannet train --preset cpu`` into runs/probes/NAME (resuming a stopped run), then evaluates the
@@ -52,10 +54,12 @@ def closing_figures(rows: list[dict]) -> dict:
     return figures
 
 
-def evaluate(name: str, policy: str, label: str, flags: list[str], runs: int) -> dict:
+def evaluate(name: str, policy: str, label: str, flags: list[str], runs: int, sets: list[str]) -> dict:
+    """``sets``: the probe's ``--set`` arguments, given to the evaluation too (a probe of a policy alone changes
+    how it is evaluated)."""
     out = EVAL_ROOT / name / label
     command = ["romannet", "evaluate", *flags, "--policy", policy, "--runs", str(runs), "--seed",
-               str(PROBE_SEED), "--out", str(out), "--json"]
+               str(PROBE_SEED), "--out", str(out), "--json", *sets]
     resume = ["--resume"] if (out / "trials.jsonl").exists() else []
     result = subprocess.run([*command, *resume], check=True, capture_output=True, text=True)
     metrics = json.loads(result.stdout)
@@ -66,9 +70,9 @@ def evaluate(name: str, policy: str, label: str, flags: list[str], runs: int) ->
 def run(args: argparse.Namespace) -> None:
     flags = task_flags(args.task, args.objects, args.goal_height)
     record = {"name": args.name, "changed": args.set}
+    sets = [item for assignment in args.set for item in ("--set", assignment)]
     if args.policy is None:  # a probe of its own training run
         run_dir = RUN_ROOT / args.name
-        sets = [item for assignment in args.set for item in ("--set", assignment)]
         command = ["romannet", "train", *flags, "--preset", "cpu", "--iterations", str(args.iterations), "--seed",
                    str(args.seed), "--out", str(run_dir), *sets]
         training_s = timed_training(command, run_dir, args.iterations)
@@ -77,10 +81,10 @@ def run(args: argparse.Namespace) -> None:
                    "closing": closing_figures(rows), "curve_window": CURVE_WINDOW,
                    "curve": curves(rows, CURVE_WINDOW)}
     policy = args.policy or str(RUN_ROOT / args.name)
-    evaluations = {"trained": evaluate(args.name, policy, "trained", flags, args.runs)}
+    evaluations = {"trained": evaluate(args.name, policy, "trained", flags, args.runs, sets)}
     if args.task == "clutter-removal":
         evaluations["clutter-30"] = evaluate(args.name, policy, "clutter-30", task_flags(args.task, 30, None),
-                                             args.runs)
+                                             args.runs, sets)
     path = write(f"probe-{args.name}", {**record, "evaluations": evaluations,
                                         "evaluation_seeds": f"{PROBE_SEED} to {PROBE_SEED + args.runs - 1}"})
     print(f"{args.name}: {json.dumps(evaluations)}; written to {path}")
@@ -99,7 +103,8 @@ def main() -> None:
     probe.add_argument("--seed", type=int, default=0)
     probe.add_argument("--runs", type=int, default=10, help="evaluation trials of each case (default 10)")
     probe.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    probe.add_argument("--policy", help="evaluate this policy (e.g. pretrained:clutter-removal) instead of training")
+    probe.add_argument("--policy", help="evaluate this policy (e.g. pretrained:clutter-removal) instead of training; "
+                       "the --set arguments then change its evaluation only")
     args = parser.parse_args()
     if args.command == "list":
         for path in sorted(RESULTS.glob("probe-*.json")):

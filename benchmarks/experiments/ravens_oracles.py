@@ -33,7 +33,7 @@ def main() -> None:
     for name in args.only or RAVENS:
         out = Path("out/benchmarks/ravens-oracles") / f"{name}-{args.preset}"
         command = ["romannet", "evaluate", "--task", name, "--policy", "oracle", "--runs", str(args.runs),
-                   "--preset", args.preset, "--seed", "0", "--out", str(out), "--json"]
+                   "--preset", args.preset, "--seed", "0", "--out", str(out), "--json", "--overwrite"]
         started = time.perf_counter()
         metrics = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
         row = {

@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 from benchmarks.common import RESULTS, timed_training, write
-from romannet.evaluation.records import whole_lines
+from romannet.files import whole_lines
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")

@@ -53,7 +53,7 @@ def main() -> None:
                "--iterations", str(args.iterations), "--out", str(args.run)]
     samples = args.run / "rss.jsonl"
     if checkpoint_iteration(args.run) < args.iterations:
-        resume = ["--resume"] if checkpoint_iteration(args.run) > 0 else []
+        resume = ["--resume"] if checkpoint_iteration(args.run) > 0 else ["--overwrite"]
         args.run.mkdir(parents=True, exist_ok=True)
         process = subprocess.Popen([*command, *resume])
         segment = f"from {checkpoint_iteration(args.run)}"

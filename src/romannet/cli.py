@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -29,6 +31,16 @@ FLAG_KEYS: dict[str, dict[str, str]] = {
 }
 #: The task flags that apply to one task only.
 TASK_FLAG_TASKS = {"objects": "clutter-removal", "goal_height": "block-stacking", "cases": "challenging-arrangements"}
+#: The least value of each count flag (argparse dest), of whichever commands have it; checked before anything else.
+FLAG_MINIMA = {"iterations": 1, "seed": 0, "runs": 1, "seed_step": 1, "episodes": 1, "workers": 1, "demos": 1,
+               "actors": 1, "publish_every": 1}
+#: What marks each kind of output folder (besides its config.json); a command refuses a folder of another kind.
+FOLDER_KINDS = {"a training run": ("log.jsonl", "checkpoints", "tensorboard"),
+                "an evaluation": ("trials.jsonl", "metrics.json"), "demonstrations": ("index.json",),
+                "a rendered scene": ("scene.json", "heightmap.npy")}
+#: How the folder rules read in each command's --help.
+OUT_RULE = ("A folder is used by one command at a time (a second one is refused, naming the first); a fresh run "
+            "into a folder that holds one is refused unless --resume continues it or --overwrite replaces it.")
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -67,7 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate",
         help="score a policy on a task with the paper's metrics",
         description="Run --runs trials per case (the arrangements: every case of the file, one after the other), "
-        "print the metrics table and write metrics.json, trials.jsonl and config.json to --out.",
+        "print the metrics table and write metrics.json, trials.jsonl and config.json to --out. " + OUT_RULE
+        + " The default folder (no --out) is replaced as it stands.",
     )
     _add_task_options(evaluate)
     evaluate.add_argument("--policy", required=True,
@@ -79,11 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
                           help="the task's training or test variant (assembling-kits: test shapes are unseen)")
     evaluate.add_argument("--seed-step", type=int, default=1,
                           help="seed stride (default 1; --seed 1 --seed-step 2 runs the odd seeds, Ravens' test split)")
-    evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY)")
+    evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY, which a fresh "
+                          "evaluation replaces; an --out that holds an evaluation needs --resume or --overwrite)")
     evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
-    evaluate.add_argument("--resume", action="store_true",
-                          help="continue the evaluation in --out: keep its finished trials and run the others (the "
-                          "same configuration and policy; start afresh after changing the policy or the code)")
+    _add_folder_options(evaluate, "continue the evaluation in --out: keep its finished trials and run the others (the "
+                        "same configuration and policy; start afresh after changing the policy or the code)",
+                        "an evaluation")
     _add_worker_options(evaluate, "trials")
     _add_config_options(evaluate)
     evaluate.set_defaults(handler=_evaluate)
@@ -107,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
         "train",
         help="train PAC-RoManNet (or an ablation) by trial and error",
         description="Train on a task; writes config.json, log.jsonl, TensorBoard scalars and checkpoints to --out. "
-        "Ctrl-C saves a checkpoint and stops; --resume continues exactly where the run stopped.",
+        "Ctrl-C saves a checkpoint and stops; --resume continues exactly where the run stopped. " + OUT_RULE,
     )
     _add_task_options(train)
     train.add_argument("--method", choices=["baseline", "tpg", "pac-romannet"],
@@ -118,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--iterations", type=int, help="total training iterations (default: the preset's)")
     train.add_argument("--seed", type=int, help="random seed (default 0)")
     train.add_argument("--out", type=Path, help="run folder (default runs/TASK-METHOD-seedS)")
-    train.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    _add_folder_options(train, "continue the run in --out from its last checkpoint", "a run")
     train.add_argument("--actors", type=int,
                        help="collect experience in N Ray actor processes, each with its own simulator, for one "
                        "learner (Ape-X style; --resume then continues, not exactly; default 1: one process, no Ray)")
@@ -131,40 +145,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_folder_options(parser: argparse.ArgumentParser, resume: str, what: str) -> None:
+    """``--resume`` (continue what --out holds) and ``--overwrite`` (replace it), one or the other."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--resume", action="store_true", help=resume)
+    group.add_argument("--overwrite", action="store_true",
+                       help=f"start afresh in an --out that holds {what}: its files are removed first")
+
+
 def _train(args: argparse.Namespace) -> None:
-    from romannet.learning.checkpoint import has_checkpoint
     from romannet.learning.trainer import Trainer
-    from romannet.typed_config import save_json
+    from romannet.progress import Status
 
     config = _training_config(args)
     learning = config.learning
-    if learning.iterations < 1:
-        raise RomannetError(f"--iterations must be >= 1, got {learning.iterations}")
     distributed = learning.actors > 1 or args.ray_address is not None
     if distributed:
         from romannet.distributed import check_ray
 
         check_ray(learning.actors, args.ray_address, "--actors")
     out = args.out or Path("runs") / f"{config.task.name}-{learning.method}-seed{learning.seed}"
-    if not args.resume and has_checkpoint(out):
-        raise RomannetError(f"{out} already holds a training run: pass --resume, or another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    save_json(config, out / "config.json")
-    env = _make_env(config)
-    if distributed:
-        from functools import partial
+    with _run_folder(out, args):
+        env = _make_env(config)
+        if distributed:
+            from functools import partial
 
-        from romannet.evaluation.factory import make_env
-        from romannet.learning.actors import ActorLearner
+            from romannet.evaluation.factory import make_env
+            from romannet.learning.actors import ActorLearner
 
-        trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env), config.model, learning,
-                               out, args.ray_address)
-    else:
-        trainer = Trainer(env, config.model, learning, out)
-    if args.resume:
-        trainer.resume()
-    _run_training(trainer, learning.iterations, out)
-    env.close()
+            trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env), config.model,
+                                   learning, out, args.ray_address)
+        else:
+            trainer = Trainer(env, config.model, learning, out)
+        if args.resume:
+            with Status("resuming from the last checkpoint (replaying its trial)"):
+                trainer.resume()  # refuses a checkpoint of another model before anything is written
+        _start_run(config, out, args)
+        _run_training(trainer, learning.iterations, out)
+        env.close()
 
 
 def _training_config(args: argparse.Namespace) -> RunConfig:
@@ -175,11 +193,48 @@ def _training_config(args: argparse.Namespace) -> RunConfig:
     flags = _flag_values(args, FLAG_KEYS[args.command])
     if args.resume:
         if args.out is None or not has_checkpoint(args.out):
-            raise RomannetError(f"--resume: no checkpoint in {args.out} to resume from")
+            from romannet.files import present
+            from romannet.learning.runs import RUN_FILES
+
+            stopped = args.out is not None and present(args.out, RUN_FILES)
+            hint = " (it stopped before its first one: start afresh with --overwrite)" if stopped else ""
+            raise RomannetError(f"--resume: no checkpoint in {args.out} to resume from{hint}")
         from romannet.config import load_config
 
         return load_config(str(args.out / "config.json"), [*flags, *args.overrides])
     return _resolve_config(args, then=flags)
+
+
+@contextmanager
+def _run_folder(out: Path, args: argparse.Namespace) -> Iterator[None]:
+    """A training run's folder, locked for this command and checked before any work: not of another kind, its
+    ``checkpoints`` a writable folder, and a fresh run refused where an earlier one stands (unless --overwrite)."""
+    from romannet.files import check_folder_entry, locked_folder, present
+    from romannet.learning.checkpoint import CHECKPOINTS, has_checkpoint
+    from romannet.learning.runs import RUN_FILES
+
+    with locked_folder(out, args.command_line):
+        _check_kind(out, "a training run")
+        check_folder_entry(out / CHECKPOINTS)
+        earlier = present(out, RUN_FILES)
+        if earlier and not (args.resume or args.overwrite):
+            if has_checkpoint(out):
+                raise RomannetError(f"{out} already holds a training run: pass --resume to continue it, --overwrite "
+                                    "to start afresh, or another --out")
+            raise RomannetError(f"{out} holds a training run that stopped before its first checkpoint "
+                                f"({', '.join(earlier)}): pass --overwrite to start afresh, or another --out")
+        yield
+
+
+def _start_run(config: RunConfig, out: Path, args: argparse.Namespace) -> None:
+    """Once everything is checked: the earlier run's files removed (--overwrite) and the run's config.json saved
+    (with --resume, beside the provenance of the commands before)."""
+    from romannet.files import remove_entries
+    from romannet.learning.runs import RUN_FILES
+
+    if args.overwrite:
+        remove_entries(out, RUN_FILES)
+    _save_config(config, out / "config.json", args, history=args.resume)
 
 
 def _run_training(trainer, iterations: int, out: Path) -> None:
@@ -190,13 +245,46 @@ def _run_training(trainer, iterations: int, out: Path) -> None:
     print(f"{state} at iteration {trainer.iteration} of {iterations}; run in {out}")
 
 
+def _save_config(config: RunConfig, path: Path, args: argparse.Namespace, history: bool = False) -> None:
+    """Write ``config`` to ``path`` with this command's provenance (``history``: after that of the commands that
+    wrote the file before)."""
+    from romannet.provenance import provenance
+    from romannet.typed_config import save_json, saved_provenance
+
+    earlier = saved_provenance(path) if history else []
+    with _writing(path):
+        save_json(config, path, [*earlier, provenance(args.command_line)])
+
+
+@contextmanager
+def _writing(path: Path) -> Iterator[None]:
+    """A write that fails (a full disk) as one line naming the file."""
+    from romannet.files import os_problem
+
+    try:
+        yield
+    except OSError as exc:
+        raise RomannetError(f"cannot write {path}: {os_problem(exc)}") from None
+
+
+def _check_kind(out: Path, kind: str) -> None:
+    """Refuse, in one line, a folder that holds another kind of output than ``kind`` (a key of FOLDER_KINDS)."""
+    from romannet.files import present
+
+    for other, markers in FOLDER_KINDS.items():
+        found = present(out, markers) if other != kind else []
+        if found:
+            raise RomannetError(f"{out} holds {other} ({', '.join(found)}), not {kind}: use another --out")
+
+
 def _add_demo_commands(commands) -> None:
     """``romannet demos`` and ``romannet train-demos``: learning from the oracle's demonstrations."""
     demos = commands.add_parser(
         "demos",
         help="record the oracle's demonstrations of a task",
         description="Run the task's oracle and keep the episodes whose total reward exceeds 0.99, one safetensors "
-        "file each plus index.json (see romannet/learning/demos.py). Running again continues where it stopped.",
+        "file each plus index.json and config.json (see romannet/learning/demos.py). Running again continues where "
+        "it stopped. A folder is used by one command at a time (a second one is refused, naming the first).",
     )
     _add_task_options(demos)
     demos.add_argument("--episodes", type=int, required=True, help="how many kept episodes the folder should hold")
@@ -211,7 +299,8 @@ def _add_demo_commands(commands) -> None:
         "train-demos",
         help="train PAC-RoManNet's pick and place networks from demonstrations",
         description="Learn from the first --demos episodes of --data; writes config.json, log.jsonl, TensorBoard "
-        "scalars and checkpoints to --out. Ctrl-C saves a checkpoint and stops; --resume continues exactly.",
+        "scalars and checkpoints to --out. Ctrl-C saves a checkpoint and stops; --resume continues exactly. "
+        + OUT_RULE,
     )
     _add_task_options(train_demos)
     train_demos.add_argument("--demos", type=int, help="how many demonstrations to learn from (default 100)")
@@ -219,7 +308,7 @@ def _add_demo_commands(commands) -> None:
     train_demos.add_argument("--iterations", type=int, help="total training iterations (default 1000)")
     train_demos.add_argument("--seed", type=int, help="random seed (default 0)")
     train_demos.add_argument("--out", type=Path, help="run folder (default runs/TASK-demosN-seedS)")
-    train_demos.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    _add_folder_options(train_demos, "continue the run in --out from its checkpoint", "a run")
     _add_config_options(train_demos)
     train_demos.set_defaults(handler=_train_demos, learner="demonstrations")
 
@@ -229,40 +318,41 @@ def _demos(args: argparse.Namespace) -> None:
 
     from romannet.envs.policies import make_scripted_policy
     from romannet.evaluation.factory import make_env
+    from romannet.files import locked_folder
     from romannet.learning.demos import DemoFolder, record_demos, record_demos_parallel
     from romannet.progress import ProgressBar
     from romannet.typed_config import as_dict
 
-    if args.episodes < 1:
-        raise RomannetError(f"--episodes must be >= 1, got {args.episodes}")
     parallel = _parallel(args)
     config = _resolve_config(args)
     out = args.out or Path("demos") / f"{config.task.name}-{args.split}"
-    env = _make_env(config)
-    demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env)
-    already = len(demos)
-    with ProgressBar(f"{config.task.name} demos", args.episodes, already, unit="episodes", per="min") as bar:
-        def on_episode(_episode: object, kept: bool) -> None:
-            if kept:
-                bar.update()
+    with locked_folder(out, args.command_line):
+        _check_kind(out, "demonstrations")
+        env = _make_env(config)
+        demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env)
+        _save_config(config, out / "config.json", args, history=True)
+        already = len(demos)
+        with ProgressBar(f"{config.task.name} demos", args.episodes, already, unit="episodes", per="min") as bar:
+            def on_episode(_episode: object, kept: bool) -> None:
+                if kept:
+                    bar.update()
 
-        if parallel:
-            record_demos_parallel(partial(make_env, config.task, config.sim, config.env),
-                                  partial(make_scripted_policy, "oracle"), demos, args.episodes, args.workers,
-                                  args.ray_address, on_episode)
-        else:
-            record_demos(env, make_scripted_policy("oracle", env), demos, args.episodes, on_episode)
-    env.close()
+            if parallel:
+                record_demos_parallel(partial(make_env, config.task, config.sim, config.env),
+                                      partial(make_scripted_policy, "oracle"), demos, args.episodes, args.workers,
+                                      args.ray_address, on_episode)
+            else:
+                record_demos(env, make_scripted_policy("oracle", env), demos, args.episodes, on_episode)
+        env.close()
     print(f"{len(demos)} episodes kept ({len(demos) - already} new), {len(demos.index['rejected'])} seeds rejected "
           f"in all; written to {out}")
 
 
 def _train_demos(args: argparse.Namespace) -> None:
-    from romannet.learning.checkpoint import has_checkpoint
     from romannet.learning.demos import DemoFolder
     from romannet.learning.imitation import ImitationTrainer, task_kind
     from romannet.tasks import TASKS
-    from romannet.typed_config import as_dict, save_json
+    from romannet.typed_config import as_dict
 
     config = _training_config(args)
     data = Path(config.imitation.data or Path("demos") / f"{config.task.name}-train")
@@ -271,22 +361,27 @@ def _train_demos(args: argparse.Namespace) -> None:
     imitation = config.imitation
     demos = DemoFolder.open(data)
     demos.check_config(as_dict(config))
+    kind = task_kind(TASKS[config.task.name].primitives)
     out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"
-    if not args.resume and has_checkpoint(out):
-        raise RomannetError(f"{out} already holds a training run: pass --resume, or another --out")
-    trainer = ImitationTrainer(demos, config.model, imitation, out, task_kind(TASKS[config.task.name].primitives))
-    out.mkdir(parents=True, exist_ok=True)
-    save_json(config, out / "config.json")
-    if args.resume:
-        trainer.resume()
-    _run_training(trainer, imitation.iterations, out)
+    with _run_folder(out, args):
+        trainer = ImitationTrainer(demos, config.model, imitation, out, kind)
+        if args.resume:
+            trainer.resume()  # refuses a checkpoint of another model before anything is written
+        _start_run(config, out, args)
+        _run_training(trainer, imitation.iterations, out)
 
 
 def _show(args: argparse.Namespace) -> None:
     from romannet.evaluation.episodes import record_episode, write_video
+    from romannet.files import check_writable_folder
 
     if args.out.suffix.lower() not in (".gif", ".mp4"):
         raise RomannetError(f"{args.out}: the episode must be written as .gif or .mp4")
+    if not args.fps > 0:
+        raise RomannetError(f"--fps must be > 0, got {args.fps}")
+    if args.out.is_dir():
+        raise RomannetError(f"{args.out} is a folder: give the episode's file, e.g. {args.out / 'episode.gif'}")
+    check_writable_folder(args.out.parent)  # before the episode is played, not after
     config = _resolve_config(args, _policy_base(args.policy))
     from romannet.evaluation.factory import make_policy
 
@@ -309,16 +404,22 @@ def _add_worker_options(parser: argparse.ArgumentParser, work: str) -> None:
 
 
 def _parallel(args: argparse.Namespace) -> bool:
-    """Whether ``--workers``/``--ray-address`` ask for Ray; refuses, in one line, a bad count, a missing Ray or an
-    unreachable address before any work."""
-    if args.workers < 1:
-        raise RomannetError(f"--workers must be >= 1, got {args.workers}")
+    """Whether ``--workers``/``--ray-address`` ask for Ray; refuses, in one line, a missing Ray or an unreachable
+    address before any work."""
     if args.workers == 1 and args.ray_address is None:
         return False
     from romannet.distributed import check_ray
 
     check_ray(args.workers, args.ray_address)
     return True
+
+
+def _check_minima(args: argparse.Namespace) -> None:
+    """Refuse, in one line, a count flag below its least value (FLAG_MINIMA), before any work."""
+    for dest, least in FLAG_MINIMA.items():
+        value = getattr(args, dest, None)
+        if value is not None and value < least:
+            raise RomannetError(f"--{dest.replace('_', '-')} must be >= {least}, got {value}")
 
 
 def _add_task_options(parser: argparse.ArgumentParser) -> None:
@@ -366,14 +467,11 @@ def _policy_base(policy: str) -> str | None:
 def _evaluate(args: argparse.Namespace) -> None:
     from romannet.evaluation.harness import evaluate, trial_plan
     from romannet.evaluation.metrics import format_table, summarise
-    from romannet.evaluation.records import evaluation_cases, finished_trials
+    from romannet.evaluation.records import EVALUATION_FILES, TRIALS_NAME, evaluation_cases, finished_trials
+    from romannet.files import locked_folder, present, remove_entries, write_text_atomically
     from romannet.progress import ProgressBar
-    from romannet.typed_config import as_dict, save_json
+    from romannet.typed_config import as_dict
 
-    if args.runs < 1:
-        raise RomannetError(f"--runs must be >= 1, got {args.runs}")
-    if args.seed_step < 1:
-        raise RomannetError(f"--seed-step must be >= 1, got {args.seed_step}")
     parallel = _parallel(args)
     config = _resolve_config(args, _policy_base(args.policy))
     from romannet.evaluation.factory import make_policy, policy_label
@@ -383,31 +481,38 @@ def _evaluate(args: argparse.Namespace) -> None:
     policy_name = policy_label(args.policy)
     cases = evaluation_cases(args.task, env.task, args.case)
     out = args.out or Path("out") / "evaluate" / f"{args.task}-{policy_name}"
-    out.mkdir(parents=True, exist_ok=True)
-    trials_path = out / "trials.jsonl"
-    plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
-    if args.resume:
-        kept = finished_trials(out, as_dict(config), policy_name, {seed for _, _, seed in plan})
-    else:
-        kept = {}
-        trials_path.unlink(missing_ok=True)
-    save_json(config, out / "config.json")
-    todo = [entry for entry in plan if entry[2] not in kept]
-    with ProgressBar(f"{args.task} / {policy_name}", len(plan), len(kept), unit="trials", per="min",
-                     quiet=args.json) as bar:
-        if parallel:
-            from romannet.evaluation.parallel import evaluate_parallel
-
-            new = evaluate_parallel(config, args.policy, todo, args.workers, args.ray_address, trials_path,
-                                    on_trial=lambda _: bar.update(), split=args.split)
+    with locked_folder(out, args.command_line):
+        _check_kind(out, "an evaluation")
+        trials_path = out / TRIALS_NAME
+        plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
+        if args.resume:
+            kept = finished_trials(out, as_dict(config), policy_name, {seed for _, _, seed in plan})
         else:
-            new = evaluate(env, policy, policy_name, todo, trials_path, on_trial=lambda _: bar.update(),
-                           split=args.split)
-    env.close()
-    by_seed = {**kept, **{record.seed: record for record in new}}
-    records = [by_seed[seed] for _, _, seed in plan]
-    summary = summarise(records, env.task.name, policy_name, partial_credit=env.task.partial_credit)
-    (out / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n")
+            earlier = present(out, EVALUATION_FILES[1:])  # a config.json alone holds no result
+            # the default folder (no --out) holds the latest evaluation of its task and policy, replaced as it stands
+            if earlier and args.out is not None and not args.overwrite:
+                raise RomannetError(f"{out} already holds an evaluation ({', '.join(earlier)}): pass --resume to "
+                                    "continue it, --overwrite to replace it, or another --out")
+            remove_entries(out, EVALUATION_FILES)
+            kept = {}
+        _save_config(config, out / "config.json", args, history=args.resume)
+        todo = [entry for entry in plan if entry[2] not in kept]
+        with ProgressBar(f"{args.task} / {policy_name}", len(plan), len(kept), unit="trials", per="min",
+                         quiet=args.json) as bar:
+            if parallel:
+                from romannet.evaluation.parallel import evaluate_parallel
+
+                new = evaluate_parallel(config, args.policy, todo, args.workers, args.ray_address, trials_path,
+                                        on_trial=lambda _: bar.update(), split=args.split)
+            else:
+                new = evaluate(env, policy, policy_name, todo, trials_path, on_trial=lambda _: bar.update(),
+                               split=args.split)
+        env.close()
+        by_seed = {**kept, **{record.seed: record for record in new}}
+        records = [by_seed[seed] for _, _, seed in plan]
+        summary = summarise(records, env.task.name, policy_name, partial_credit=env.task.partial_credit)
+        with _writing(out / "metrics.json"):
+            write_text_atomically(out / "metrics.json", json.dumps(summary, indent=2) + "\n")
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -416,28 +521,38 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
-    from romannet.config import load_config
+    from romannet.config import check_clutter, load_config
+    from romannet.files import check_writable_folder
+    from romannet.progress import Status
     from romannet.sim.render import render_scene
-    from romannet.typed_config import save_json
 
     config = load_config(args.preset or "cpu", args.overrides)
     if args.case is not None and args.cases is None:
         raise RomannetError("--case needs --cases FILE")
-    if args.cases is None and args.objects < 0:
-        raise RomannetError(f"--objects must be >= 0, got {args.objects}")
-    scene, shape = render_scene(config.sim, args.out, args.seed, args.objects, args.cases, args.case)
-    save_json(config, args.out / "config.json")
+    if args.cases is None:
+        if args.objects < 0:
+            raise RomannetError(f"--objects must be >= 0, got {args.objects}")
+        check_clutter(args.objects, config.sim.workspace, "--objects")
+    _check_kind(args.out, "a rendered scene")
+    check_writable_folder(args.out)
+    what = f"dropping {args.objects} blocks" if args.cases is None else f"placing the case of {args.cases}"
+    with Status(f"{what} and rendering the scene"):
+        scene, shape = render_scene(config.sim, args.out, args.seed, args.objects, args.cases, args.case)
+    _save_config(config, args.out / "config.json", args)
     print(f"rendered {len(scene['objects'])} objects, heightmap {shape[0]} x {shape[1]} "
           f"at {config.sim.heightmap.resolution} m, to {args.out}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
+    args.command_line = shlex.join(["romannet", *argv])  # as the lock and the provenance record it
     try:
+        _check_minima(args)
         args.handler(args)
     except RomannetError as exc:
         print(f"romannet: error: {exc}", file=sys.stderr)

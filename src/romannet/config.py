@@ -12,6 +12,7 @@ Ravens tasks; a named preset of the other suite is refused. The command line's d
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -22,7 +23,8 @@ from romannet import typed_config
 from romannet.envs.config import EnvConfig
 from romannet.errors import RomannetError
 from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
-from romannet.sim.config import WorkbenchConfig
+from romannet.sim.config import WorkbenchConfig, WorkspaceConfig
+from romannet.sim.shapes import SHAPES
 from romannet.tasks import TASKS
 from romannet.tasks.base import Task
 from romannet.tasks.config import TaskConfig
@@ -63,7 +65,27 @@ def load_config(preset: str = "cpu", overrides: Iterable[str | tuple[str, Any]] 
     if task is not None and PRESET_SUITES.get(preset, task.suite) != task.suite:
         raise RomannetError(f"preset '{preset}' is not made for task '{task.name}' (use one of "
                             f"{', '.join(name for name, suite in PRESET_SUITES.items() if suite == task.suite)})")
+    if config.task.name == "clutter-removal":
+        check_clutter(config.task.objects, config.sim.workspace, "task.objects (--objects)")
     return config
+
+
+def clutter_capacity(workspace: WorkspaceConfig) -> int:
+    """The most blocks random clutter drops on ``workspace``: as many as cover it in one layer, each lying on its
+    largest face (the workspace's area over the mean largest face of the 8 shapes, 0.0037 m^2: 54 on the paper's
+    0.448 m square). Beyond that they pile up and fall off the table, and the drop slows steeply: on the paper's
+    workspace at the CPU preset, 30 blocks dropped in 6 s, 50 in 16 s (4 fell out), 80 in 65 s (13 fell out)."""
+    (width, depth) = (2 * half for half in workspace.half_extents)
+    largest_faces = [math.prod(sorted(shape.size)[1:]) for shape in SHAPES.values()]
+    return math.floor(width * depth / (sum(largest_faces) / len(largest_faces)))
+
+
+def check_clutter(objects: int, workspace: WorkspaceConfig, what: str) -> None:
+    """Refuse, in one line, more clutter than ``workspace`` holds (``what`` names the setting)."""
+    capacity = clutter_capacity(workspace)
+    if objects > capacity:
+        raise RomannetError(f"{what} = {objects}: the workspace holds at most {capacity} dropped blocks (one layer "
+                            "of them; more pile up, fall off and take minutes to drop)")
 
 
 def default_preset(task: str | None) -> str:
@@ -75,11 +97,13 @@ def _read_preset(preset: str) -> dict[str, Any]:
     """The data of a preset name, a TOML file or a saved config.json."""
     if preset.endswith(".json"):
         try:
-            return json.loads(Path(preset).read_text())
+            data = json.loads(Path(preset).read_text())
         except FileNotFoundError:
             raise RomannetError(f"config file not found: {preset}") from None
         except json.JSONDecodeError as exc:
             raise RomannetError(f"config file {preset} is not valid JSON: {exc}") from None
+        # a run's saved config.json also says what wrote it, which is no configuration
+        return typed_config.without_provenance(data) if isinstance(data, dict) else data
     if preset in PRESETS:
         return typed_config.load_toml(Path(str(resources.files("romannet") / "presets" / f"{preset}.toml")))
     if preset.endswith(".toml"):

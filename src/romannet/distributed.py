@@ -1,6 +1,6 @@
 """Ray, the optional extra behind ``--workers`` and ``--actors``: importing it with a helpful error, refusing an
-address nothing answers at, starting (or joining) a cluster for the length of a block, and mapping work over a
-set of actors in order.
+address nothing answers at or a cluster whose token authentication turns this machine away, starting (or joining)
+a cluster for the length of a block, and mapping work over a set of actors in order.
 
 Install it with ``pip install 'romannet[ray]'``.
 """
@@ -19,6 +19,13 @@ _CONNECT_TIMEOUT_S = 5.0
 #: ``ordered_map`` hands out at most this many items per actor ahead of the next result it yields, so that an
 #: actor that finished early keeps working while an earlier item is still running.
 _AHEAD_PER_ACTOR = 2
+
+#: How to give this machine the cluster's token, under Ray's token authentication (RAY_AUTH_MODE=token, the
+#: default from Ray 2.61): Ray reads RAY_AUTH_TOKEN first, then the file RAY_AUTH_TOKEN_PATH names, then
+#: ~/.ray/auth_token. Ray's own advice leaves out RAY_AUTH_TOKEN, the one way that needs no file.
+TOKEN_HELP = ("give this machine the cluster's token (`ray get-auth-token` on the head node): "
+              "export RAY_AUTH_TOKEN=<token>, or write it to ~/.ray/auth_token or to a file RAY_AUTH_TOKEN_PATH "
+              "names (or set RAY_AUTH_MODE=disabled here if the cluster runs without authentication)")
 
 Item = TypeVar("Item")
 
@@ -43,11 +50,39 @@ def check_reachable(address: str) -> None:
         raise RomannetError(f"cannot reach the Ray cluster at {address}: {exc}") from None
 
 
+def check_token(address: str) -> None:
+    """Refuse, in one line and before any work, joining the cluster at ``address`` under Ray's token
+    authentication with no token on this machine (a token the cluster does not accept is refused at ``ray.init``,
+    see :func:`ray_session`)."""
+    try:
+        from ray._raylet import AuthenticationMode, AuthenticationTokenLoader, get_authentication_mode
+        from ray.exceptions import AuthenticationError
+    except ImportError:  # a Ray older than token authentication (2.52): no token to look for
+        return
+    if get_authentication_mode() != AuthenticationMode.TOKEN:
+        return
+    loader = AuthenticationTokenLoader.instance()
+    # Ray caches the token it loads: the sources are read as they are now, and left for ray.init to read again.
+    loader.reset_cache()
+    try:
+        found = loader.has_token()
+    except AuthenticationError as exc:  # no token, or a source that cannot be read (a missing RAY_AUTH_TOKEN_PATH)
+        found, reason = False, _reason(exc)
+    else:
+        reason = "Ray's token authentication is on and this machine has no token"
+    finally:
+        loader.reset_cache()
+    if not found:
+        raise RomannetError(f"cannot join the Ray cluster at {address}: {reason}; {TOKEN_HELP}")
+
+
 def check_ray(count: int, address: str | None, flag: str = "--workers") -> None:
-    """Fail early, before any work: Ray must be installed and ``address`` (if given) must answer."""
+    """Fail early, before any work: Ray must be installed and ``address`` (if given) must answer, with a token
+    on this machine if Ray's token authentication is on."""
     require_ray(count, flag)
     if address is not None:
         check_reachable(address)
+        check_token(address)
 
 
 @contextmanager
@@ -61,13 +96,26 @@ def ray_session(cpus: int, address: str | None = None, flag: str = "--workers") 
     started_here = not ray.is_initialized()
     if started_here:
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage report over the network
-        ray.init(address=address, num_cpus=None if address else cpus, include_dashboard=False,
-                 log_to_driver=False, configure_logging=False)
+        # Ray before 2.52 has no AuthenticationError; ``except ()`` then catches nothing.
+        refused = getattr(ray.exceptions, "AuthenticationError", ())
+        try:
+            ray.init(address=address, num_cpus=None if address else cpus, include_dashboard=False,
+                     log_to_driver=False, configure_logging=False)
+        except refused as exc:
+            cluster = f"the Ray cluster at {address}" if address else "the local Ray cluster"
+            raise RomannetError(f"{cluster} refused the connection: {_reason(exc)}; {TOKEN_HELP}") from None
     try:
         yield ray
     finally:
         if started_here:
             ray.shutdown()
+
+
+def _reason(exc: Exception) -> str:
+    """The first sentence of Ray's authentication error, on one line (the rest is Ray's advice, which
+    :data:`TOKEN_HELP` gives with RAY_AUTH_TOKEN too)."""
+    reason = str(getattr(exc, "message", exc)).split(". ")[0]
+    return " ".join(reason.split()).rstrip(".")
 
 
 def ordered_map(actors: Sequence[Any], call: Callable[[Any, Item], Any], items: Iterable[Item]) -> Iterator[Any]:

@@ -2,13 +2,14 @@
 
 Every layer declares its own frozen dataclass; this module only knows how to fill one from a mapping, refuse
 unknown keys and wrong types with one line that names the key, apply dotted overrides (to the mapping, before the
-one build) and write it back out.
+one build) and write it back out, with the provenance of the command that wrote it under a key of its own.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 import types
 import typing
@@ -17,8 +18,13 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from romannet.errors import RomannetError
+from romannet.files import write_text_atomically
 
 T = TypeVar("T")
+
+#: The top-level key of a saved config.json that says what wrote it (``romannet.provenance``): no configuration
+#: key, so readers of a saved configuration drop it.
+PROVENANCE = "provenance"
 
 
 def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
@@ -122,9 +128,54 @@ def load_toml(path: Path) -> dict[str, Any]:
         raise RomannetError(f"config file {path} is not valid TOML: {exc}") from None
 
 
-def save_json(config: Any, path: Path) -> None:
-    """Write the resolved configuration beside a run so that it can be reproduced exactly."""
-    path.write_text(json.dumps(as_dict(config), indent=2, sort_keys=True) + "\n")
+def save_json(config: Any, path: Path, provenance: list[dict[str, Any]] | None = None) -> None:
+    """Write the resolved configuration beside a run so that it can be reproduced exactly (atomically: a crash
+    leaves the old file or the new one), with ``provenance``, the records of the commands that wrote the folder,
+    under ``PROVENANCE``."""
+    data = as_dict(config)
+    if provenance is not None:
+        data[PROVENANCE] = provenance
+    write_text_atomically(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def without_provenance(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A saved config.json's data, its configuration alone."""
+    return {key: value for key, value in data.items() if key != PROVENANCE}
+
+
+def saved_provenance(path: Path) -> list[dict[str, Any]]:
+    """The provenance records of the config.json at ``path`` (none for a file without them, or no file)."""
+    try:
+        records = json.loads(path.read_text()).get(PROVENANCE, [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    return records if isinstance(records, list) else [records]
+
+
+def at_least(section: Any, minimum: float, *names: str) -> None:
+    """A section's range check (from its ``__post_init__``): each field of ``names`` is a finite number >= ``minimum``.
+    Raises ValueError naming the field, which ``build`` turns into a one-line error naming the section."""
+    _check(section, names, lambda value: value >= minimum, f">= {minimum}")
+
+
+def above(section: Any, minimum: float, *names: str) -> None:
+    """As ``at_least``, for fields that must be > ``minimum``."""
+    _check(section, names, lambda value: value > minimum, f"> {minimum}")
+
+
+def within(section: Any, low: float, high: float, *names: str, below_high: bool = False) -> None:
+    """As ``at_least``, for fields in [``low``, ``high``] (``below_high``: [``low``, ``high``))."""
+    if below_high:
+        _check(section, names, lambda value: low <= value < high, f"in [{low}, {high})")
+    else:
+        _check(section, names, lambda value: low <= value <= high, f"in [{low}, {high}]")
+
+
+def _check(section: Any, names: Iterable[str], holds: Any, wanted: str) -> None:
+    for name in names:
+        value = getattr(section, name)
+        if not (math.isfinite(value) and holds(value)):
+            raise ValueError(f"{name} must be {wanted}, got {value}")
 
 
 def _field_types(cls: type) -> dict[str, Any]:

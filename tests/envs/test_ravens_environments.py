@@ -3,8 +3,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from romannet.config import load_config
 from romannet.envs import ENV_IDS, ManipulationEnv
 from romannet.envs.policies import make_scripted_policy
+from romannet.errors import RomannetError
 from romannet.tasks import TASKS
 
 RAVENS = ["place-red-in-green", "stack-block-pyramid"]
@@ -30,6 +32,18 @@ def test_without_a_workbench_a_ravens_env_uses_the_ravens_one():
     assert env.observation_space["height"].shape == (320, 160)
     assert env.action_space.nvec.tolist() == [3, 36, 320, 160]
     env.close()
+
+
+def test_the_ravens_presets_give_their_workbench_and_rotations():
+    env = gymnasium.make("romannet/StackBlockPyramid-v0", preset="ravens-cpu")
+    assert env.unwrapped.bench.config == load_config("ravens-cpu", [("task.name", "stack-block-pyramid")]).sim
+    assert env.action_space.nvec.tolist() == [3, 18, 160, 80]
+    env.close()
+    env = gymnasium.make("romannet/StackBlockPyramid-v0", preset="ravens", rotations=4)
+    assert env.action_space.nvec.tolist() == [3, 4, 320, 160]
+    env.close()
+    with pytest.raises(RomannetError, match="preset 'cpu' is not made for task 'stack-block-pyramid'"):
+        gymnasium.make("romannet/StackBlockPyramid-v0", preset="cpu")
 
 
 def test_oracle_steps_reward_the_increment_and_end_above_0_99(ravens_sim):

@@ -65,7 +65,7 @@ def test_evaluate_the_test_split_of_assembling_kits(tmp_path, capsys):
         (["--task", "clutter-removal", "--policy", "expert"], "unknown policy 'expert'"),
         (["--task", "stacking", "--policy", "oracle"], "unknown task 'stacking'"),
         (["--task", "clutter-removal", "--goal-height", "3", "--policy", "oracle"], "--goal-height does not apply"),
-        (["--task", "block-stacking", "--goal-height", "9", "--policy", "oracle"], "goal height must be between"),
+        (["--task", "block-stacking", "--goal-height", "9", "--policy", "oracle"], "goal_height must be in [2, 5]"),
         (["--task", "clutter-removal", "--policy", "oracle", "--runs", "0"], "--runs must be >= 1"),
         (["--task", "clutter-removal", "--policy", "oracle", "--seed-step", "0"], "--seed-step must be >= 1"),
     ],
@@ -112,3 +112,58 @@ def test_evaluate_resume_refuses_an_evaluation_of_another_configuration_in_one_l
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds an evaluation of another configuration" in err[0]
     assert len(read_trials(out / "trials.jsonl")) == 1, "nothing saved is lost"
+
+
+ORACLE = ["evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", "oracle", "--runs", "1", "--json"]
+
+
+def test_a_finished_evaluation_is_replaced_only_with_overwrite_and_the_default_folder_as_it_stands(
+        tmp_path, capsys, monkeypatch):
+    out = tmp_path / "ev"
+    assert main([*ORACLE, "--out", str(out)]) == 0
+    trials = (out / "trials.jsonl").read_text()
+    capsys.readouterr()
+    assert main([*ORACLE, "--seed", "3", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already holds an evaluation (trials.jsonl, metrics.json)" in err[0]
+    assert (out / "trials.jsonl").read_text() == trials, "nothing saved is lost"
+    assert main([*ORACLE, "--seed", "3", "--out", str(out), "--overwrite"]) == 0
+    assert [t.seed for t in read_trials(out / "trials.jsonl")] == [3]
+    provenance = json.loads((out / "config.json").read_text())["provenance"]
+    assert len(provenance) == 1 and provenance[0]["command"].endswith("--overwrite")
+    monkeypatch.chdir(tmp_path)
+    for seed in ("4", "5"):  # as README's first command, run twice
+        assert main([*ORACLE, "--seed", seed]) == 0
+    assert [t.seed for t in read_trials(tmp_path / "out/evaluate/block-stacking-oracle/trials.jsonl")] == [5]
+
+
+def test_evaluate_refuses_a_folder_in_use_or_of_another_kind_and_too_much_clutter(tmp_path, capsys, hold_lock):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "log.jsonl").write_text("")
+    assert main([*ORACLE, "--out", str(run)]) == 2
+    assert "holds a training run (log.jsonl), not an evaluation" in capsys.readouterr().err
+    holder = hold_lock(tmp_path / "ev", "romannet evaluate --out ev")
+    assert main([*ORACLE, "--out", str(tmp_path / "ev")]) == 2
+    assert f"in use by process {holder.pid}" in capsys.readouterr().err
+    assert main(["evaluate", "--task", "clutter-removal", "--objects", "1000", "--policy", "oracle",
+                 "--out", str(tmp_path / "many")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--objects) = 1000: the workspace holds at most 54 dropped blocks" in err[0]
+    assert not (tmp_path / "many").exists()
+
+
+def test_show_checks_where_it_writes_before_it_plays_the_episode(tmp_path, capsys, monkeypatch):
+    from romannet.evaluation import episodes
+
+    monkeypatch.setattr(episodes, "record_episode", lambda *a: pytest.fail("the episode was played"))
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    show = ["show", "--task", "block-stacking", "--policy", "oracle", "--out"]
+    assert main([*show, str(a_file / "episode.gif")]) == 2
+    assert "file is a file, not a folder" in capsys.readouterr().err
+    (tmp_path / "e.gif").mkdir()
+    assert main([*show, str(tmp_path / "e.gif")]) == 2
+    assert "is a folder: give the episode's file" in capsys.readouterr().err
+    assert main([*show, str(tmp_path / "f.gif"), "--fps", "0"]) == 2
+    assert "--fps must be > 0, got 0.0" in capsys.readouterr().err

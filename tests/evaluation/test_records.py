@@ -5,7 +5,7 @@ import pytest
 from trial_records import act, picks, trial
 
 from romannet.errors import RomannetError
-from romannet.evaluation.records import ActionRecord, TrialRecord, read_trials, whole_lines, write_trials
+from romannet.evaluation.records import ActionRecord, TrialRecord, finished_trials, read_trials, write_trials
 
 
 def test_a_done_trial_cannot_also_be_cut_off_or_capped():
@@ -65,13 +65,6 @@ def test_appending_after_an_interrupted_write_keeps_new_records_whole(tmp_path):
     assert [TrialRecord.from_json(json.loads(line)) for line in lines[2:]] == records[1:]
     with pytest.raises(RomannetError, match="line 2: not valid JSON"):
         read_trials(path)
-
-
-def test_whole_lines_drops_a_line_cut_off_mid_write():
-    assert whole_lines('{"a": 1}\n{"b": 2}\n{"c"') == '{"a": 1}\n{"b": 2}\n'
-    assert whole_lines('{"a": 1}\n') == '{"a": 1}\n'
-    assert whole_lines('{"a"') == ""
-    assert whole_lines("") == ""
 
 
 def test_read_trials_skips_blank_lines(tmp_path):
@@ -192,3 +185,15 @@ def test_a_resumed_evaluation_keeps_the_whole_trials_of_its_configuration_and_po
         finished_trials(tmp_path, config, "pac", {1000})
     assert finished_trials(tmp_path, config, "pac", {1000, 1001}) == {1000: records[0], 1001: records[1]}
     assert (tmp_path / "trials.jsonl").read_text().endswith("}\n"), "the line cut off is dropped"
+
+
+def test_resume_compares_the_configuration_not_the_provenance_beside_it(tmp_path):
+    write_trials(tmp_path / "trials.jsonl", sample_records()[:1])
+    record = sample_records()[0]
+    config = {"task": {"name": record.task}, "model": {"channels": 4}}
+    saved = {**config, "provenance": [{"command": "romannet evaluate ...", "date": "2026-01-01T00:00:00+00:00"}]}
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    kept = finished_trials(tmp_path, config, record.policy, {record.seed})
+    assert list(kept) == [record.seed]
+    with pytest.raises(RomannetError, match="another configuration"):
+        finished_trials(tmp_path, {**config, "model": {"channels": 8}}, record.policy, {record.seed})

@@ -4,7 +4,15 @@ import torch
 
 from romannet.config import load_config
 from romannet.envs import ManipulationEnv
-from romannet.learning.agent import Agent, Rollout, build_model, decide, make_exploration, object_mask
+from romannet.learning.agent import (
+    Agent,
+    Rollout,
+    build_model,
+    decide,
+    forget_failures,
+    make_exploration,
+    object_mask,
+)
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.models import greedy_action
 from romannet.sim.actions import PixelAction
@@ -115,3 +123,31 @@ def test_with_the_object_mask_every_choice_and_the_bootstrap_keep_near_objects(e
     assert handed[-1] == pytest.approx(greedy_action(kept).q), "eq. 2 bootstraps with the best allowed action"
     with pytest.raises(ValueError, match="resolution"):
         Agent(agent.model, learning, lambda p, q: None)
+
+
+def test_the_failure_memory_bars_a_failed_action_and_its_neighbours_until_a_success(env):
+    learning = LearningConfig(failure_memory=True, memory_radius_m=0.02)
+    torch.manual_seed(0)
+    agent = Agent(build_model(ModelConfig(channels=4), env), learning, lambda p, q: None,
+                  resolution=env.action_grid.grid.resolution)
+    observation, info = env.reset(seed=6)
+    first = agent.act(observation, info).action
+    agent.reward({**info, "sub_task_success": False})
+    second = agent.act(observation, info).action
+    radius = int(0.02 / env.action_grid.grid.resolution)
+    assert (second.primitive, second.rotation) != (first.primitive, first.rotation) or (
+        (second.row - first.row) ** 2 + (second.col - first.col) ** 2 > radius**2), "not the failed one, nor near it"
+    agent.reward({**info, "sub_task_success": True})
+    assert agent.failed == []
+    unbarred = greedy_action(decide(agent.model, observation, agent.prev_q, info["allowed_primitives"]))
+    assert agent.act(observation, info).action == unbarred.action, "after a success the memory is clear"
+    agent.start_trial()
+    assert agent.failed == []
+
+
+def test_forgetting_every_choice_of_a_primitive_leaves_its_maps_alone():
+    q = {"pick": torch.zeros(1, 2, 2), "push": torch.zeros(1, 2, 2)}
+    kept = forget_failures(q, [PixelAction("pick", 0, 0, 0)], radius_cells=3)
+    assert torch.equal(kept["pick"], q["pick"]) and kept["push"] is q["push"]
+    barred = forget_failures(q, [PixelAction("pick", 0, 0, 0)], radius_cells=0)["pick"]
+    assert barred[0, 0, 0] == float("-inf") and torch.isfinite(barred[0]).sum() == 3

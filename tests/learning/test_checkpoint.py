@@ -1,6 +1,9 @@
+import errno
 import hashlib
 import json
+import os
 import pickle
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -417,6 +420,41 @@ def test_a_crash_inside_safetensors_or_json_leaves_the_previous_checkpoint(
                 save_checkpoint(tmp_path, _small_checkpoint(2, {"tag": "new"}))
         assert load_checkpoint(tmp_path).state == {"tag": "old"}
         assert (tmp_path / "checkpoints" / "latest").read_text().strip() == "ckpt-00000001"
+
+
+@pytest.mark.parametrize("failing", ["safetensors", "json", "latest"])
+def test_a_write_that_fails_mid_save_is_one_line_and_keeps_the_last_good_checkpoint(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failing: str
+) -> None:
+    save_checkpoint(tmp_path, _small_checkpoint(1, {"tag": "old"}))
+
+    def full_disk(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    owner, name = {"safetensors": (ckpt_module.safetensors.numpy, "save_file"),
+                   "json": (ckpt_module, "write_new_file"), "latest": (ckpt_module, "replace_atomically")}[failing]
+    with monkeypatch.context() as patch:
+        patch.setattr(owner, name, full_disk)
+        with pytest.raises(RomannetError) as refused:
+            save_checkpoint(tmp_path, _small_checkpoint(2, {"tag": "new"}))
+    message = str(refused.value)
+    assert "cannot save the checkpoint of iteration 2" in message and "No space left on device" in message
+    assert "ckpt-00000001, is kept" in message and len(message.splitlines()) == 1
+    if failing != "latest":
+        assert _entries(tmp_path) == ["ckpt-00000001", "latest"], "the temporary directory is removed"
+    assert load_checkpoint(tmp_path).state == {"tag": "old"}
+
+
+def test_checkpoint_files_and_folders_follow_the_umask(tmp_path: Path) -> None:
+    before = os.umask(0o022)
+    try:
+        directory = save_checkpoint(tmp_path, _small_checkpoint(1))
+    finally:
+        os.umask(before)
+    modes = {path.name: stat.S_IMODE(path.stat().st_mode) for path in [directory, *directory.iterdir()]}
+    assert modes.pop(directory.name) == 0o755
+    assert modes == {name: 0o644 for name in [*DATA_FILES, MANIFEST]}, "safetensors alone writes 0o600"
+    assert stat.S_IMODE((tmp_path / "checkpoints" / "latest").stat().st_mode) == 0o644
 
 
 @pytest.fixture

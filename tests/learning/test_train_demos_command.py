@@ -11,6 +11,8 @@ def test_record_train_resume_and_evaluate_a_demonstration_run(tmp_path, capsys):
     assert main(["demos", *TASK, "--episodes", "2", "--out", str(data)]) == 0
     index = json.loads((data / "index.json").read_text())
     assert [e["seed"] for e in index["episodes"]] == [0, 2] and index["rotations"] == 4
+    recorded = json.loads((data / "config.json").read_text())
+    assert recorded["env"]["rotations"] == 4 and recorded["provenance"][0]["command"].startswith("romannet demos")
     train = ["train-demos", *TASK, *TINY, "--demos", "2", "--data", str(data), "--iterations", "3", "--out", str(out)]
     assert main(train) == 0
     config = json.loads((out / "config.json").read_text())
@@ -20,7 +22,13 @@ def test_record_train_resume_and_evaluate_a_demonstration_run(tmp_path, capsys):
     assert (out / "checkpoints" / "latest").exists() and any((out / "tensorboard").iterdir())
     assert main(train) == 2
     assert "already holds a training run" in capsys.readouterr().err
-    assert main(["train-demos", *TASK, "--iterations", "5", "--out", str(out), "--resume"]) == 0
+    saved = (out / "config.json").read_bytes()
+    resume = ["train-demos", *TASK, "--iterations", "5", "--out", str(out), "--resume"]
+    assert main([*resume, "--set", "model.channels=8"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "was saved for a different model" in err[0]
+    assert (out / "config.json").read_bytes() == saved, "the refused resume wrote nothing"
+    assert main(resume) == 0
     assert len((out / "log.jsonl").read_text().splitlines()) == 5
     capsys.readouterr()
     assert main(["evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", str(out), "--runs", "1",
@@ -51,3 +59,21 @@ def test_train_demos_refuses_bad_data_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "episode-000000.safetensors is truncated or corrupt" in err[0]
     assert not (tmp_path / "r").exists(), "nothing written for a run that cannot start"
+
+
+def test_demos_and_train_demos_refuse_a_folder_in_use(tmp_path, capsys, hold_lock):
+    data = tmp_path / "demos"
+    assert main(["demos", *TASK, "--episodes", "1", "--out", str(data)]) == 0
+    holder = hold_lock(data, "romannet demos --out demos")
+    capsys.readouterr()
+    assert main(["demos", *TASK, "--episodes", "2", "--out", str(data)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"in use by process {holder.pid}" in err[0] and "(romannet demos --out demos)" in err[0]
+    assert len(json.loads((data / "index.json").read_text())["episodes"]) == 1
+    holder.kill()
+    holder.wait()
+    holder = hold_lock(tmp_path / "run", "romannet train-demos --out run")
+    assert main(["train-demos", *TASK, *TINY, "--demos", "1", "--data", str(data), "--out", str(tmp_path / "run")]) == 2
+    assert f"in use by process {holder.pid}" in capsys.readouterr().err
+    assert main(["train-demos", *TASK, *TINY, "--demos", "1", "--data", str(data), "--out", str(data)]) == 2
+    assert "holds demonstrations (index.json), not a training run" in capsys.readouterr().err

@@ -433,3 +433,23 @@ def test_a_zero_initialised_head_starts_every_q_map_at_zero_and_draws_the_rest_a
     assert zero.nets["pick"].head_conv[0].weight.grad.abs().sum() > 0, "it learns from there"
     with pytest.raises(ValueError, match="head_init"):
         PACRoManNet(channels=4, rotations=4, head_init="ones")
+
+
+def test_a_half_turn_network_rotates_its_inputs_by_r_pi_over_r():
+    torch.manual_seed(0)
+    model = PACRoManNet(channels=4, rotations=4, primitives=("push", "pick"), half_turn=("pick",))
+    torch.testing.assert_close(model.angles_of("pick"), torch.arange(4, dtype=torch.float64) * math.pi / 4)
+    torch.testing.assert_close(model.angles_of("push"), rotation_angles(4))
+    color, height = torch.randint(0, 255, (1, 16, 16, 3), dtype=torch.uint8), torch.rand(1, 16, 16) * 0.05
+    model.eval()
+    with torch.no_grad():
+        q = model(color, height)
+        full = PACRoManNet(channels=4, rotations=4, primitives=("push", "pick"))
+        full.load_state_dict(model.state_dict())
+        full.eval()
+        q_full = full(color, height)
+        for r in range(4):
+            torch.testing.assert_close(q["pick"][:, r], model.forward_rotation(color, height, None, "pick", r))
+    torch.testing.assert_close(q["push"], q_full["push"], msg="the whole-turn network is unchanged")
+    torch.testing.assert_close(q["pick"][:, 0], q_full["pick"][:, 0])
+    torch.testing.assert_close(q["pick"][:, 2], q_full["pick"][:, 1], msg="r = 2 of 4 half-turn steps is 90 degrees")

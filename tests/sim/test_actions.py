@@ -58,3 +58,14 @@ def test_world_and_pixel_actions_round_trip_and_snap_to_the_grid():
     assert nearest.col == 63 and nearest.rotation == 0
     assert GRID.snap(world) == GRID.world(nearest)
     assert GRID.nearest(WorldAction("push", 0.0, 0.0, 2 * math.pi * 7.6 / 8)).rotation == 0  # wraps round
+
+
+def test_a_half_turn_pick_maps_rotation_r_to_r_pi_over_r_and_back_modulo_pi():
+    grid = ActionGrid(8, GRID.grid, ("pick",))
+    _, _, theta = grid.pose(PixelAction("pick", 3, 20, 41))
+    assert theta == pytest.approx(3 * math.pi / 8)
+    assert grid.pose(PixelAction("push", 3, 20, 41))[2] == pytest.approx(3 * 2 * math.pi / 8), "pushes: a whole turn"
+    x, y = GRID.grid.cell_center(20, 41)
+    assert grid.nearest(WorldAction("pick", x, y, 3 * math.pi / 8 + math.pi)) == PixelAction("pick", 3, 20, 41)
+    with pytest.raises(RomannetError, match="unknown primitive 'grasp'"):
+        ActionGrid(8, GRID.grid, ("grasp",))

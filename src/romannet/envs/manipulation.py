@@ -14,20 +14,37 @@
 - ``terminated`` when the goal is reached (Ravens: the total exceeds 0.99); ``truncated`` after 10 consecutive
   failed actions (the paper's cutoff) or when the task's actions are used up (the step cap; Ravens: its max
   steps, counted in pick-and-place pairs). ``info`` carries X, P, the outcome and the counters the metrics need.
+- Action masks (for mask-aware learners such as sb3-contrib's MaskablePPO): ``env.action_masks()`` and
+  ``info["action_mask"]`` (reset's and step's), a boolean vector in the ``MultiDiscrete`` layout: the per-dimension
+  masks of lengths (3, R, H, W) one after the other; the primitives the state allows are True, and every
+  rotation, row and column.
+- Construction: ``preset=`` (``cpu``, ``paper``, ``ravens-cpu``, ``ravens`` or a TOML file) takes the workbench and
+  the rotations from a preset, as ``romannet evaluate --preset`` does; explicit ``sim=`` and ``rotations=`` win.
+  An unknown keyword is a ``TypeError`` (wrappers such as TorchRL's ``GymEnv`` retry without it).
 """
 
 from __future__ import annotations
 
-from typing import Any
+import inspect
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from romannet.envs.config import EnvConfig
+from romannet.errors import RomannetError
+from romannet.sim import PRIMITIVES
 from romannet.sim.actions import ActionGrid, PixelAction
 from romannet.sim.config import WorkbenchConfig
 from romannet.sim.workbench import Outcome, Workbench
-from romannet.tasks import Task, make_task
+from romannet.tasks import TASKS, Task, make_task
+
+#: The constructor's own keywords, besides the task's options.
+_ENV_KEYWORDS = ("task", "sim", "rotations", "pick_span", "preset", "render_mode")
+
+if TYPE_CHECKING:
+    from romannet.config import RunConfig
 
 
 class ManipulationEnv(gym.Env):
@@ -39,13 +56,30 @@ class ManipulationEnv(gym.Env):
         self,
         task: str | Task = "clutter-removal",
         sim: WorkbenchConfig | None = None,
-        rotations: int = 18,
+        rotations: int | None = None,
         render_mode: str | None = None,
+        preset: str | None = None,
+        pick_span: str | None = None,
         **task_options: Any,
     ) -> None:
+        """``task`` by name with its options (``goal_height=``, ``objects=``, ``cases=``), or a task already built;
+        the workbench ``sim`` (default: the preset's, else the task's own) and ``rotations`` (default: the
+        preset's, else 18) and ``pick_span`` ("full" or "half", see ``EnvConfig``; default: the preset's, else
+        "full")."""
+        _check_keywords(task, task_options)
         self.task = task if isinstance(task, Task) else make_task(task, **task_options)
+        if preset is not None:
+            configured = _preset_config(preset, self.task.name)
+            sim = sim or configured.sim
+            rotations = configured.env.rotations if rotations is None else rotations
+            pick_span = pick_span or configured.env.pick_span
+        defaults = EnvConfig()
+        pick_span = pick_span or defaults.pick_span
+        if pick_span not in ("full", "half"):
+            raise RomannetError(f"pick_span must be 'full' or 'half', got {pick_span!r}")
         self.bench = Workbench(sim or self.task.default_workbench)
-        self.action_grid = ActionGrid(rotations, self.bench.grid)
+        self.action_grid = ActionGrid(defaults.rotations if rotations is None else rotations, self.bench.grid,
+                                      ("pick",) if pick_span == "half" else ())
         self.render_mode = render_mode
         rows, cols = self.action_grid.shape
         max_height = self.bench.config.heightmap.max_height
@@ -76,7 +110,8 @@ class ManipulationEnv(gym.Env):
         self._counters = {"steps": 0, "consecutive_failures": 0, "picks": 0, "successful_picks": 0}
         self._progress = self.task.progress(self.bench)
         info = {"case": self.case, "seed": trial_seed, "ideal_actions": self.task.ideal_actions,
-                "progress": self._progress, "allowed_primitives": self.allowed_primitives(), **self._credit()}
+                "progress": self._progress, "allowed_primitives": self.allowed_primitives(),
+                "action_mask": self.action_masks(), **self._credit()}
         return self._observation(), info
 
     def step(self, action: PixelAction | Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
@@ -118,6 +153,7 @@ class ManipulationEnv(gym.Env):
             "case": self.case,
             "ideal_actions": self.task.ideal_actions,
             "allowed_primitives": self.allowed_primitives(),
+            "action_mask": self.action_masks(),
             **counters,
             **self._credit(),
         }
@@ -138,6 +174,15 @@ class ManipulationEnv(gym.Env):
         """The primitives the current state allows."""
         return self.task.allowed_primitives(self.bench)
 
+    def action_masks(self) -> np.ndarray:
+        """The allowed actions in the ``MultiDiscrete`` layout that mask-aware learners read (sb3-contrib's
+        MaskablePPO): the masks of the primitive, rotation, row and column dimensions, concatenated. Only the
+        primitive depends on the state; every rotation and cell is a legal choice."""
+        allowed = self.allowed_primitives()
+        _, rotations, rows, cols = self.action_grid.sizes
+        return np.concatenate([np.array([name in allowed for name in PRIMITIVES]),
+                               np.ones(rotations + rows + cols, dtype=bool)])
+
     def _credit(self) -> dict[str, float]:
         """``total_reward`` for a partial-credit task, whose P is the episode's total (it starts at 0)."""
         return {"total_reward": self._progress} if self.task.partial_credit else {}
@@ -147,3 +192,30 @@ class ManipulationEnv(gym.Env):
         # Copies: the workbench caches its observation, and users keep what they are given.
         return {"color": observation.color.copy(), "height": observation.height.copy(),
                 "holding": int(self.bench.held_object() is not None)}
+
+
+def _check_keywords(task: str | Task, options: dict[str, Any]) -> None:
+    """A ``TypeError`` naming any keyword that neither the environment nor its task takes, in the words Python uses
+    for an unexpected keyword, which wrappers such as TorchRL's ``GymEnv`` look for before retrying without it."""
+    if isinstance(task, Task):
+        known: tuple[str, ...] = ()  # a task already built takes no options
+    elif task in TASKS:
+        parameters = inspect.signature(TASKS[task]).parameters.values()
+        known = tuple(p.name for p in parameters if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+    else:
+        return  # an unknown task is refused where it is made, with the list of known ones
+    unknown = [name for name in options if name not in known]
+    if unknown:
+        names = ", ".join(f"'{name}'" for name in unknown)
+        plural = "an unexpected keyword argument" if len(unknown) == 1 else "unexpected keyword arguments"
+        label = task.name if isinstance(task, Task) else task
+        raise TypeError(f"ManipulationEnv(task='{label}') got {plural} {names} "
+                        f"(known: {', '.join((*_ENV_KEYWORDS, *known))})")
+
+
+def _preset_config(preset: str, task: str) -> RunConfig:
+    """The run configuration of ``preset`` for ``task``, as the command line builds it (the preset's ``[sim]`` over
+    the task's own workbench; a preset of the other suite of tasks is refused)."""
+    from romannet.config import load_config  # lazily: romannet.config gathers every layer, this one included
+
+    return load_config(preset, [("task.name", task)])

@@ -17,7 +17,8 @@ from romannet.tasks.config import TaskConfig
 
 def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> ManipulationEnv:
     """The task's environment on a workbench of ``sim``, with the pixel action grid of ``env``."""
-    return ManipulationEnv(make_task(task.name, **task.options()), sim=sim, rotations=env.rotations)
+    return ManipulationEnv(make_task(task.name, **task.options()), sim=sim, rotations=env.rotations,
+                           pick_span=env.pick_span)
 
 
 def make_policy(name: str, env: ManipulationEnv, config: RunConfig | None = None) -> Policy:

@@ -20,14 +20,20 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from romannet.errors import RomannetError
+from romannet.files import whole_lines, write_text_atomically
 from romannet.sim import PRIMITIVES
 from romannet.sim.actions import PixelAction
+from romannet.typed_config import without_provenance
 
 if TYPE_CHECKING:
     from romannet.tasks.base import Task
 
 #: The task evaluated case by case: the cases of its arrangement file, one after the other.
 ARRANGEMENTS_TASK = "challenging-arrangements"
+TRIALS_NAME = "trials.jsonl"
+#: What an evaluation writes into its folder, its configuration first (``--overwrite`` removes them before a fresh
+#: one).
+EVALUATION_FILES = ("config.json", TRIALS_NAME, "metrics.json")
 
 
 # --- field checks (each returns the value as a plain Python object, so that records serialise as JSON) ---
@@ -269,12 +275,6 @@ def write_trials(path: str | Path, records: Iterable[TrialRecord]) -> int:
     return len(records)
 
 
-def whole_lines(text: str) -> str:
-    """``text`` up to and including its last newline: the lines of a JSONL file that were written to their end
-    (a last line cut off mid-write, when a run stopped, is dropped)."""
-    return text[: text.rfind("\n") + 1]
-
-
 def read_trials(path: str | Path) -> list[TrialRecord]:
     """The trial records of the JSONL file at `path`, in file order. Blank lines are skipped; a line that is
     not UTF-8 JSON, or not a valid trial record, is refused with one line naming the file and line number."""
@@ -320,20 +320,30 @@ def evaluation_cases(task_name: str, task: Task, case: str | None) -> list[str |
 def finished_trials(out: Path, config: Mapping[str, Any], policy: str, seeds: set[int]) -> dict[int, TrialRecord]:
     """The finished trial records in ``out`` that ``evaluate --resume`` keeps, by seed: the evaluation there must
     have had this configuration (``config``, as ``typed_config.as_dict`` gives it) and policy and the plan's
-    seeds. A last line cut off mid-write is dropped."""
-    trials_path, saved = out / "trials.jsonl", out / "config.json"
+    seeds (the provenance saved beside the configuration is not compared). A last line cut off mid-write is
+    dropped."""
+    trials_path, saved = out / TRIALS_NAME, out / "config.json"
     if not trials_path.exists():
         return {}
-    if not saved.exists() or json.loads(saved.read_text()) != config:
+    if not saved.exists() or _saved_config(saved) != config:
         raise RomannetError(f"--resume: {out} holds an evaluation of another configuration; evaluate into "
                             "another --out, or without --resume")
     text = trials_path.read_text(encoding="utf-8")
     finished = whole_lines(text)
     if finished != text:  # the trial being written when the evaluation stopped
-        trials_path.write_text(finished, encoding="utf-8")
+        write_text_atomically(trials_path, finished)
     records = read_trials(trials_path)
     for record in records:
         if record.policy != policy or record.seed not in seeds:
             raise RomannetError(f"--resume: {trials_path} holds a trial of policy {record.policy!r}, seed "
                                 f"{record.seed}, not of this evaluation; evaluate into another --out")
     return {record.seed: record for record in records}
+
+
+def _saved_config(path: Path) -> Any:
+    """The configuration saved in an evaluation's config.json (None where it is no JSON object)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return without_provenance(data) if isinstance(data, dict) else None

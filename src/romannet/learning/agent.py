@@ -11,7 +11,8 @@ Every action goes through these steps, in this order:
    network's Q maps (eq. 9; per network, so that exploring tries every primitive, which a single top k dominated
    by one network would not), else the greedy action; no exploration at all when there is none to draw from.
    With ``learning.action_mask = "objects"`` both choices (and step 2's greedy Q) keep to the cells near
-   objects (`object_mask`);
+   objects (`object_mask`), and with ``learning.failure_memory`` away from the actions that failed since the last
+   success (`forget_failures`);
 4. act: the caller executes the chosen action in its environment;
 5. reward: from the outcome's X and P, the TPG task-progress reward R_tp = W(Phi) X P (eq. 3; 0 on progress
    reversal), or X for the baseline method.
@@ -75,7 +76,7 @@ def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
     """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
     return PACRoManNet(channels=model.channels, rotations=env.action_grid.rotations, use_prev_q=model.use_prev_q,
                        primitives=env.task.primitives, dropout=model.dropout, precision=model.precision,
-                       head_init=model.head_init)
+                       head_init=model.head_init, half_turn=env.action_grid.half_turn)
 
 
 def decision_mode(model: PACRoManNet, norm: str) -> None:
@@ -129,6 +130,25 @@ def masked(q_maps: dict[str, torch.Tensor], mask: np.ndarray) -> dict[str, torch
     return {primitive: maps.masked_fill(~keep, float("-inf")) for primitive, maps in q_maps.items()}
 
 
+def forget_failures(q_maps: dict[str, torch.Tensor], failed: list[PixelAction],
+                    radius_cells: int) -> dict[str, torch.Tensor]:
+    """The Q maps {primitive: (R, H, W)} with -inf at the cells within ``radius_cells`` of each failed action, at its
+    primitive and rotation; a primitive whose every choice that would leave keeps its maps as they are."""
+    out = dict(q_maps)
+    for primitive, maps in q_maps.items():
+        mine = [action for action in failed if action.primitive == primitive]
+        if not mine:
+            continue
+        _, rows, cols = maps.shape
+        grid_rows, grid_cols = np.ogrid[:rows, :cols]
+        barred = np.zeros(maps.shape, dtype=bool)
+        for action in mine:
+            barred[action.rotation] |= (grid_rows - action.row) ** 2 + (grid_cols - action.col) ** 2 <= radius_cells**2
+        if not barred.all():
+            out[primitive] = maps.masked_fill(torch.from_numpy(barred), float("-inf"))
+    return out
+
+
 class Agent:
     """Steps 1-3 and 5 of the decision cycle with one model; ``learn`` is step 2's hook, ``exploration`` and ``rng``
     step 3's (None: always greedy)."""
@@ -137,19 +157,21 @@ class Agent:
                  exploration: Exploration | None = None, rng: np.random.Generator | None = None,
                  resolution: float | None = None) -> None:
         """``resolution``: the maps' metres a cell, which ``learning.action_mask = "objects"`` needs."""
-        if learning.action_mask == "objects" and resolution is None:
-            raise ValueError("the objects action mask needs the maps' resolution")
+        if (learning.action_mask == "objects" or learning.failure_memory) and resolution is None:
+            raise ValueError("the objects action mask and the failure memory need the maps' resolution")
         self.model, self.learning, self.learn = model, learning, learn
         self.exploration, self.rng, self.resolution = exploration, rng, resolution
         self.pending: Pending | None = None
         self.prev_q: np.ndarray | None = None  # the previous-action Q input; None (zeros) at a trial's start
         self.last_q: dict[str, torch.Tensor] = {}  # the Q maps of the last decision
+        self.failed: list[PixelAction] = []  # the actions failed since the trial's last success
         self.progress = 0.0  # P of the state the pending action was chosen in, for eq. 3's reversal rule
 
     def start_trial(self) -> None:
         """A new trial: no previous action, so no previous-action Q input and nothing to learn on."""
         self.pending = None
         self.prev_q = None
+        self.failed = []
 
     def act(self, observation: dict[str, Any], info: dict[str, Any], iteration: int = 0) -> Decision:
         """Steps 1-3 on the observation and the environment's last ``info``; the chosen action becomes the
@@ -163,6 +185,8 @@ class Agent:
             learning = self.learning
             choices = masked(q_maps, object_mask(observation["height"], self.resolution, learning.mask_height_m,
                                                  learning.mask_dilation_m))
+        if self.learning.failure_memory and self.failed:
+            choices = forget_failures(choices, self.failed, int(self.learning.memory_radius_m / self.resolution))
         greedy = greedy_action(choices)
         learned = self.learn_pending(next_max_q=greedy.q)  # step 2: eq. 2 bootstraps with s_t's greedy Q
         choice, explored, epsilon = self.explore(choices, greedy)  # step 3
@@ -191,6 +215,7 @@ class Agent:
         reward = action_reward(self.learning, self.pending.action.primitive, success, progress, self.progress)
         self.pending.reward, self.pending.success = reward, success
         self.progress = progress
+        self.failed = [] if success else [*self.failed, self.pending.action]
         return reward
 
     def end_trial(self) -> dict[str, float] | None:

@@ -44,7 +44,16 @@ import safetensors.torch
 import torch
 
 from romannet.errors import RomannetError
-from romannet.files import file_sha256, fsync_dir, fsync_file, one_line, replace_atomically, write_new_file
+from romannet.files import (
+    file_sha256,
+    fsync_dir,
+    make_temp_dir,
+    one_line,
+    os_problem,
+    replace_atomically,
+    write_new_file,
+    write_with,
+)
 
 FORMAT = "romannet-checkpoint/1"
 CHECKPOINTS = "checkpoints"
@@ -107,7 +116,9 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
     """Write `checkpoint` atomically as `run_dir/checkpoints/ckpt-<iteration:08d>` and point `latest` at it.
 
     keep: how many checkpoints to keep (>= 1), the one just saved included. Returns the checkpoint directory.
-    Raises TypeError / ValueError for contents that cannot be stored exactly (a non-JSON state, an object array).
+    Raises TypeError / ValueError for contents that cannot be stored exactly (a non-JSON state, an object array),
+    and RomannetError, in one line, for a write that fails (a full disk, a folder that cannot be written): the
+    latest complete checkpoint stays as it was, and the temporary directory of this one is removed.
     """
     if keep < 1:
         raise ValueError(f"keep must be >= 1, got {keep}")
@@ -125,43 +136,51 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
         raise TypeError("torch_rng must be torch.get_rng_state(), a 1-d uint8 tensor")
 
     root = Path(run_dir) / CHECKPOINTS
-    root.mkdir(parents=True, exist_ok=True)
-    latest_name = _read_latest_name(root)
-    if latest_name is not None and _resolve_latest(root, latest_name) != latest_name:
-        latest_name = _resolve_latest(root, latest_name)
-        _replace_latest(root, latest_name)
-    _remove_strays(root, spare=latest_name)
-    tmp = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{iteration:08d}-", dir=root))
-    _save_torch(model, tmp / MODEL_FILE)
-    _save_torch(optimizer_tensors, tmp / OPTIMIZER_TENSORS_FILE)
-    write_new_file(tmp / OPTIMIZER_JSON_FILE, _json_bytes(optimizer_json))
-    _save_numpy(arrays, tmp / ARRAYS_FILE)
-    write_new_file(tmp / STATE_FILE, _json_bytes(checkpoint.state))
-    _save_torch({_RNG_KEY: rng.detach().to("cpu", copy=True).contiguous()}, tmp / RNG_FILE)
-    manifest = {
-        "format": FORMAT,
-        "iteration": iteration,
-        "files": {name: {"sha256": file_sha256(tmp / name), "bytes": (tmp / name).stat().st_size}
-                  for name in DATA_FILES},
-        "model": _describe(model.items()),
-        "arrays": _describe(arrays.items()),
-    }
-    write_new_file(tmp / MANIFEST, _json_bytes(manifest))
-    fsync_dir(tmp)
+    latest_name, tmp = None, None
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        latest_name = _read_latest_name(root)
+        if latest_name is not None and _resolve_latest(root, latest_name) != latest_name:
+            latest_name = _resolve_latest(root, latest_name)
+            _replace_latest(root, latest_name)
+        _remove_strays(root, spare=latest_name)
+        tmp = make_temp_dir(f"{_TMP_PREFIX}{iteration:08d}-", root)
+        _save_torch(model, tmp / MODEL_FILE)
+        _save_torch(optimizer_tensors, tmp / OPTIMIZER_TENSORS_FILE)
+        write_new_file(tmp / OPTIMIZER_JSON_FILE, _json_bytes(optimizer_json))
+        _save_numpy(arrays, tmp / ARRAYS_FILE)
+        write_new_file(tmp / STATE_FILE, _json_bytes(checkpoint.state))
+        _save_torch({_RNG_KEY: rng.detach().to("cpu", copy=True).contiguous()}, tmp / RNG_FILE)
+        manifest = {
+            "format": FORMAT,
+            "iteration": iteration,
+            "files": {name: {"sha256": file_sha256(tmp / name), "bytes": (tmp / name).stat().st_size}
+                      for name in DATA_FILES},
+            "model": _describe(model.items()),
+            "arrays": _describe(arrays.items()),
+        }
+        write_new_file(tmp / MANIFEST, _json_bytes(manifest))
+        fsync_dir(tmp)
 
-    final = root / f"{_DIR_PREFIX}{iteration:08d}"
-    if final.exists():
-        if latest_name == final.name:
-            # re-saving the latest iteration: `latest` names the complete new copy while the old one goes (and,
-            # should it be renamed before `latest` is updated, the loader finds it under the final name)
-            _replace_latest(root, tmp.name)
-        shutil.rmtree(final)
-    os.rename(tmp, final)
-    fsync_dir(root)
-    _replace_latest(root, final.name)
-    _prune(root, iteration, keep)
-    _remove_strays(root, spare=final.name)
-    return final
+        final = root / f"{_DIR_PREFIX}{iteration:08d}"
+        if final.exists():
+            if latest_name == final.name:
+                # re-saving the latest iteration: `latest` names the complete new copy while the old one goes (and,
+                # should it be renamed before `latest` is updated, the loader finds it under the final name)
+                _replace_latest(root, tmp.name)
+            shutil.rmtree(final)
+        os.rename(tmp, final)
+        fsync_dir(root)
+        _replace_latest(root, final.name)
+        _prune(root, iteration, keep)
+        _remove_strays(root, spare=final.name)
+        return final
+    except OSError as exc:
+        if tmp is not None and _read_latest_name(root) != tmp.name:  # `latest` may name it (a re-save, above)
+            shutil.rmtree(tmp, ignore_errors=True)
+        kept = f"the last good checkpoint, {latest_name}, is kept" if latest_name else "there is no earlier one"
+        raise RomannetError(f"cannot save the checkpoint of iteration {iteration} in {root}: {os_problem(exc)} "
+                            f"({kept})") from None
 
 
 def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | None = None) -> Checkpoint:
@@ -224,14 +243,12 @@ def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | Non
 
 def _save_torch(tensors: dict[str, torch.Tensor], path: Path) -> None:
     """Write CPU, contiguous, unshared tensors as a safetensors file and fsync it."""
-    safetensors.torch.save_file(tensors, path, metadata={"format": "pt"})
-    fsync_file(path)
+    write_with(path, lambda target: safetensors.torch.save_file(tensors, target, metadata={"format": "pt"}))
 
 
 def _save_numpy(arrays: dict[str, np.ndarray], path: Path) -> None:
     """Write C-contiguous numpy arrays as a safetensors file and fsync it."""
-    safetensors.numpy.save_file(arrays, path, metadata={"format": "np"})
-    fsync_file(path)
+    write_with(path, lambda target: safetensors.numpy.save_file(arrays, target, metadata={"format": "np"}))
 
 
 def _json_bytes(obj: Any) -> bytes:

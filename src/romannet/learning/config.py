@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 from romannet.learning.rewards import TPGConfig
+from romannet.typed_config import above, at_least, within
 
 #: How a demonstration-trained network's logits become an action (``ImitationConfig.decision``).
 Decision = Literal["joint", "position-first"]
@@ -32,6 +34,10 @@ class ModelConfig:
     #: The Q heads' last convolution at the start: "xavier" (default, as every other layer: a fresh network's Q
     #: maps are then far above the rewards' [0, 1]) or "zero" (Q = 0 everywhere at the start, below every label).
     head_init: Literal["xavier", "zero"] = "xavier"
+
+    def __post_init__(self) -> None:
+        at_least(self, 1, "channels")
+        within(self, 0.0, 1.0, "dropout", below_high=True)
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,11 @@ class LearningConfig:
     action_mask: Literal["all", "objects"] = "all"
     mask_height_m: float = 0.01
     mask_dilation_m: float = 0.02
+    #: Within a trial, an action that failed is not chosen again, nor any action of its primitive and rotation
+    #: within ``memory_radius_m`` of its cell, until an action succeeds (beyond the paper: the one learning step
+    #: per action lowered a failed pick's Q too little, and the greedy choice repeated it until the cutoff).
+    failure_memory: bool = False
+    memory_radius_m: float = 0.02
     #: Stochastic rank-based prioritized replay: transitions kept, and replayed per iteration.
     replay_capacity: int = 2000
     replays_per_iteration: int = 1
@@ -96,12 +107,23 @@ class LearningConfig:
     publish_every: int = 10
 
     def __post_init__(self) -> None:
+        at_least(self, 0, "seed", "replays_per_iteration")
+        at_least(self, 1, "iterations", "lae_window", "top_k", "replay_capacity", "checkpoint_every", "recent_window")
+        above(self, 0.0, "learning_rate", "loss_scale", "label_sigmas", "lae_sigma")
+        at_least(self, 0.0, "weight_decay")
+        within(self, 0.0, 1.0, "momentum", "lae_beta", below_high=True)
+        within(self, 0.0, 1.0, "gamma", "initial_epsilon", "epsilon_floor")
+        above(self, 0.0, "epsilon_decay")
+        within(self, 0.0, 1.0, "epsilon_decay")
+        at_least(self, -math.inf, "lae_alpha")  # any finite scale of the loss
+        if math.isnan(self.loss_alpha):  # Barron's alpha may be +-inf
+            raise ValueError("loss_alpha must be a number, got nan")
         if not 1 <= self.actors <= MAX_ACTORS:
             raise ValueError(f"actors must be in [1, {MAX_ACTORS}], got {self.actors}")
         if self.publish_every < 1:
             raise ValueError(f"publish_every must be >= 1, got {self.publish_every}")
-        if self.mask_height_m < 0 or self.mask_dilation_m < 0:
-            raise ValueError("mask_height_m and mask_dilation_m must be >= 0")
+        if self.mask_height_m < 0 or self.mask_dilation_m < 0 or self.memory_radius_m < 0:
+            raise ValueError("mask_height_m, mask_dilation_m and memory_radius_m must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -146,6 +168,8 @@ class ImitationConfig:
     decision_norm: Literal["batch", "running"] = "batch"
 
     def __post_init__(self) -> None:
+        at_least(self, 0, "seed")
+        above(self, 0.0, "learning_rate")
         for name in ("demos", "iterations", "batch_size", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -1,14 +1,26 @@
-"""What every training run shares: iterate, log each iteration as a JSONL row, checkpoint, stop on Ctrl-C."""
+"""What every training run shares: iterate, log each iteration as a JSONL row, checkpoint, stop on Ctrl-C; and the
+files that make a folder a run folder.
+
+The log is written a row at a time, each row flushed as it ends, so a crash (kill -9, a power cut) loses at most
+the iterations since the last checkpoint, which ``--resume`` runs again exactly; their rows, and a last row cut
+off mid-write, are dropped from the log when it resumes.
+"""
 
 from __future__ import annotations
 
 import json
 import signal
 from collections.abc import Callable
+from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
+from romannet.errors import RomannetError
+from romannet.files import os_problem, whole_lines, write_text_atomically
+
 LOG_NAME = "log.jsonl"
+#: What a run writes into its folder (``--overwrite`` removes them before a fresh run).
+RUN_FILES = ("config.json", LOG_NAME, "checkpoints", "tensorboard")
 
 
 class IterativeRun:
@@ -50,21 +62,29 @@ class IterativeRun:
         """Train until ``iterations`` in total, checkpointing every ``checkpoint_every`` and on Ctrl-C."""
         self.prepare()
         previous_handler = signal.signal(signal.SIGINT, self._request_stop)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        log = (self.run_dir / LOG_NAME).open("a")
+        path = self.run_dir / LOG_NAME
+        try:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            log = path.open("a", buffering=1)  # line-buffered: each row reaches the file as it ends
+        except OSError as exc:
+            signal.signal(signal.SIGINT, previous_handler)
+            raise RomannetError(f"cannot write the training log {path}: {os_problem(exc)}") from None
         try:
             while self.iteration < iterations and not self._stop_requested:
                 row = self.step()
-                log.write(json.dumps(row) + "\n")
+                try:
+                    log.write(json.dumps(row) + "\n")
+                except OSError as exc:
+                    raise RomannetError(f"cannot write the training log {path}: {os_problem(exc)} (the last "
+                                        "checkpoint is kept: --resume continues from it)") from None
                 if on_iteration is not None:
                     on_iteration(row)
                 if self.iteration % self.checkpoint_every == 0:
-                    log.flush()
                     self.save()
-            log.flush()
             self.save()
         finally:
-            log.close()
+            with suppress(OSError):  # what the log lost, --resume runs again
+                log.close()
             signal.signal(signal.SIGINT, previous_handler)
 
     @property
@@ -79,12 +99,21 @@ class IterativeRun:
 
 
 def truncate_log(path: Path, iterations: int) -> None:
-    """Keep the log rows of the iterations before ``iterations`` (a crash may have logged past the checkpoint)."""
+    """Keep the log rows of the iterations before ``iterations`` (a crash may have logged past the checkpoint, and
+    cut its last row off mid-write: that row is dropped, by ``whole_lines``). The log is replaced atomically."""
     if not path.exists():
         return
-    rows = [line for line in path.read_text().splitlines() if line.strip()]
-    kept = [line for line in rows if json.loads(line)["iteration"] < iterations]
-    path.write_text("".join(line + "\n" for line in kept))
+    rows = [line for line in whole_lines(path.read_text()).splitlines() if line.strip()]
+    kept = []
+    for number, line in enumerate(rows, start=1):
+        try:
+            iteration = json.loads(line)["iteration"]
+        except (ValueError, KeyError, TypeError):
+            raise RomannetError(f"{path}, line {number}: not a log row of this run (a whole line that is not "
+                                "JSON with an 'iteration')") from None
+        if iteration < iterations:
+            kept.append(line)
+    write_text_atomically(path, "".join(line + "\n" for line in kept))
 
 
 def train_with_progress(trainer: IterativeRun, iterations: int, out: Path) -> None:

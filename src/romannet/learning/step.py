@@ -101,7 +101,7 @@ class LearningStep:
             mask = np.zeros(shape, dtype=bool)
             mask[cell] = True
             return np.where(mask, np.float32(label), np.float32(0.0)), mask
-        theta = self.action_grid.theta(action.rotation)
+        theta = self.action_grid.theta(action.rotation, action.primitive)
         sigma_x, sigma_y = self.sigmas_px
         tpg = self.learning.tpg
         label_map = tpg_reward_map(label, shape, cell, theta, sigma_x, sigma_y, tpg.normalisation)

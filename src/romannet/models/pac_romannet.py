@@ -171,6 +171,9 @@ class PACRoManNet(nn.Module):
         primitives: which networks to build, a subset of ``("push", "pick", "place")`` in any order.
         dropout: dropout probability on the GR-ConvNet heads.
         channels_last: NHWC convolutions (faster on CPU, same results within round-off).
+        half_turn: the primitives whose R rotations span half a turn, ``theta_r = r * pi / R`` (a parallel-jaw
+            pick at theta and at theta + pi is the same grasp: twice the angular resolution for the same cost);
+            the others span the whole turn.
         head_init: each GR-ConvNet's head convolution at the start: ``"xavier"`` as every layer, or ``"zero"``
             (weights and bias 0: every Q map starts at 0; the earlier layers are drawn as with ``"xavier"``).
         precision: the GR-ConvNets' arithmetic: ``"float32"``, or ``"bfloat16"`` (autocast; the weights, the
@@ -194,6 +197,7 @@ class PACRoManNet(nn.Module):
         channels_last: bool = True,
         precision: Literal["float32", "bfloat16"] = "float32",
         head_init: Literal["xavier", "zero"] = "xavier",
+        half_turn: tuple[str, ...] = (),
     ) -> None:
         super().__init__()
         if head_init not in ("xavier", "zero"):
@@ -212,6 +216,7 @@ class PACRoManNet(nn.Module):
         self.use_prev_q = use_prev_q
         self.primitives = primitives
         self.in_channels = 5 if use_prev_q else 4
+        self.half_turn = tuple(half_turn)
         self.nets = nn.ModuleDict()
         for p in primitives:
             self.nets[p] = GRConvNet(self.in_channels, channels, 1, dropout, channels_last=channels_last)
@@ -227,6 +232,12 @@ class PACRoManNet(nn.Module):
     def angles(self) -> Tensor:
         """(R,) float64 radians, ``theta_r = r * 2 pi / R``."""
         return rotation_angles(self.rotations)
+
+    def angles_of(self, primitive: str) -> Tensor:
+        """(R,) float64 radians of ``primitive``'s rotations: ``r * pi / R`` for a half-turn one, else ``angles``."""
+        if primitive in self.half_turn:
+            return torch.arange(self.rotations, dtype=torch.float64) * (math.pi / self.rotations)
+        return self.angles
 
     def _device_dtype(self) -> tuple[torch.device, torch.dtype]:
         # the normalisation buffer follows .to(device / dtype) like the parameters
@@ -329,9 +340,16 @@ class PACRoManNet(nn.Module):
             self._check_primitive(p)
         raw = self._raw_stack(color, height, prev_q)
         b, _, h, w = raw.shape
-        angles = self.angles
-        x, offsets = self._canonical_inputs(raw, angles)
-        return {p: self._run(p, x, angles, offsets, (h, w), b) for p in names}
+        views: dict[bool, tuple[Tensor, Tensor, tuple[int, int]]] = {}  # the rotated inputs, once per span
+        q_maps = {}
+        for p in names:
+            span = p in self.half_turn
+            if span not in views:
+                angles = self.angles_of(p)
+                views[span] = (angles, *self._canonical_inputs(raw, angles))
+            angles, x, offsets = views[span]
+            q_maps[p] = self._run(p, x, angles, offsets, (h, w), b)
+        return q_maps
 
     def forward_rotation(
         self,
@@ -351,7 +369,7 @@ class PACRoManNet(nn.Module):
             raise ValueError(f"rotation must be in [0, {self.rotations}), got {rotation}")
         raw = self._raw_stack(color, height, prev_q)
         b, _, h, w = raw.shape
-        angles = self.angles[int(rotation) : int(rotation) + 1]
+        angles = self.angles_of(primitive)[int(rotation) : int(rotation) + 1]
         x, offsets = self._canonical_inputs(raw, angles)
         return self._run(primitive, x, angles, offsets, (h, w), b)[:, 0]
 

@@ -6,9 +6,9 @@
   indexing ``PRIMITIVES``.
 - ``WorldAction(primitive, x, y, theta)``: the primitive at a world pose (metres, radians), as the workbench
   executes it and the oracles propose it.
-- ``ActionGrid(rotations, grid)``: the one place where a pixel action becomes a pose and back:
-  theta = r * 2 pi / R counter-clockwise from +x, (x, y) the centre of cell [i, j] (see
-  :class:`~romannet.sim.heightmap.MapGrid`).
+- ``ActionGrid(rotations, grid, half_turn)``: the one place where a pixel action becomes a pose and back:
+  theta = r * 2 pi / R counter-clockwise from +x (r * pi / R for the primitives of ``half_turn``), (x, y) the
+  centre of cell [i, j] (see :class:`~romannet.sim.heightmap.MapGrid`).
 """
 
 from __future__ import annotations
@@ -87,14 +87,20 @@ class WorldAction:
 
 @dataclass(frozen=True)
 class ActionGrid:
-    """The pixel actions of a map: R rotations (theta_r = r * 2 pi / R) over the cells of ``grid``."""
+    """The pixel actions of a map: R rotations (theta_r = r * 2 pi / R) over the cells of ``grid``; the R rotations
+    of the primitives in ``half_turn`` span half a turn instead (theta_r = r * pi / R: a parallel-jaw grasp at
+    theta + pi is the grasp at theta)."""
 
     rotations: int
     grid: MapGrid
+    half_turn: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.rotations < 1:
             raise RomannetError(f"rotations must be >= 1, got {self.rotations}")
+        unknown = [name for name in self.half_turn if name not in PRIMITIVES]
+        if unknown:
+            raise RomannetError(f"unknown primitive {unknown[0]!r} among the half-turn ones")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -106,8 +112,10 @@ class ActionGrid:
         """(primitives, R, H, W): the action space's extents."""
         return (len(PRIMITIVES), self.rotations, *self.shape)
 
-    def theta(self, rotation: int) -> float:
-        """The gripper yaw of rotation index ``rotation``, radians."""
+    def theta(self, rotation: int, primitive: str) -> float:
+        """The gripper yaw of ``primitive``'s rotation index ``rotation``, radians."""
+        if primitive in self.half_turn:
+            return rotation * math.pi / self.rotations
         return rotation * 2 * math.pi / self.rotations
 
     def pose(self, action: PixelAction) -> tuple[float, float, float]:
@@ -118,17 +126,19 @@ class ActionGrid:
         if not 0 <= action.rotation < self.rotations:
             raise RomannetError(f"rotation index {action.rotation} is not in 0..{self.rotations - 1}")
         x, y = self.grid.cell_center(action.row, action.col)
-        return x, y, self.theta(action.rotation)
+        return x, y, self.theta(action.rotation, action.primitive)
 
     def world(self, action: PixelAction) -> WorldAction:
         """The world action of a pixel action."""
         x, y = self.grid.cell_center(action.row, action.col)
-        return WorldAction(action.primitive, x, y, self.theta(action.rotation))
+        return WorldAction(action.primitive, x, y, self.theta(action.rotation, action.primitive))
 
     def nearest(self, action: WorldAction) -> PixelAction:
-        """The pixel action nearest to a world action (its cell clipped to the map)."""
+        """The pixel action nearest to a world action (its cell clipped to the map; a half-turn primitive's yaw
+        taken modulo pi)."""
         row, col = self.grid.clip(*self.grid.cell_of(action.x, action.y))
-        rotation = round(action.theta / (2 * math.pi / self.rotations)) % self.rotations
+        turn = math.pi if action.primitive in self.half_turn else 2 * math.pi
+        rotation = round(action.theta / (turn / self.rotations)) % self.rotations
         return PixelAction(action.primitive, rotation, row, col)
 
     def snap(self, action: WorldAction) -> WorldAction:

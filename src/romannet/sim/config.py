@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from romannet.errors import RomannetError
+from romannet.typed_config import above, at_least
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,12 @@ class CameraConfig:
     #: that see the cell (Ravens fuses three views this way).
     extra_views: tuple[CameraView, ...] = ()
 
+    def __post_init__(self) -> None:
+        at_least(self, 1, "width", "height")
+        above(self, 0.0, "fx", "fy", "near")
+        above(self, self.near, "far")
+        at_least(self, 0.0, "depth_noise_std")
+
     def single_views(self) -> tuple[CameraConfig, ...]:
         """One camera of this model per view, without further views: this camera's own first."""
         own = replace(self, extra_views=())
@@ -97,6 +104,9 @@ class HeightmapConfig:
     resolution: float = 0.002
     #: Heights are clipped to [0, max_height] metres above the table.
     max_height: float = 0.4
+
+    def __post_init__(self) -> None:
+        above(self, 0.0, "resolution", "max_height")
 
 
 @dataclass(frozen=True)
@@ -115,6 +125,11 @@ class PhysicsConfig:
     move_speed: float = 1.0
     approach_speed: float = 0.25
     push_speed: float = 0.25
+
+    def __post_init__(self) -> None:
+        above(self, 0.0, "timestep", "still_linear_speed", "still_angular_speed", "move_speed", "approach_speed",
+              "push_speed")
+        at_least(self, 1, "solver_iterations", "max_settle_steps")
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import romannet.sim  # noqa: F401  (first: it imports pybullet without its banner, before tasks.base does)
 from romannet.errors import RomannetError
 from romannet.tasks.base import Judgement, Task, WorldAction
 from romannet.tasks.block_stacking import BlockStacking

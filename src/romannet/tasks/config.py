@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from romannet.tasks.block_stacking import MAX_GOAL_HEIGHT
+from romannet.typed_config import at_least, within
+
 
 @dataclass(frozen=True)
 class TaskConfig:
@@ -16,6 +19,11 @@ class TaskConfig:
     goal_height: int = 4
     #: challenging arrangements: an arrangement file ("" = the 11 shipped cases).
     cases: str = ""
+
+    def __post_init__(self) -> None:
+        # how many blocks the workspace holds is the run's check (romannet.config), which knows the workspace
+        at_least(self, 1, "objects")
+        within(self, 2, MAX_GOAL_HEIGHT, "goal_height")
 
     def options(self) -> dict[str, object]:
         """Keyword options of the named task."""

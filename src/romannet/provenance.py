@@ -1,0 +1,73 @@
+"""What made a file: the romannet version, the git commit of a checkout, the command line, the date and the machine.
+
+Every command that writes a folder's ``config.json`` (train, train-demos, evaluate, demos, render) records this
+there under ``provenance`` (``romannet.typed_config.PROVENANCE``), which the readers of a saved configuration
+drop; the benchmarks record the same machine beside their results.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import subprocess
+from pathlib import Path
+from typing import Any
+
+from romannet import __version__
+
+_PACKAGE = Path(__file__).resolve().parent
+_GIT_TIMEOUT_S = 5
+
+
+def provenance(command: str) -> dict[str, Any]:
+    """The record of one command (``command``: its line as typed) run now, on this machine."""
+    return {
+        "romannet": __version__,
+        "git_commit": git_commit(),
+        "command": command,
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "machine": machine(),
+    }
+
+
+def git_commit() -> str | None:
+    """The commit of the git checkout the package runs from, or None (an installed package, no git): never fails.
+
+    The package's own files must be tracked there, so that a package installed inside some other checkout (a
+    virtual environment in a project's folder) does not report that project's commit."""
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "-C", str(_PACKAGE), *args], capture_output=True, text=True,
+                                  timeout=_GIT_TIMEOUT_S, check=False)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    if not git("ls-files", "--error-unmatch", "__init__.py"):
+        return None
+    return git("rev-parse", "HEAD") or None
+
+
+def machine() -> dict[str, Any]:
+    """What runs the command: the CPU model and cores, Python, NumPy and PyTorch versions, PyTorch's threads."""
+    import numpy
+    import torch
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "platform": platform.platform(),
+    }

@@ -316,6 +316,7 @@ def _add_demo_commands(commands) -> None:
 def _demos(args: argparse.Namespace) -> None:
     from functools import partial
 
+    from romannet.config import RunConfig
     from romannet.envs.policies import make_scripted_policy
     from romannet.evaluation.factory import make_env
     from romannet.files import locked_folder
@@ -329,7 +330,8 @@ def _demos(args: argparse.Namespace) -> None:
     with locked_folder(out, args.command_line):
         _check_kind(out, "demonstrations")
         env = _make_env(config)
-        demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env)
+        demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env,
+                                              as_dict(RunConfig()))
         _save_config(config, out / "config.json", args, history=True)
         already = len(demos)
         with ProgressBar(f"{config.task.name} demos", args.episodes, already, unit="episodes", per="min") as bar:
@@ -349,6 +351,7 @@ def _demos(args: argparse.Namespace) -> None:
 
 
 def _train_demos(args: argparse.Namespace) -> None:
+    from romannet.config import RunConfig
     from romannet.learning.demos import DemoFolder
     from romannet.learning.imitation import ImitationTrainer, task_kind
     from romannet.tasks import TASKS
@@ -360,7 +363,7 @@ def _train_demos(args: argparse.Namespace) -> None:
     config = replace(config, imitation=replace(config.imitation, data=str(data)))
     imitation = config.imitation
     demos = DemoFolder.open(data)
-    demos.check_config(as_dict(config))
+    demos.check_config(as_dict(config), as_dict(RunConfig()))
     kind = task_kind(TASKS[config.task.name].primitives)
     out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"
     with _run_folder(out, args):

@@ -94,10 +94,11 @@ def test_without_ray_one_actor_trains_and_more_say_how_to_install(tmp_path, caps
     assert len(_rows(tmp_path / "b")) == 1
 
 
-@pytest.mark.parametrize(("flag", "message"), [("--actors", "actors must be in [1, 1000]"),
-                                               ("--publish-every", "publish_every must be >= 1")])
-def test_bad_actor_settings_are_refused_in_one_line(tmp_path, capsys, flag, message):
-    assert main([*TRAIN, flag, "0", "--out", str(tmp_path / "r")]) == 2
+@pytest.mark.parametrize(("flag", "value", "message"), [("--actors", "0", "--actors must be >= 1, got 0"),
+                                                        ("--actors", "1001", "actors must be in [1, 1000]"),
+                                                        ("--publish-every", "0", "--publish-every must be >= 1")])
+def test_bad_actor_settings_are_refused_in_one_line(tmp_path, capsys, flag, value, message):
+    assert main([*TRAIN, flag, value, "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
 

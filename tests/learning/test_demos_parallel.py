@@ -9,7 +9,8 @@ STACK = ["demos", "--task", "block-stacking", "--goal-height", "2", "--preset", 
 
 
 def _files(folder):
-    return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+    """The folder's files but config.json, whose provenance names each command that wrote it."""
+    return {path.name: path.read_bytes() for path in sorted(folder.iterdir()) if path.name != "config.json"}
 
 
 def test_parallel_workers_write_the_folder_of_one_process(local_ray, tmp_path):

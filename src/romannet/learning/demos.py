@@ -208,10 +208,12 @@ class DemoFolder:
                                 f"{entry['bytes']})")
         return path
 
-    def check_config(self, config: Mapping[str, Any]) -> None:
-        """Refuse a run whose environment differs from the one the demonstrations were recorded in."""
+    def check_config(self, config: Mapping[str, Any], defaults: Mapping[str, Any] | None = None) -> None:
+        """Refuse a run whose environment differs from the one the demonstrations were recorded in. ``defaults``
+        (a configuration of default values, as a dict): a key the recording lacks, added to romannet since, counts
+        as recorded with its default, which is how the recording ran."""
         recorded, wanted = self.index["config"], episode_config(config)
-        difference = _first_difference(recorded, wanted)
+        difference = _first_difference(recorded, wanted, episode_config(defaults or {}))
         if difference is not None:
             key, was, now = difference
             raise RomannetError(f"the demonstrations in {self.folder} were recorded with {key}={json.dumps(was)}, "
@@ -221,14 +223,15 @@ class DemoFolder:
 
     @classmethod
     def create_or_continue(cls, folder: Path, task: str, split: str, config: Mapping[str, Any],
-                           env: gym.Env) -> DemoFolder:
-        """The folder to record into: a new one, or one of the same task, split and configuration."""
+                           env: gym.Env, defaults: Mapping[str, Any] | None = None) -> DemoFolder:
+        """The folder to record into: a new one, or one of the same task, split and configuration (``defaults``:
+        as ``check_config``'s)."""
         if (Path(folder) / INDEX).exists():
             demos = cls.open(folder)
             if demos.index["task"] != task or demos.index["split"] != split:
                 raise RomannetError(f"{folder} holds {demos.index['split']} demonstrations of "
                                     f"'{demos.index['task']}': use another --out")
-            demos.check_config(config)
+            demos.check_config(config, defaults)
             demos.check_files(len(demos))
             return demos
         split_seed(split, 0)  # refuses an unknown split before anything is written
@@ -321,11 +324,14 @@ def _add_until(demos: DemoFolder, candidates: Iterable[Episode], episodes: int,
                                 f"ended with a total of at most {KEEP_ABOVE}: is the task's oracle solving it?")
 
 
-def _first_difference(a: Any, b: Any, key: str = "") -> tuple[str, Any, Any] | None:
-    """The first dotted key at which two JSON values differ, with both values, or None."""
+def _first_difference(a: Any, b: Any, fallback: Any = None, key: str = "") -> tuple[str, Any, Any] | None:
+    """The first dotted key at which two JSON values differ, with both values, or None; a key missing from ``a``
+    takes its value in ``fallback`` (the same layout)."""
     if isinstance(a, dict) and isinstance(b, dict):
+        fallback = fallback if isinstance(fallback, dict) else {}
         for name in sorted(set(a) | set(b)):
-            found = _first_difference(a.get(name), b.get(name), f"{key}.{name}" if key else name)
+            was = a[name] if name in a else fallback.get(name)
+            found = _first_difference(was, b.get(name), fallback.get(name), f"{key}.{name}" if key else name)
             if found is not None:
                 return found
         return None

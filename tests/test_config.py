@@ -125,8 +125,8 @@ def test_every_numeric_setting_is_range_checked_in_one_line_naming_its_section(a
 
 
 def test_clutter_is_capped_at_what_the_workspace_holds():
-    from romannet.config import clutter_capacity
     from romannet.sim.config import RAVENS_WORKBENCH, WorkspaceConfig
+    from romannet.sim.workbench import clutter_capacity
 
     assert clutter_capacity(WorkspaceConfig()) == 54, "0.448 m squared over the shapes' mean largest face"
     assert clutter_capacity(RAVENS_WORKBENCH.workspace) == 136

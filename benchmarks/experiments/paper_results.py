@@ -195,7 +195,8 @@ def main() -> None:
             if not known[experiment].record.exists():
                 sys.exit(f"pretrained:{name}: its experiment {experiment} is not recorded yet")
             print(f"pretrained:{name} <- {experiment}:", export_pretrained(known[experiment].run_dir,
-                                                                      pretrained_root() / name))
+                                                                      pretrained_root() / name,
+                                                                      known[experiment].record))
 
 
 if __name__ == "__main__":

@@ -29,18 +29,29 @@ FLAG_KEYS: dict[str, dict[str, str]] = {
     "train-demos": {"learner": "learner", "demos": "imitation.demos", "data": "imitation.data",
                     "iterations": "imitation.iterations", "seed": "imitation.seed"},
 }
+#: Every task, as --task's help lists them (romannet.tasks.TASKS, which the parser does not import: it loads PyBullet).
+TASK_NAMES = ("clutter-removal", "challenging-arrangements", "block-stacking", "place-red-in-green",
+              "stack-block-pyramid", "align-box-corner", "block-insertion", "palletizing-boxes", "towers-of-hanoi",
+              "sweeping-piles", "packing-boxes", "assembling-kits", "manipulating-rope")
 #: The task flags that apply to one task only.
 TASK_FLAG_TASKS = {"objects": "clutter-removal", "goal_height": "block-stacking", "cases": "challenging-arrangements"}
 #: The least value of each count flag (argparse dest), of whichever commands have it; checked before anything else.
 FLAG_MINIMA = {"iterations": 1, "seed": 0, "runs": 1, "seed_step": 1, "episodes": 1, "workers": 1, "demos": 1,
-               "actors": 1, "publish_every": 1}
+               "actors": 1, "publish_every": 1, "eval_every": 1, "eval_runs": 1}
 #: What marks each kind of output folder (besides its config.json); a command refuses a folder of another kind.
 FOLDER_KINDS = {"a training run": ("log.jsonl", "checkpoints", "tensorboard"),
                 "an evaluation": ("trials.jsonl", "metrics.json"), "demonstrations": ("index.json",),
                 "a rendered scene": ("scene.json", "heightmap.npy")}
+#: Trials of each periodic evaluation during training (``train --eval-every``) unless --eval-runs says.
+EVAL_RUNS = 10
 #: How the folder rules read in each command's --help.
 OUT_RULE = ("A folder is used by one command at a time (a second one is refused, naming the first); a fresh run "
             "into a folder that holds one is refused unless --resume continues it or --overwrite replaces it.")
+
+
+def _add_gui_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--gui", action="store_true",
+                        help="watch the simulation in PyBullet's own viewer (needs a display; default: headless)")
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -48,7 +59,8 @@ def _add_config_options(parser: argparse.ArgumentParser) -> None:
                         "ravens (the Ravens tasks), or a .toml file (default: the task's CPU preset)")
     parser.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-        help="override one configuration key, e.g. --set sim.camera.depth_noise_std=0.001 (repeatable)",
+        help="override one configuration key, e.g. --set sim.camera.depth_noise_std=0.001 (repeatable; default: "
+        "none, the preset as it stands)",
     )
 
 
@@ -68,10 +80,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     source = render.add_mutually_exclusive_group()
     source.add_argument("--objects", type=int, default=10, help="number of random blocks to drop (default 10)")
-    source.add_argument("--cases", type=Path, help="an arrangement file (romannet-arrangements/1)")
+    source.add_argument("--cases", type=Path,
+                        help="an arrangement file (romannet-arrangements/1; default: none, random blocks)")
     render.add_argument("--case", help="name of the case in --cases (default: the first)")
     render.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     render.add_argument("--out", type=Path, required=True, help="output folder")
+    _add_gui_option(render)
     _add_config_options(render)
     render.set_defaults(handler=_render)
 
@@ -86,19 +100,23 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--policy", required=True,
                           help="random, oracle, pretrained:NAME, or a training run's folder (greedy)")
     evaluate.add_argument("--runs", type=int, default=30, help="trials per case (default 30, as the paper)")
-    evaluate.add_argument("--case", help="only this case of the arrangement file")
-    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first trial; trial k uses seed + k * step")
+    evaluate.add_argument("--case", help="only this case of the arrangement file (default: every case)")
+    evaluate.add_argument("--seed", type=int, default=0,
+                          help="seed of the first trial; trial k uses seed + k * step (default 0)")
     evaluate.add_argument("--split", choices=["train", "test"], default="train",
-                          help="the task's training or test variant (assembling-kits: test shapes are unseen)")
+                          help="the task's training or test variant (assembling-kits: test shapes are unseen; "
+                          "default train)")
     evaluate.add_argument("--seed-step", type=int, default=1,
                           help="seed stride (default 1; --seed 1 --seed-step 2 runs the odd seeds, Ravens' test split)")
     evaluate.add_argument("--out", type=Path, help="output folder (default out/evaluate/TASK-POLICY, which a fresh "
                           "evaluation replaces; an --out that holds an evaluation needs --resume or --overwrite)")
-    evaluate.add_argument("--json", action="store_true", help="print the metrics JSON on stdout and nothing else")
+    evaluate.add_argument("--json", action="store_true",
+                          help="print the metrics JSON on stdout and nothing else (default: the table)")
     _add_folder_options(evaluate, "continue the evaluation in --out: keep its finished trials and run the others (the "
                         "same configuration and policy; start afresh after changing the policy or the code)",
                         "an evaluation")
     _add_worker_options(evaluate, "trials")
+    _add_gui_option(evaluate)
     _add_config_options(evaluate)
     evaluate.set_defaults(handler=_evaluate)
 
@@ -114,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--seed", type=int, default=0, help="the trial's seed (default 0)")
     show.add_argument("--fps", type=float, default=1.5, help="frames per second (default 1.5)")
     show.add_argument("--out", type=Path, required=True, help="episode.gif or episode.mp4")
+    _add_gui_option(show)
     _add_config_options(show)
     show.set_defaults(handler=_show)
 
@@ -128,7 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="baseline: reward X + decaying epsilon-greedy; tpg: TPG reward + epsilon-greedy; "
                        "pac-romannet: TPG + LAE (default)")
     train.add_argument("--no-prev-q", dest="use_prev_q", action="store_false", default=None,
-                       help="RoManNet: no previous-action Q input")
+                       help="RoManNet: no previous-action Q input (default: with it, PAC-RoManNet)")
     train.add_argument("--iterations", type=int, help="total training iterations (default: the preset's)")
     train.add_argument("--seed", type=int, help="random seed (default 0)")
     train.add_argument("--out", type=Path, help="run folder (default runs/TASK-METHOD-seedS)")
@@ -138,19 +157,71 @@ def build_parser() -> argparse.ArgumentParser:
                        "learner (Ape-X style; --resume then continues, not exactly; default 1: one process, no Ray)")
     train.add_argument("--publish-every", type=int,
                        help="with --actors: learning steps between two weight publications to the actors (default 10)")
-    train.add_argument("--ray-address", help="with --actors: join this Ray cluster (host:port) instead of a local one")
+    train.add_argument("--ray-address", help="with --actors: join this Ray cluster (host:port) instead of a local one "
+                       "(default: a local one)")
+    train.add_argument("--eval-every", type=int,
+                       help="every N iterations, run the greedy policy of the current weights on --eval-runs trials "
+                       "of seeds 2000000000, 2000000001, ... (apart from training's and from evaluate's 0, 1, ...) "
+                       "and log completion, pick success and action efficiency to evaluations.jsonl and TensorBoard "
+                       "(eval/...); training goes on exactly as without it (default: never)")
+    train.add_argument("--eval-runs", type=int,
+                       help=f"with --eval-every: trials per evaluation, per case (default {EVAL_RUNS})")
+    _add_gui_option(train)
     _add_config_options(train)
     train.set_defaults(handler=_train)
     _add_demo_commands(commands)
+    _add_listing_commands(commands)
     return parser
+
+
+def _add_listing_commands(commands) -> None:
+    """``romannet info`` (the pretrained policies' model cards) and ``romannet tasks`` (every task)."""
+    info = commands.add_parser(
+        "info", help="the shipped pretrained policies, or the model card of one",
+        description="Without NAME: the names of the pretrained policies shipped with the package. With "
+        "pretrained:NAME: its model card (what it was trained on, with which command and budget, its recorded "
+        "metrics, its licence).")
+    info.add_argument("name", nargs="?", metavar="pretrained:NAME",
+                      help="a shipped policy (default: list them all)")
+    info.set_defaults(handler=_info)
+    tasks = commands.add_parser(
+        "tasks", help="every task with its primitives and defaults",
+        description="List every task --task accepts: its primitives, its options' defaults and its default preset.")
+    tasks.set_defaults(handler=_tasks)
+
+
+def _info(args: argparse.Namespace) -> None:
+    from romannet.evaluation.pretrained import PRETRAINED, available, format_card, read_card
+
+    if args.name is None:
+        names = available()
+        print("\n".join(f"{PRETRAINED}{name}" for name in names) if names else "no pretrained policy is shipped")
+        return
+    if not args.name.startswith(PRETRAINED):
+        raise RomannetError(f"info: give {PRETRAINED}NAME (one of: {', '.join(available())}), got {args.name!r}")
+    print(format_card(read_card(args.name)))
+
+
+def _tasks(args: argparse.Namespace) -> None:
+    import inspect
+
+    from romannet.config import default_preset
+    from romannet.tasks import TASKS
+
+    width = max(map(len, TASKS))
+    for name, task in TASKS.items():
+        defaults = [f"{p.name}={'built-in' if p.default is None else p.default}"
+                    for p in inspect.signature(task).parameters.values() if p.default is not p.empty]
+        print(f"{name:{width}}  {', '.join(task.primitives):17}  preset {default_preset(name):10}  "
+              f"{' '.join(defaults) or '-'}")
 
 
 def _add_folder_options(parser: argparse.ArgumentParser, resume: str, what: str) -> None:
     """``--resume`` (continue what --out holds) and ``--overwrite`` (replace it), one or the other."""
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--resume", action="store_true", help=resume)
+    group.add_argument("--resume", action="store_true", help=f"{resume} (default: off)")
     group.add_argument("--overwrite", action="store_true",
-                       help=f"start afresh in an --out that holds {what}: its files are removed first")
+                       help=f"start afresh in an --out that holds {what}: its files are removed first (default: off)")
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -164,9 +235,11 @@ def _train(args: argparse.Namespace) -> None:
         from romannet.distributed import check_ray
 
         check_ray(learning.actors, args.ray_address, "--actors")
+    if args.eval_runs is not None and args.eval_every is None:
+        raise RomannetError("--eval-runs needs --eval-every N")
     out = args.out or Path("runs") / f"{config.task.name}-{learning.method}-seed{learning.seed}"
     with _run_folder(out, args):
-        env = _make_env(config)
+        env = _make_env(config, args.gui)
         if distributed:
             from functools import partial
 
@@ -181,8 +254,30 @@ def _train(args: argparse.Namespace) -> None:
             with Status("resuming from the last checkpoint (replaying its trial)"):
                 trainer.resume()  # refuses a checkpoint of another model before anything is written
         _start_run(config, out, args)
-        _run_training(trainer, learning.iterations, out)
+        evaluation = None
+        if args.eval_every is not None:
+            from romannet.evaluation.harness import PeriodicEvaluation
+
+            evaluator = PeriodicEvaluation(config, args.eval_runs or EVAL_RUNS)
+            evaluation = (args.eval_every, lambda: evaluator(trainer.model.state_dict()))
+        _run_training(trainer, learning.iterations, out, evaluation, _hparams(config))
+        if evaluation is not None:
+            evaluator.close()
         env.close()
+
+
+def _hparams(config: RunConfig) -> dict[str, bool | int | float | str]:
+    """The scalar settings of the learning and model sections, as dotted keys (learning.tpg.sigma_y_m, ...)."""
+    from romannet.typed_config import as_dict
+
+    def flat(prefix: str, section: dict[str, Any]) -> Iterator[tuple[str, Any]]:
+        for key, value in section.items():
+            if isinstance(value, dict):
+                yield from flat(f"{prefix}{key}.", value)
+            elif isinstance(value, bool | int | float | str):
+                yield f"{prefix}{key}", value
+
+    return dict(flat("", {"learning": as_dict(config.learning), "model": as_dict(config.model)}))
 
 
 def _training_config(args: argparse.Namespace) -> RunConfig:
@@ -237,10 +332,10 @@ def _start_run(config: RunConfig, out: Path, args: argparse.Namespace) -> None:
     _save_config(config, out / "config.json", args, history=args.resume)
 
 
-def _run_training(trainer, iterations: int, out: Path) -> None:
+def _run_training(trainer, iterations: int, out: Path, evaluation=None, hparams=None) -> None:
     from romannet.learning.runs import train_with_progress
 
-    train_with_progress(trainer, iterations, out)
+    train_with_progress(trainer, iterations, out, evaluation, hparams)
     state = "stopped (Ctrl-C); resume with --resume" if trainer.interrupted else "finished"
     print(f"{state} at iteration {trainer.iteration} of {iterations}; run in {out}")
 
@@ -388,7 +483,7 @@ def _show(args: argparse.Namespace) -> None:
     config = _resolve_config(args, _policy_base(args.policy))
     from romannet.evaluation.factory import make_policy
 
-    env = _make_env(config)
+    env = _make_env(config, args.gui)
     policy = make_policy(args.policy, env, config)
     case = args.case
     if args.task == "challenging-arrangements" and case is None:
@@ -403,7 +498,8 @@ def _add_worker_options(parser: argparse.ArgumentParser, work: str) -> None:
     """``--workers`` and ``--ray-address``: ``work`` ("trials", "episodes") in parallel Ray workers."""
     parser.add_argument("--workers", type=int, default=1,
                         help=f"{work} in parallel Ray workers, each with its own simulator (default 1: no Ray)")
-    parser.add_argument("--ray-address", help="join this Ray cluster (host:port) instead of starting a local one")
+    parser.add_argument("--ray-address",
+                        help="join this Ray cluster (host:port) instead of starting a local one (default: a local one)")
 
 
 def _parallel(args: argparse.Namespace) -> bool:
@@ -426,8 +522,7 @@ def _check_minima(args: argparse.Namespace) -> None:
 
 
 def _add_task_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="clutter-removal, challenging-arrangements, block-stacking, "
-                        "or a Ravens task: place-red-in-green, stack-block-pyramid, ...")
+    parser.add_argument("--task", required=True, help=f"the task (romannet tasks lists them): {', '.join(TASK_NAMES)}")
     parser.add_argument("--objects", type=int, help="clutter removal: blocks dropped (default 10)")
     parser.add_argument("--goal-height", type=int, help="block stacking: goal stack height, 2 to 5 (default 4)")
     parser.add_argument("--cases", type=Path, help="challenging arrangements: an arrangement file (default: the 11)")
@@ -455,10 +550,16 @@ def _resolve_config(args: argparse.Namespace, base: str | None = None,
     return load_config(base or args.preset or default_preset(args.task), [*_task_values(args), *args.overrides, *then])
 
 
-def _make_env(config: RunConfig):
+def _make_env(config: RunConfig, gui: bool = False):
+    """The command's environment; ``gui`` (--gui) opens PyBullet's viewer on it alone, leaving the saved
+    configuration (and so every later command from it) headless."""
     from romannet.evaluation.factory import make_env
 
-    return make_env(config.task, config.sim, config.env)
+    return make_env(config.task, _with_gui(config.sim, gui), config.env)
+
+
+def _with_gui(sim, gui: bool):
+    return replace(sim, physics=replace(sim.physics, gui=True)) if gui else sim
 
 
 def _policy_base(policy: str) -> str | None:
@@ -479,7 +580,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     config = _resolve_config(args, _policy_base(args.policy))
     from romannet.evaluation.factory import make_policy, policy_label
 
-    env = _make_env(config)
+    env = _make_env(config, args.gui)
     policy = make_policy(args.policy, env, config)
     policy_name = policy_label(args.policy)
     cases = evaluation_cases(args.task, env.task, args.case)
@@ -524,10 +625,11 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
-    from romannet.config import check_clutter, load_config
+    from romannet.config import load_config
     from romannet.files import check_writable_folder
     from romannet.progress import Status
     from romannet.sim.render import render_scene
+    from romannet.sim.workbench import check_clutter
 
     config = load_config(args.preset or "cpu", args.overrides)
     if args.case is not None and args.cases is None:
@@ -540,7 +642,8 @@ def _render(args: argparse.Namespace) -> None:
     check_writable_folder(args.out)
     what = f"dropping {args.objects} blocks" if args.cases is None else f"placing the case of {args.cases}"
     with Status(f"{what} and rendering the scene"):
-        scene, shape = render_scene(config.sim, args.out, args.seed, args.objects, args.cases, args.case)
+        scene, shape = render_scene(_with_gui(config.sim, args.gui), args.out, args.seed, args.objects, args.cases,
+                                    args.case)
     _save_config(config, args.out / "config.json", args)
     print(f"rendered {len(scene['objects'])} objects, heightmap {shape[0]} x {shape[1]} "
           f"at {config.sim.heightmap.resolution} m, to {args.out}")

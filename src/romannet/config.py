@@ -12,7 +12,6 @@ Ravens tasks; a named preset of the other suite is refused. The command line's d
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -23,8 +22,8 @@ from romannet import typed_config
 from romannet.envs.config import EnvConfig
 from romannet.errors import RomannetError
 from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
-from romannet.sim.config import WorkbenchConfig, WorkspaceConfig
-from romannet.sim.shapes import SHAPES
+from romannet.sim.config import WorkbenchConfig
+from romannet.sim.workbench import check_clutter
 from romannet.tasks import TASKS
 from romannet.tasks.base import Task
 from romannet.tasks.config import TaskConfig
@@ -68,24 +67,6 @@ def load_config(preset: str = "cpu", overrides: Iterable[str | tuple[str, Any]] 
     if config.task.name == "clutter-removal":
         check_clutter(config.task.objects, config.sim.workspace, "task.objects (--objects)")
     return config
-
-
-def clutter_capacity(workspace: WorkspaceConfig) -> int:
-    """The most blocks random clutter drops on ``workspace``: as many as cover it in one layer, each lying on its
-    largest face (the workspace's area over the mean largest face of the 8 shapes, 0.0037 m^2: 54 on the paper's
-    0.448 m square). Beyond that they pile up and fall off the table, and the drop slows steeply: on the paper's
-    workspace at the CPU preset, 30 blocks dropped in 6 s, 50 in 16 s (4 fell out), 80 in 65 s (13 fell out)."""
-    (width, depth) = (2 * half for half in workspace.half_extents)
-    largest_faces = [math.prod(sorted(shape.size)[1:]) for shape in SHAPES.values()]
-    return math.floor(width * depth / (sum(largest_faces) / len(largest_faces)))
-
-
-def check_clutter(objects: int, workspace: WorkspaceConfig, what: str) -> None:
-    """Refuse, in one line, more clutter than ``workspace`` holds (``what`` names the setting)."""
-    capacity = clutter_capacity(workspace)
-    if objects > capacity:
-        raise RomannetError(f"{what} = {objects}: the workspace holds at most {capacity} dropped blocks (one layer "
-                            "of them; more pile up, fall off and take minutes to drop)")
 
 
 def default_preset(task: str | None) -> str:

@@ -83,3 +83,24 @@ def test_the_shipped_block_stacking_policy_loads_and_acts():
     action = policy.act(observation, info)
     assert env.action_space.contains(action.to_array()) and action.primitive == "pick", "a pick first: nothing is held"
     env.close()
+
+
+def test_an_export_with_the_runs_record_writes_its_model_card(shipped, tmp_path, capsys):
+    run, folder = shipped
+    assert main(["info", "pretrained:tiny"]) == 2
+    assert "pretrained:tiny has no model card" in capsys.readouterr().err
+    record = tmp_path / "paper-tiny-s0.json"
+    summary = {"task": "block-stacking", "runs": 1, "completion_rate": 0.5, "pick_success_rate": 0.25,
+               "action_efficiency": 0.75, "cases_fully_completed": "0/1", "command": "romannet evaluate ..."}
+    record.write_text(json.dumps({"date": "2026-12-18", "machine": {"cpu": "a CPU", "cores": 2}, "results": {
+        "experiment": "tiny-s0", "seed": 0, "iterations": 2, "train_command": "romannet train --iterations 2",
+        "training_wall_time_s": 1.5, "evaluations": {"stack-2": summary}}}))
+    pretrained.export_pretrained(run, folder, record)
+    card = pretrained.read_card("pretrained:tiny")
+    assert card["task"] == {"name": "block-stacking", "goal_height": 2} and card["licence"] == "MIT"
+    assert card["metrics"]["stack-2"] == summary and card["record"] == "benchmarks/results/paper-tiny-s0.json"
+    assert main(["info", "pretrained:tiny"]) == 0
+    assert "stack-2: 1 trials, completion 50.0%, pick success 25.0%" in capsys.readouterr().out
+    record.write_text("{}")
+    with pytest.raises(RomannetError, match="not a training run's benchmark record"):
+        pretrained.export_pretrained(run, folder, record)

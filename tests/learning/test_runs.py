@@ -3,7 +3,7 @@ import json
 import pytest
 
 from romannet.errors import RomannetError
-from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
+from romannet.learning.runs import LOG_NAME, IterativeRun, train_with_progress, truncate_log
 
 
 class Counter(IterativeRun):
@@ -41,3 +41,42 @@ def test_resuming_drops_the_rows_past_the_checkpoint_and_a_row_cut_off_mid_write
     log.write_text(rows[0] + "\nnot json\n")
     with pytest.raises(RomannetError, match=r"log.jsonl, line 2: not a log row"):
         truncate_log(log, 3)
+
+
+#: The iteration each trial of ``Trials`` ends at: whether it completed.
+TRIAL_ENDS = {2: True, 3: True, 5: False}
+
+
+class Trials(Counter):
+    """Trials of 3, 1 and 2 actions (the first two completed), as the trial-and-error trainer logs them."""
+
+    def step(self):
+        row = {"iteration": self.iteration, "trial": sum(i < self.iteration for i in TRIAL_ENDS),
+               "trial_end": self.iteration in TRIAL_ENDS, "done": TRIAL_ENDS.get(self.iteration, False)}
+        self.iteration += 1
+        return row
+
+    def scalars(self, row):
+        return {}
+
+    def summary(self, row):
+        return ""
+
+
+def trial_scalars(out, tag):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    accumulator = EventAccumulator(str(out / "tensorboard"))
+    accumulator.Reload()
+    return [(event.step, event.value) for event in accumulator.Scalars(tag)]
+
+
+def test_each_trial_ending_in_the_log_gets_its_actions_and_outcome_in_tensorboard(tmp_path):
+    train_with_progress(Trials(tmp_path / "whole"), 6, tmp_path / "whole")
+    assert trial_scalars(tmp_path / "whole", "trial/actions") == [(0, 3), (1, 1), (2, 2)]
+    assert trial_scalars(tmp_path / "whole", "trial/completed") == [(0, 1), (1, 1), (2, 0)]
+    resumed = Trials(tmp_path / "resumed")
+    train_with_progress(resumed, 5, tmp_path / "resumed")
+    truncate_log(tmp_path / "resumed" / LOG_NAME, 5)
+    train_with_progress(resumed, 6, tmp_path / "resumed")  # continues trial 2, begun before the resume
+    assert trial_scalars(tmp_path / "resumed", "trial/actions")[-1] == (2, 2)

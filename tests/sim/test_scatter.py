@@ -30,3 +30,13 @@ def test_scatter_is_repeatable_and_refuses_what_does_not_fit(cpu_sim):
     with pytest.raises(RomannetError, match="do not fit"):
         bench.scatter(60, "cube")
     bench.close()
+
+
+def test_more_clutter_than_the_workspace_holds_is_refused_before_any_drop(cpu_sim):
+    from romannet.sim.workbench import clutter_capacity
+
+    with Workbench(cpu_sim) as bench:
+        capacity = clutter_capacity(bench.config.workspace)
+        with pytest.raises(RomannetError, match=f"the number of blocks to drop = {capacity + 1}: the workspace holds"):
+            bench.drop_random(capacity + 1)
+        assert bench.objects_in_workspace() == []

@@ -6,14 +6,22 @@ so the same seeds give the same trials in any order or process.
 
 from __future__ import annotations
 
+import random
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
 
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
-from romannet.evaluation.records import ActionRecord, TrialRecord, write_trials
+from romannet.evaluation.records import ActionRecord, TrialRecord, evaluation_cases, write_trials
 from romannet.sim.actions import PixelAction
+
+if TYPE_CHECKING:
+    from romannet.config import RunConfig
 
 
 def run_trial(
@@ -73,3 +81,47 @@ def evaluate(
             on_trial(record)
         records.append(record)
     return records
+
+
+#: Seed of the first trial of every periodic evaluation during training (``romannet train --eval-every``): apart
+#: from training's scenes (from learning/trainer.py's 1_000_000_000 up) and from the tables' seeds 0, 1, ...
+PERIODIC_SEED_BASE = 2_000_000_000
+#: What each periodic evaluation records (keys of ``summarise``'s table).
+PERIODIC_METRICS = ("completion_rate", "pick_success_rate", "action_efficiency")
+
+
+class PeriodicEvaluation:
+    """The greedy policy of a training run's current weights on the same ``runs`` trials (per case) each time it is
+    called, in an environment of its own: seeds from PERIODIC_SEED_BASE up, the run's learning settings.
+
+    Training must go on as if it never ran: the policy gets a copy of the weights, and the global random states it
+    draws from (torch's, numpy's, Python's: building a model, each trial's reset) are put back afterwards.
+    """
+
+    def __init__(self, config: RunConfig, runs: int) -> None:
+        from romannet.evaluation.factory import make_env
+
+        self.config = config
+        self.env = make_env(config.task, config.sim, config.env)
+        cases = evaluation_cases(config.task.name, self.env.task, None)
+        self.plan = trial_plan(cases, runs, PERIODIC_SEED_BASE)
+
+    def __call__(self, weights: dict[str, torch.Tensor]) -> dict[str, float]:
+        """completion_rate, pick_success_rate and action_efficiency of the greedy policy of ``weights``."""
+        from romannet.evaluation.metrics import summarise
+        from romannet.evaluation.policies import GreedyPolicy
+
+        states = torch.get_rng_state(), np.random.get_state(), random.getstate()
+        try:
+            copy = {key: value.detach().clone() for key, value in weights.items()}
+            policy = GreedyPolicy(self.env, self.config.model, copy, self.config.learning)
+            records = evaluate(self.env, policy, "training", self.plan)
+        finally:
+            torch.set_rng_state(states[0])
+            np.random.set_state(states[1])
+            random.setstate(states[2])
+        summary = summarise(records, self.env.task.name, "training", partial_credit=self.env.task.partial_credit)
+        return {key: float(summary[key]) for key in PERIODIC_METRICS}
+
+    def close(self) -> None:
+        self.env.close()

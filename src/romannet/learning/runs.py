@@ -19,8 +19,10 @@ from romannet.errors import RomannetError
 from romannet.files import os_problem, whole_lines, write_text_atomically
 
 LOG_NAME = "log.jsonl"
+#: The rows of the periodic evaluations (``romannet train --eval-every``), one per evaluation with its iteration.
+EVALUATIONS_NAME = "evaluations.jsonl"
 #: What a run writes into its folder (``--overwrite`` removes them before a fresh run).
-RUN_FILES = ("config.json", LOG_NAME, "checkpoints", "tensorboard")
+RUN_FILES = ("config.json", LOG_NAME, EVALUATIONS_NAME, "checkpoints", "tensorboard")
 
 
 class IterativeRun:
@@ -116,23 +118,78 @@ def truncate_log(path: Path, iterations: int) -> None:
     write_text_atomically(path, "".join(line + "\n" for line in kept))
 
 
-def train_with_progress(trainer: IterativeRun, iterations: int, out: Path) -> None:
+def train_with_progress(trainer: IterativeRun, iterations: int, out: Path,
+                        evaluation: tuple[int, Callable[[], dict[str, float]]] | None = None,
+                        hparams: dict[str, bool | int | float | str] | None = None) -> None:
     """``trainer.run`` to ``iterations`` with a progress bar (it/s, ETA, the trainer's ``summary`` of each row) and
-    TensorBoard scalars (its ``scalars`` of each row) in ``out/tensorboard``."""
+    TensorBoard scalars (its ``scalars`` of each row, and per trial, where rows mark a trial's end) in
+    ``out/tensorboard``.
+
+    ``evaluation`` (every N, evaluate): after every N-th iteration, ``evaluate()``'s metrics go to evaluations.jsonl
+    (with the iteration) and to TensorBoard as ``eval/...``; the caller builds it (the evaluation layer sits above
+    this one). ``hparams``: the run's settings, for TensorBoard's hyperparameter view.
+    """
     from torch.utils.tensorboard import SummaryWriter
 
     from romannet.progress import ProgressBar
 
+    evaluations = out / EVALUATIONS_NAME
+    truncate_log(evaluations, trainer.iteration + 1)  # evaluations past the checkpoint run again on a resume
+    trial_start = _trial_starts(out / LOG_NAME)
     writer = SummaryWriter(str(out / "tensorboard"))
+    if hparams:
+        _write_hparams(writer, hparams, evaluation is not None)
     with ProgressBar("training", iterations, completed=trainer.iteration, summary=True) as bar:
 
         def on_iteration(row: dict[str, Any]) -> None:
             step = row["iteration"]
             for key, value in trainer.scalars(row).items():
                 writer.add_scalar(key, value, step)
+            if "trial_end" in row:
+                trial = trial_start.setdefault(row["trial"], step)
+                if row["trial_end"]:
+                    writer.add_scalar("trial/actions", step - trial + 1, row["trial"])
+                    writer.add_scalar("trial/completed", float(row["done"]), row["trial"])
+            if evaluation is not None and trainer.iteration % evaluation[0] == 0:
+                metrics = evaluation[1]()
+                _append_row(evaluations, {"iteration": trainer.iteration, **metrics})
+                for key, value in metrics.items():
+                    writer.add_scalar(f"eval/{key}", value, trainer.iteration)
             bar.update(step + 1, trainer.summary(row))
 
         try:
             trainer.run(iterations, on_iteration)
         finally:
             writer.close()
+
+
+def _trial_starts(log: Path) -> dict[int, int]:
+    """{trial: its first iteration} of the log's last trial, which a resumed run may continue mid-trial."""
+    if not log.exists():
+        return {}
+    starts: dict[int, int] = {}
+    for line in whole_lines(log.read_text()).splitlines():
+        row = json.loads(line) if line.strip() else {}
+        if "trial" in row:
+            starts.setdefault(row["trial"], row["iteration"])
+    last = max(starts, default=None)
+    return {} if last is None else {last: starts[last]}
+
+
+def _append_row(path: Path, row: dict[str, Any]) -> None:
+    try:
+        with path.open("a") as handle:
+            handle.write(json.dumps(row) + "\n")
+    except OSError as exc:
+        raise RomannetError(f"cannot write {path}: {os_problem(exc)}") from None
+
+
+def _write_hparams(writer: Any, hparams: dict[str, bool | int | float | str], evaluating: bool) -> None:
+    """The settings into the run's own event file (``add_hparams`` would open another run folder), linked to the
+    metrics the run logs."""
+    from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+    metrics = ["eval/completion_rate", "eval/pick_success_rate", "eval/action_efficiency"] if evaluating else []
+    metrics += ["trial/actions", "trial/completed"]
+    for summary in hparams_summary(hparams, dict.fromkeys(metrics, 0.0)):
+        writer.file_writer.add_summary(summary)

@@ -125,6 +125,9 @@ class PhysicsConfig:
     move_speed: float = 1.0
     approach_speed: float = 0.25
     push_speed: float = 0.25
+    #: Open PyBullet's own viewer (a GUI connection; ``--gui``) instead of running headless (DIRECT). It changes
+    #: nothing of what is simulated or seen: the cameras render with the same software renderer either way.
+    gui: bool = False
 
     def __post_init__(self) -> None:
         above(self, 0.0, "timestep", "still_linear_speed", "still_angular_speed", "move_speed", "approach_speed",

@@ -2,11 +2,14 @@
 
 World frame: x and y in the table plane, z up, the table top at z = 0, metres; the workspace is a rectangle of
 it (the paper's centred at the origin). Blocks move; fixtures (a task's goal markers, stands, bowls) are static
-and never picked. PyBullet runs in DIRECT mode (no display); the same seed and the same calls give the same scene.
+and never picked. PyBullet runs in DIRECT mode (no display) unless ``physics.gui`` opens its viewer; the same seed
+and the same calls give the same scene.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,13 +50,27 @@ class StackHeight:
     metres: float
 
 
+def connect(gui: bool) -> int:
+    """A PyBullet client: headless, or with PyBullet's viewer (``gui``), refused in one line where no display is
+    found, before PyBullet tries one (without a display its GUI may abort the process instead of failing)."""
+    if not gui:
+        return pybullet.connect(pybullet.DIRECT)
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        raise RomannetError("--gui: no display found (DISPLAY is not set); run without --gui, or under Xvfb")
+    client = pybullet.connect(pybullet.GUI)
+    if client < 0:  # the display refused the window, or this process already has PyBullet's one viewer open
+        raise RomannetError(f"--gui: PyBullet's viewer did not open on display {os.environ.get('DISPLAY')!r}; "
+                            "run without --gui")
+    return client
+
+
 class Scene:
     """The table, the workspace, the blocks and the fixtures of one PyBullet physics client."""
 
     def __init__(self, physics: PhysicsConfig, workspace: WorkspaceConfig | None = None) -> None:
         self.physics = physics
         self.workspace = workspace or WorkspaceConfig()
-        self.client = pybullet.connect(pybullet.DIRECT)
+        self.client = connect(physics.gui)
         self.objects: list[SceneObject] = []
         self.fixtures: list[SceneObject] = []
         self.removed: list[SceneObject] = []

@@ -37,7 +37,7 @@ from romannet.sim import PRIMITIVES
 from romannet.sim.actions import WorldAction
 from romannet.sim.arrangements import ArrangementCase
 from romannet.sim.camera import Camera, CameraImage
-from romannet.sim.config import WorkbenchConfig
+from romannet.sim.config import WorkbenchConfig, WorkspaceConfig
 from romannet.sim.grippers import FloatingGripper, ParallelJawGripper, Spatula, SuctionCup
 from romannet.sim.heightmap import (
     MapGrid,
@@ -46,7 +46,7 @@ from romannet.sim.heightmap import (
     fuse_views,
 )
 from romannet.sim.scene import Scene, SceneObject, StackHeight
-from romannet.sim.shapes import SHAPE_NAMES
+from romannet.sim.shapes import SHAPE_NAMES, SHAPES
 
 PUSH_LENGTH = 0.10  # m
 PUSH_HEIGHT = 0.01  # fingertips above the table while pushing (m)
@@ -95,6 +95,24 @@ class Outcome:
     object_position: tuple[float, float, float] | None = None
 
 
+def clutter_capacity(workspace: WorkspaceConfig) -> int:
+    """The most blocks random clutter drops on ``workspace``: as many as cover it in one layer, each lying on its
+    largest face (the workspace's area over the mean largest face of the 8 shapes, 0.0037 m^2: 54 on the paper's
+    0.448 m square). Beyond that they pile up and fall off the table, and the drop slows steeply: on the paper's
+    workspace at the CPU preset, 30 blocks dropped in 6 s, 50 in 16 s (4 fell out), 80 in 65 s (13 fell out)."""
+    (width, depth) = (2 * half for half in workspace.half_extents)
+    largest_faces = [math.prod(sorted(shape.size)[1:]) for shape in SHAPES.values()]
+    return math.floor(width * depth / (sum(largest_faces) / len(largest_faces)))
+
+
+def check_clutter(objects: int, workspace: WorkspaceConfig, what: str) -> None:
+    """Refuse, in one line, more clutter than ``workspace`` holds (``what`` names the setting)."""
+    capacity = clutter_capacity(workspace)
+    if objects > capacity:
+        raise RomannetError(f"{what} = {objects}: the workspace holds at most {capacity} dropped blocks (one layer "
+                            "of them; more pile up, fall off and take minutes to drop)")
+
+
 class Workbench:
     """One simulated workbench in its own PyBullet client (DIRECT mode)."""
 
@@ -136,7 +154,9 @@ class Workbench:
         self.close()
 
     def drop_random(self, count: int, shapes: tuple[str, ...] = SHAPE_NAMES) -> list[SceneObject]:
-        """Drop ``count`` random blocks of ``shapes`` (see :meth:`Scene.drop_random`)."""
+        """Drop ``count`` random blocks of ``shapes`` (see :meth:`Scene.drop_random`); more than the workspace
+        holds (``clutter_capacity``) is refused."""
+        check_clutter(count, self.config.workspace, "the number of blocks to drop")
         dropped = self.scene.drop_random(count, self.rng, shapes)
         self._observation = None
         return dropped

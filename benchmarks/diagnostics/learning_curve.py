@@ -12,11 +12,6 @@ import argparse
 import json
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
 from benchmarks.common import RESULTS, read_log, write
 
 
@@ -45,6 +40,11 @@ def main() -> None:
     name = args.name or args.run_dir.name
     data = curves(rows, args.window)
     config = json.loads((args.run_dir / "config.json").read_text())
+    import matplotlib  # the plots' optional extra: `curves` serves the experiments without it
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     figure, axis = plt.subplots(figsize=(7, 4))
     centres = [(d["start"] + d["end"]) / 2 for d in data]
     for primitive in ("push", "pick", "place"):

@@ -98,8 +98,8 @@ class Outcome:
 def clutter_capacity(workspace: WorkspaceConfig) -> int:
     """The most blocks random clutter drops on ``workspace``: as many as cover it in one layer, each lying on its
     largest face (the workspace's area over the mean largest face of the 8 shapes, 0.0037 m^2: 54 on the paper's
-    0.448 m square). Beyond that they pile up and fall off the table, and the drop slows steeply: on the paper's
-    workspace at the CPU preset, 30 blocks dropped in 6 s, 50 in 16 s (4 fell out), 80 in 65 s (13 fell out)."""
+    0.448 m square). Beyond that they pile up and fall off the table, and the drop slows steeply (each block settles
+    on the ones below it)."""
     (width, depth) = (2 * half for half in workspace.half_extents)
     largest_faces = [math.prod(sorted(shape.size)[1:]) for shape in SHAPES.values()]
     return math.floor(width * depth / (sum(largest_faces) / len(largest_faces)))

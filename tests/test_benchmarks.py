@@ -25,3 +25,28 @@ def test_the_benchmark_imports(name):
         if missing.name == "matplotlib":  # the plots' optional extra (pip install -e ".[bench]")
             pytest.skip("matplotlib is not installed")
         raise
+
+
+def _trial(actions, done=False):
+    from romannet.evaluation.records import ActionRecord, TrialRecord
+    from romannet.sim.actions import PixelAction
+
+    records = [ActionRecord(PixelAction(primitive, 0, row, col), 0.0, 0.0, 0.0, success, 0.0)
+               for primitive, row, col, success in actions]
+    return TrialRecord("clutter-removal", "clutter-30", 0, 0, "p", 30, done, not done, False, records, 1.0)
+
+
+def test_failure_causes_count_exact_and_near_repeats_edge_failures_and_pushes():
+    from benchmarks.diagnostics.failure_causes import failure_causes
+
+    failing = _trial([("pick", 10, 10, False), ("pick", 10, 10, False), ("pick", 11, 12, False),
+                      ("push", 0, 30, False), ("pick", 20, 20, True), ("pick", 20, 21, False)])
+    completed = _trial([("push", 30, 30, True), ("pick", 30, 30, True)], done=True)
+    counts = failure_causes([failing, completed], (64, 64), edge=3, radius=3)
+    assert (counts["trials"], counts["done"], counts["cutoff"]) == (2, 1, 1)
+    assert counts["failed_actions"] == 5
+    # the second pick at (10, 10) repeats the first exactly; (11, 12) is near them; the success clears the memory
+    assert counts["failed"] == {"repeat": 1, "near_repeat": 2, "at_edge": 1, "explored": 0}
+    assert counts["by_primitive"]["push"] == {"actions": 2, "failed": 1, "failed_repeat": 0,
+                                              "failed_near_repeat": 0, "failed_at_edge": 1}
+    assert (counts["pushes_per_completed_trial"], counts["pushes_per_other_trial"]) == (1.0, 1.0)

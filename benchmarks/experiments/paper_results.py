@@ -36,9 +36,12 @@ RUNS = 30  # evaluation runs per case, as in the paper
 SEEDS = (0, 1, 2)
 RUN_ROOT = Path("runs/paper")
 EVAL_ROOT = Path("out/paper")
+#: The records of these experiments made with the CPU preset before the learning issue's options (the learning
+#: curves of the tables compare against them; benchmarks/results/earlier/README.md says what they are).
+EARLIER = RESULTS / "earlier"
 CURVE_WINDOW = 250  # iterations per point of the learning curves
 #: The shipped ``pretrained:NAME`` policies and the experiments behind them (the tables' seed-0 runs).
-PRETRAINED = {"block-stacking": "stack2-s0", "clutter-removal": "clutter-s0"}
+PRETRAINED = {"block-stacking": "stack5-s0", "clutter-removal": "clutter-s0"}
 
 
 @dataclass(frozen=True)
@@ -64,13 +67,20 @@ def _stacking(goal: int) -> tuple[str, ...]:
 
 
 ABLATION_GOAL = 4
+#: The Fig. 4 methods: the reward and exploration of each (the full method's run is the Table III one at the goal).
 ABLATIONS = {"baseline": ("--method", "baseline"), "tpg": ("--method", "tpg"), "pac-romannet": (),
              "no-prev-q": ("--no-prev-q",)}
+#: The settings the CPU preset adopted beyond the paper for the learning issue, one ablation row each: the full
+#: method with that setting turned back to the paper's, same seeds and budget, so that the table says what each
+#: bought (the preset's comments point here).
+ADOPTED = {"xavier-head": "model.head_init=xavier", "all-cells": "learning.action_mask=all",
+           "no-progress-offset": "learning.tpg.progress_offset=0", "no-failure-memory": "learning.failure_memory=false",
+           "full-pick-span": "env.pick_span=full"}
 
 
 def experiments() -> list[Experiment]:
-    """All experiments, seed by seed; in each, the pretrained models' runs first, then the ablation, then the
-    other goal heights."""
+    """All experiments: seed by seed the tables' runs (the pretrained models' first), then seed by seed the
+    ablation's."""
     found = []
     for seed in SEEDS:
         found.append(Experiment(f"stack{ABLATION_GOAL}-s{seed}", _stacking(ABLATION_GOAL),
@@ -79,12 +89,17 @@ def experiments() -> list[Experiment]:
             f"clutter-s{seed}", ("--task", "clutter-removal", "--objects", "10"),
             {"clutter-30": ("--task", "clutter-removal", "--objects", "30"),
              "arrangements": ("--task", "challenging-arrangements")}, seed))
-        for method, flags in ABLATIONS.items():
-            if method != "pac-romannet":  # the goal-4 stacking run is the full method's ablation run
-                found.append(Experiment(f"ablation-{method}-s{seed}", (*_stacking(ABLATION_GOAL), *flags),
-                                        {f"stack-{ABLATION_GOAL}": _stacking(ABLATION_GOAL)}, seed))
         for goal in (2, 3, 5):
-            found.append(Experiment(f"stack{goal}-s{seed}", _stacking(goal), {f"stack-{goal}": _stacking(goal)}, seed))
+            # the stack-of-5 policy is also tested on 4: it is the one pretrained:block-stacking ships
+            tests = (goal, ABLATION_GOAL) if goal == 5 else (goal,)
+            found.append(Experiment(f"stack{goal}-s{seed}", _stacking(goal),
+                                    {f"stack-{test}": _stacking(test) for test in tests}, seed))
+    rows = {**{method: flags for method, flags in ABLATIONS.items() if method != "pac-romannet"},
+            **{name: ("--set", setting) for name, setting in ADOPTED.items()}}
+    for seed in SEEDS:
+        for name, flags in rows.items():
+            found.append(Experiment(f"ablation-{name}-s{seed}", (*_stacking(ABLATION_GOAL), *flags),
+                                    {f"stack-{ABLATION_GOAL}": _stacking(ABLATION_GOAL)}, seed))
     return found
 
 
@@ -179,7 +194,7 @@ def main() -> None:
     if args.command == "list":
         for e in known.values():
             state = "recorded" if e.record.exists() else f"trained to {checkpoint_iteration(e.run_dir)}"
-            print(f"{e.name:28s} {state}")
+            print(f"{e.name:32s} {state}")
     elif args.command == "run":
         unknown = [n for n in args.names if n not in known]
         if unknown:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -25,7 +26,9 @@ from benchmarks.common import RESULTS
 from benchmarks.experiments.paper_results import (
     ABLATION_GOAL,
     ABLATIONS,
+    ADOPTED,
     DIAGNOSTIC_ROTATIONS,
+    EARLIER,
     ITERATIONS,
     RUNS,
     diagnostics,
@@ -63,6 +66,10 @@ PAPER_TABLE_V = {
 }
 METHOD_LABELS = {"baseline": "baseline (X reward, epsilon-greedy)", "tpg": "TPG reward + epsilon-greedy",
                  "pac-romannet": "TPG + LAE (PAC-RoManNet)", "no-prev-q": "TPG + LAE, no previous-action Q"}
+ADOPTED_LABELS = {"xavier-head": "TPG + LAE, Q heads drawn as the other layers", "all-cells": "TPG + LAE, every cell "
+                  "a choice", "no-progress-offset": "TPG + LAE, the paper's P in eq. 3",
+                  "no-failure-memory": "TPG + LAE, failed actions not barred",
+                  "full-pick-span": "TPG + LAE, picks over a full turn"}
 
 
 def _records() -> dict[str, dict]:
@@ -114,44 +121,50 @@ def _seeds(group: list[dict]) -> str:
     return f"{len(group)} training seed{'s' if len(group) != 1 else ''}"
 
 
-def _table_one(records: dict[str, dict]) -> list[str]:
-    group = _group(records, "clutter")
+#: Our rows' labels: the records of the preset now, and those made with the CPU preset before the learning options.
+OURS = "**romannet, CPU preset**"
+OURS_EARLIER = "romannet, earlier CPU preset"
+
+
+def _table_one(records: dict[str, dict], earlier: dict[str, dict]) -> list[str]:
     lines = ["## Table I: dense clutter removal (trained with 10 objects, tested with 30)", "",
              "| approach | completion | pick success | action efficiency |", "|---|---|---|---|"]
     lines += [f"| {name} | {c} | {p} | {e} |" for name, (c, p, e) in PAPER_TABLE_I.items()]
-    if group:
-        lines.append(f"| **romannet, CPU preset** ({_seeds(group)}, {RUNS} runs each) | "
-                     + " | ".join(_metric(group, "clutter-30", k)
-                                  for k in ("completion_rate", "pick_success_rate", "action_efficiency")) + " |")
-    return [*lines, "", *_provenance(group), ""]
+    for label, group in ((OURS_EARLIER, _group(earlier, "clutter")), (OURS, _group(records, "clutter"))):
+        if group:
+            lines.append(f"| {label} ({_seeds(group)}, {RUNS} runs each) | "
+                         + " | ".join(_metric(group, "clutter-30", k)
+                                      for k in ("completion_rate", "pick_success_rate", "action_efficiency")) + " |")
+    return [*lines, "", *_provenance(_group(records, "clutter")), ""]
 
 
-def _table_two(records: dict[str, dict]) -> list[str]:
-    group = _group(records, "clutter")
+def _table_two(records: dict[str, dict], earlier: dict[str, dict]) -> list[str]:
     lines = ["## Table II: the 11 challenging arrangements (the Table I policy, trained on random clutter of 10)", "",
              "| approach | cases 100% completed | completion | action efficiency |", "|---|---|---|---|"]
     lines += [f"| {name} | {k} | {c} | {e} |" for name, (k, c, e) in PAPER_TABLE_II.items()]
-    if group:
-        cases = ", ".join(r["results"]["evaluations"]["arrangements"]["cases_fully_completed"] for r in group)
-        lines.append(f"| **romannet, CPU preset** ({_seeds(group)}, {RUNS} runs a case) | {cases} | "
-                     + " | ".join(_metric(group, "arrangements", k) for k in ("completion_rate", "action_efficiency"))
-                     + " |")
+    for label, group in ((OURS_EARLIER, _group(earlier, "clutter")), (OURS, _group(records, "clutter"))):
+        if group:
+            cases = ", ".join(r["results"]["evaluations"]["arrangements"]["cases_fully_completed"] for r in group)
+            lines.append(f"| {label} ({_seeds(group)}, {RUNS} runs a case) | {cases} | "
+                         + " | ".join(_metric(group, "arrangements", k)
+                                      for k in ("completion_rate", "action_efficiency")) + " |")
     return [*lines, ""]
 
 
-def _table_three(records: dict[str, dict]) -> list[str]:
+def _table_three(records: dict[str, dict], earlier: dict[str, dict]) -> list[str]:
     goals = (2, 3, 4, 5)
     lines = ["## Table III: block stacking, action efficiency by goal height", "",
              "| approach | stack of 2 | stack of 3 | stack of 4 | stack of 5 |", "|---|---|---|---|---|"]
     lines += [f"| {name} | " + " | ".join("-" if v is None else str(v) for v in row) + " |"
               for name, row in PAPER_TABLE_III.items()]
-    groups = {goal: _group(records, f"stack{goal}") for goal in goals}
-    if any(groups.values()):
-        for key, what in (("action_efficiency", "action efficiency"), ("completion_rate", "completion"),
-                          ("pick_success_rate", "pick success")):
-            lines.append(f"| **romannet, CPU preset**: {what} | "
-                         + " | ".join(_metric(groups[g], f"stack-{g}", key) for g in goals) + " |")
-    provenance = [line for goal in goals for line in _provenance(groups[goal])]
+    for label, source in ((OURS_EARLIER, earlier), (OURS, records)):
+        groups = {goal: _group(source, f"stack{goal}") for goal in goals}
+        if any(groups.values()):
+            for key, what in (("action_efficiency", "action efficiency"), ("completion_rate", "completion"),
+                              ("pick_success_rate", "pick success")):
+                lines.append(f"| {label}: {what} | "
+                             + " | ".join(_metric(groups[g], f"stack-{g}", key) for g in goals) + " |")
+    provenance = [line for goal in goals for line in _provenance(_group(records, f"stack{goal}"))]
     return [*lines, "", *provenance, ""]
 
 
@@ -177,8 +190,27 @@ def _rotation_diagnostic(records: dict[str, dict]) -> list[str]:
 
 
 def _ablation_groups(records: dict[str, dict]) -> dict[str, list[dict]]:
-    return {method: _group(records, f"stack{ABLATION_GOAL}" if method == "pac-romannet" else f"ablation-{method}")
-            for method in ABLATIONS}
+    """Row name -> records over seeds: the Fig. 4 methods, then the preset's adopted settings turned back."""
+    return {row: _group(records, f"stack{ABLATION_GOAL}" if row == "pac-romannet" else f"ablation-{row}")
+            for row in [*ABLATIONS, *ADOPTED]}
+
+
+def _completion(point: dict) -> float | None:
+    """The fraction of the trials ended in a learning curve's window that reached the goal."""
+    return point["trials_completed"] / point["trials_ended"] if point["trials_ended"] else None
+
+
+def _mean_curve(group: list[dict], key: str | Callable[[dict], float | None]) -> tuple[list[float], list[float]]:
+    """The window centres (iterations) of a group's learning curves and the mean over its seeds of ``key`` (a
+    point's field, or a function of the point) in each window, NaN where no seed has a value."""
+    curve_sets = [r["results"]["curve"] for r in group]
+    value = key if callable(key) else (lambda point: point[key])
+    x = [(p["start"] + p["end"]) / 2 for p in max(curve_sets, key=len)]
+    means = []
+    for i in range(len(x)):
+        values = [v for c in curve_sets if i < len(c) and (v := value(c[i])) is not None]
+        means.append(statistics.fmean(values) if values else float("nan"))
+    return x, means
 
 
 def _ablation_plot(groups: dict[str, list[dict]]) -> Path:
@@ -187,14 +219,9 @@ def _ablation_plot(groups: dict[str, list[dict]]) -> Path:
     for colour, (method, group) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], groups.items(), strict=False):
         if not group:
             continue
-        curve_sets = [r["results"]["curve"] for r in group]
-        x = [(p["start"] + p["end"]) / 2 for p in curve_sets[0]]
         for key, style in (("action_success_rate", "-"), ("action_efficiency", ":")):
-            means = []
-            for i in range(len(x)):
-                values = [c[i][key] for c in curve_sets if i < len(c) and c[i][key] is not None]
-                means.append(statistics.fmean(values) if values else float("nan"))
-            axis.plot(x, means, style, color=colour, label=f"{METHOD_LABELS[method]}" if style == "-" else None)
+            axis.plot(*_mean_curve(group, key), style, color=colour,
+                      label=f"{METHOD_LABELS[method]}" if style == "-" else None)
     axis.set_xlabel("training iteration")
     axis.set_ylabel("rate (solid: action success, dotted: action efficiency)")
     axis.set_ylim(0, 1)
@@ -211,23 +238,76 @@ def _ablation_plot(groups: dict[str, list[dict]]) -> Path:
 
 def _ablation(records: dict[str, dict]) -> list[str]:
     groups = _ablation_groups(records)
+    labels = {**METHOD_LABELS, **{row: f"{label} (`{ADOPTED[row]}`)" for row, label in ADOPTED_LABELS.items()}}
     lines = [f"## Fig. 4 ablation: block stacking to {ABLATION_GOAL}", "",
-             "Same seeds and budget for each method; greedy evaluation of the final weights:", "",
+             "Same seeds and budget for each row; greedy evaluation of the final weights. The Fig. 4 methods, then "
+             "the full method with one of the CPU preset's settings beyond the paper turned back to the paper's:", "",
              "| method | completion | pick success | action efficiency |", "|---|---|---|---|"]
     for method, group in groups.items():
         if group:
-            lines.append(f"| {METHOD_LABELS[method]} ({_seeds(group)}) | "
+            lines.append(f"| {labels[method]} ({_seeds(group)}) | "
                          + " | ".join(_metric(group, f"stack-{ABLATION_GOAL}", k)
                                       for k in ("completion_rate", "pick_success_rate", "action_efficiency"))
                          + " |")
     if any(groups.values()):
-        plot = _ablation_plot(groups)
+        plot = _ablation_plot({method: groups[method] for method in ABLATIONS})
         lines += ["", f"![ablation learning curves]({plot.name})", "",
-                  f"Training curves over windows of {group_window(groups)} iterations: solid lines the fraction of "
-                  "actions whose primitive succeeded, dotted lines the action efficiency of the trials completed "
-                  "in the window, mean over seeds."]
-    provenance = [line for method in ABLATIONS if method != "pac-romannet" for line in _provenance(groups[method])]
+                  f"Training curves of the Fig. 4 methods over windows of {group_window(groups)} iterations: solid "
+                  "lines the fraction of actions whose primitive succeeded, dotted lines the action efficiency of "
+                  "the trials completed in the window, mean over seeds."]
+    provenance = [line for row, group in groups.items() if row != "pac-romannet" for line in _provenance(group)]
     return [*lines, "", *provenance, ""]
+
+
+#: The runs whose learning curves are compared with the earlier preset's: the Table I run and Table III's heights.
+CURVE_CASES = {"clutter": "clutter removal, 10 objects", **{f"stack{g}": f"stacking to {g}" for g in (2, 3, 4, 5)}}
+
+
+def _earlier_records() -> dict[str, dict]:
+    """experiment name -> record, of the tables' runs made with the CPU preset before the learning options."""
+    return {path.stem.removeprefix("paper-"): json.loads(path.read_text())
+            for path in sorted(EARLIER.glob("paper-*.json"))}
+
+
+def _learning_curves_plot(shown: dict[str, tuple[list[dict], list[dict]]]) -> Path:
+    """Per case (a column): pick success (top) and the fraction of ended trials completed (bottom) over training,
+    mean over seeds, the preset now against the earlier one."""
+    figure, axes = plt.subplots(2, len(shown), figsize=(3.2 * len(shown), 6), sharex=True, sharey=True,
+                                squeeze=False)
+    rows = (("pick_success_rate", "pick success"), (_completion, "trials completed / ended"))
+    for column, (case, (now, before)) in enumerate(shown.items()):
+        for row, (key, what) in enumerate(rows):
+            axis = axes[row][column]
+            for group, style, label in ((before, {"color": "grey", "linestyle": "--"}, "earlier preset"),
+                                        (now, {"color": "C0"}, "preset now")):
+                if group:
+                    axis.plot(*_mean_curve(group, key), **style, label=f"{label} ({len(group)} seeds)")
+            axis.set_ylim(0, 1)
+            axis.grid(alpha=0.3)
+            axis.set_title(CURVE_CASES[case] if row == 0 else "", fontsize=9)
+            axis.set_ylabel(what if column == 0 else "")
+            axis.set_xlabel("training iteration" if row == 1 else "")
+            axis.legend(fontsize=7)
+    figure.tight_layout()
+    DOCS.mkdir(exist_ok=True)
+    path = DOCS / "learning-curves.png"
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def _learning_curves(records: dict[str, dict], earlier: dict[str, dict]) -> list[str]:
+    """The Table I and III runs' learning curves against the same runs' records before the learning options."""
+    shown = {case: pair for case in CURVE_CASES if any(pair := (_group(records, case), _group(earlier, case)))}
+    if not any(before for _, before in shown.values()):
+        return []
+    plot = _learning_curves_plot(shown)
+    return ["## Learning curves: the CPU preset now against the earlier one", "",
+            f"![learning curves]({plot.name})", "",
+            "Mean over training seeds, windows of "
+            f"{group_window({case: now + before for case, (now, before) in shown.items()})} iterations: the runs of "
+            "Tables I and III (solid) beside the same runs made with the CPU preset before the learning options "
+            f"(dashed; their records are in `benchmarks/results/{EARLIER.name}/`, see its README).", ""]
 
 
 def group_window(groups: dict[str, list[dict]]) -> int:
@@ -336,8 +416,9 @@ def write_tables() -> Path:
             "ch = 32, about 2,000 iterations on a GPU).", ""]
     if missing:
         text += [f"Not yet recorded ({len(missing)} runs): " + ", ".join(missing) + ".", ""]
-    text += [*_table_one(records), *_table_two(records), *_table_three(records), *_rotation_diagnostic(records),
-             *_ablation(records),
+    earlier = _earlier_records()
+    text += [*_table_one(records, earlier), *_table_two(records, earlier), *_table_three(records, earlier),
+             *_rotation_diagnostic(records), *_ablation(records), *_learning_curves(records, earlier),
              *_table_five(), *_compute()]
     if FINDINGS.exists():
         text += ["## Where we fall short, and what the evidence says", "",

@@ -148,3 +148,9 @@ def test_a_saved_config_json_is_read_back_without_its_provenance(tmp_path):
     assert saved_provenance(path) == records
     assert load_config(str(path)) == config
     assert "provenance" not in as_dict(RunConfig()), "no configuration key"
+
+
+def test_an_initial_q_needs_the_zero_head():
+    assert load_config("cpu", ["model.initial_q=0.5"]).model.initial_q == 0.5
+    with pytest.raises(RomannetError, match="initial_q needs head_init = 'zero'"):
+        load_config("paper", ["model.initial_q=0.5"])

@@ -453,3 +453,15 @@ def test_a_half_turn_network_rotates_its_inputs_by_r_pi_over_r():
     torch.testing.assert_close(q["push"], q_full["push"], msg="the whole-turn network is unchanged")
     torch.testing.assert_close(q["pick"][:, 0], q_full["pick"][:, 0])
     torch.testing.assert_close(q["pick"][:, 2], q_full["pick"][:, 1], msg="r = 2 of 4 half-turn steps is 90 degrees")
+
+
+def test_an_optimistic_head_starts_every_q_map_at_initial_q_at_every_rotation_and_cell():
+    model = PACRoManNet(channels=4, rotations=4, primitives=("push", "pick"), head_init="zero", initial_q=0.5,
+                        half_turn=("pick",))
+    color, height = torch.randint(0, 255, (1, 16, 16, 3), dtype=torch.uint8), torch.rand(1, 16, 16) * 0.05
+    model.eval()
+    with torch.no_grad():
+        maps = model(color, height)
+    assert all(torch.allclose(q, torch.full_like(q, 0.5)) for q in maps.values())
+    with pytest.raises(ValueError, match="initial_q needs head_init"):
+        PACRoManNet(channels=4, rotations=4, initial_q=0.5)

@@ -76,7 +76,8 @@ def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
     """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
     return PACRoManNet(channels=model.channels, rotations=env.action_grid.rotations, use_prev_q=model.use_prev_q,
                        primitives=env.task.primitives, dropout=model.dropout, precision=model.precision,
-                       head_init=model.head_init, half_turn=env.action_grid.half_turn)
+                       head_init=model.head_init, initial_q=model.initial_q,
+                       half_turn=env.action_grid.half_turn)
 
 
 def decision_mode(model: PACRoManNet, norm: str) -> None:

@@ -34,10 +34,16 @@ class ModelConfig:
     #: The Q heads' last convolution at the start: "xavier" (default, as every other layer: a fresh network's Q
     #: maps are then far above the rewards' [0, 1]) or "zero" (Q = 0 everywhere at the start, below every label).
     head_init: Literal["xavier", "zero"] = "xavier"
+    #: With head_init "zero", the Q maps' value at the start (reward units; 0 lies below every label, a value above
+    #: the failures' labels gamma * initial_q makes untried primitives look better than failed ones).
+    initial_q: float = 0.0
 
     def __post_init__(self) -> None:
         at_least(self, 1, "channels")
         within(self, 0.0, 1.0, "dropout", below_high=True)
+        if self.initial_q != 0.0 and self.head_init != "zero":
+            raise ValueError(f"initial_q needs head_init = 'zero', got initial_q = {self.initial_q} with "
+                             f"head_init = {self.head_init!r}")
 
 
 @dataclass(frozen=True)

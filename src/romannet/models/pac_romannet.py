@@ -175,7 +175,11 @@ class PACRoManNet(nn.Module):
             pick at theta and at theta + pi is the same grasp: twice the angular resolution for the same cost);
             the others span the whole turn.
         head_init: each GR-ConvNet's head convolution at the start: ``"xavier"`` as every layer, or ``"zero"``
-            (weights and bias 0: every Q map starts at 0; the earlier layers are drawn as with ``"xavier"``).
+            (weights 0 and bias ``initial_q``: every Q map starts at ``initial_q``; the earlier layers are drawn
+            as with ``"xavier"``).
+        initial_q: with ``head_init="zero"``, the value every Q map starts at (reward units): 0 lies below every
+            label; a value above the failures' labels is optimistic, so an untried primitive keeps looking better
+            than one that has been tried and failed until it is tried too. Must be 0 with ``"xavier"``.
         precision: the GR-ConvNets' arithmetic: ``"float32"``, or ``"bfloat16"`` (autocast; the weights, the
             rotations and the returned maps stay float32). On a Xeon with AMX, bfloat16 makes a train-demos step
             faster; CPUs without bfloat16 units run it slower. The speed-up and how far the maps lie from
@@ -197,11 +201,14 @@ class PACRoManNet(nn.Module):
         channels_last: bool = True,
         precision: Literal["float32", "bfloat16"] = "float32",
         head_init: Literal["xavier", "zero"] = "xavier",
+        initial_q: float = 0.0,
         half_turn: tuple[str, ...] = (),
     ) -> None:
         super().__init__()
         if head_init not in ("xavier", "zero"):
             raise ValueError(f"head_init must be 'xavier' or 'zero', got {head_init!r}")
+        if initial_q != 0.0 and head_init != "zero":
+            raise ValueError(f"initial_q needs head_init 'zero', got initial_q {initial_q} with {head_init!r}")
         if precision not in ("float32", "bfloat16"):
             raise ValueError(f"precision must be 'float32' or 'bfloat16', got {precision!r}")
         self.precision = precision
@@ -223,7 +230,7 @@ class PACRoManNet(nn.Module):
             if head_init == "zero":
                 for head in self.nets[p].head_conv:
                     nn.init.zeros_(head.weight)
-                    nn.init.zeros_(head.bias)
+                    nn.init.constant_(head.bias, initial_q)
         self.register_buffer("_mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("_std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
 

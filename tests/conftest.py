@@ -1,4 +1,4 @@
-"""Shared fixtures: small, fast workbench configurations."""
+"""Shared fixtures: small, fast workbench configurations; the ``cuda`` marker's skips, counted in the summary."""
 
 from __future__ import annotations
 
@@ -6,6 +6,36 @@ import pytest
 
 from romannet.config import load_config
 from romannet.sim.config import WorkbenchConfig
+
+#: Why a test marked ``cuda`` is skipped.
+NO_CUDA = "needs a CUDA GPU; torch.cuda.is_available() is False here"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Skip the tests marked ``cuda`` where no CUDA GPU is available."""
+    import torch
+
+    if torch.cuda.is_available():
+        return
+    skip = pytest.mark.skip(reason=NO_CUDA)
+    for item in items:
+        if item.get_closest_marker("cuda") is not None:
+            item.add_marker(skip)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
+    """Say how many CUDA tests did not run."""
+    skipped = [report for report in terminalreporter.stats.get("skipped", []) if NO_CUDA in str(report.longrepr)]
+    if skipped:
+        terminalreporter.write_line(f"CUDA tests skipped: {len(skipped)} ({NO_CUDA})")
+
+
+@pytest.fixture
+def no_cuda(monkeypatch):
+    """A machine without CUDA: this one, or a GPU machine made to look so."""
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
 
 
 @pytest.fixture

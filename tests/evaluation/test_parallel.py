@@ -4,6 +4,7 @@ import pytest
 
 from romannet.cli import main
 from romannet.config import load_config
+from romannet.devices import describe, resolve_device
 from romannet.distributed import check_reachable, require_ray
 from romannet.errors import RomannetError
 from romannet.evaluation.factory import make_env, make_policy
@@ -23,7 +24,9 @@ def test_parallel_workers_give_the_records_and_metrics_of_one_process():
     env = make_env(config.task, config.sim, config.env)
     sequential = evaluate(env, make_policy("random", env), "random", plan)
     env.close()
-    parallel = evaluate_parallel(config, "random", plan, workers=2)
+    named = []
+    parallel = evaluate_parallel(config, "random", plan, workers=2, on_workers=named.extend)
+    assert named == [describe(resolve_device("auto"))] * 2, "each worker names the device it uses"
     assert _without_wall_time(parallel) == _without_wall_time(sequential)
     assert summarise(parallel, "clutter-removal", "random") == summarise(sequential, "clutter-removal", "random")
 

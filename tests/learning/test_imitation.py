@@ -351,12 +351,14 @@ def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, 
         assert policy.act(observation, info).cell == pick
 
 
-@pytest.mark.parametrize("env", ["synthetic", "synthetic_push"])
-def test_a_resumed_run_matches_an_uninterrupted_one(env, request, tmp_path):
+@pytest.mark.parametrize(("env", "precision"), [("synthetic", "float32"), ("synthetic_push", "float32"),
+                                               ("synthetic", "float16")])  # float16: with its grad scaler's state
+def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, request, tmp_path):
     synthetic = request.getfixturevalue(env)
     demos, kind = make_demos(synthetic, tmp_path / "d", 3), kind_of(synthetic)
     config = ImitationConfig(demos=3, iterations=6, shift_px=2, checkpoint_every=3)
-    model = ModelConfig(channels=4, dropout=0.1)  # dropout draws from torch's generator, which is checkpointed
+    # dropout draws from torch's generator, which is checkpointed
+    model = ModelConfig(channels=4, dropout=0.1, precision=precision)
     straight = ImitationTrainer(demos, model, config, tmp_path / "straight", kind)
     straight.run(6)
     first = ImitationTrainer(demos, model, config, tmp_path / "resumed", kind)
@@ -370,6 +372,8 @@ def test_a_resumed_run_matches_an_uninterrupted_one(env, request, tmp_path):
     assert rows_a == rows_b and len(rows_a) == 6
     for name, value in straight.model.state_dict().items():
         assert torch.equal(value, resumed.model.state_dict()[name]), name
+    assert resumed.scaler.is_enabled() == (precision == "float16")
+    assert resumed.scaler.state_dict() == straight.scaler.state_dict()
 
 
 def test_too_few_demonstrations_are_refused(synthetic, tmp_path):

@@ -17,11 +17,11 @@ from romannet.tasks import make_task
 SMALL_MODEL = ModelConfig(channels=4, dropout=0.1)
 
 
-def make_trainer(tmp_path, method="pac-romannet", use_prev_q=True, **learning):
+def make_trainer(tmp_path, method="pac-romannet", use_prev_q=True, precision="float32", **learning):
     sim = load_config("cpu").sim
     env = ManipulationEnv(make_task("block-stacking", goal_height=2), sim=sim, rotations=4)
     config = LearningConfig(method=method, checkpoint_every=1000, replay_capacity=50, **learning)
-    return Trainer(env, dataclasses.replace(SMALL_MODEL, use_prev_q=use_prev_q), config, tmp_path)
+    return Trainer(env, dataclasses.replace(SMALL_MODEL, use_prev_q=use_prev_q, precision=precision), config, tmp_path)
 
 
 def test_rewards_follow_the_method():
@@ -99,12 +99,13 @@ def test_only_the_allowed_networks_run(tmp_path, monkeypatch):
     assert calls == ["push", "pick"], "nothing is placed while the gripper is empty"
 
 
-def test_resume_continues_exactly_like_an_uninterrupted_run(tmp_path):
-    straight = make_trainer(tmp_path / "straight")
+@pytest.mark.parametrize("precision", ["float32", "float16"])  # float16: its grad scaler's state resumes too
+def test_resume_continues_exactly_like_an_uninterrupted_run(tmp_path, precision):
+    straight = make_trainer(tmp_path / "straight", precision=precision)
     straight.run(8)
-    first = make_trainer(tmp_path / "resumed")
+    first = make_trainer(tmp_path / "resumed", precision=precision)
     first.run(4)
-    second = make_trainer(tmp_path / "resumed")
+    second = make_trainer(tmp_path / "resumed", precision=precision)
     second.resume()
     assert second.iteration == 4
     second.run(8)

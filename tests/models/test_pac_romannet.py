@@ -12,10 +12,10 @@ from romannet.models.pac_romannet import (
     HEIGHT_SCALE,
     PACRoManNet,
     greedy_action,
+    rank_actions,
     rotate_maps,
     rotation_angles,
     rotation_padding,
-    top_k_actions,
     unrotate_maps,
 )
 
@@ -147,10 +147,11 @@ def test_uint8_and_unit_float_colour_agree():
     torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
 
 
-def test_bfloat16_networks_agree_with_float32_and_return_float32_maps_with_float32_gradients():
+@pytest.mark.parametrize("precision", ["bfloat16", "float16"])
+def test_half_precision_networks_agree_with_float32_and_return_float32_maps_with_float32_gradients(precision):
     torch.manual_seed(0)
     exact = PACRoManNet(channels=8, rotations=4, primitives=("pick", "place"), dropout=0.0)
-    fast = PACRoManNet(channels=8, rotations=4, primitives=("pick", "place"), dropout=0.0, precision="bfloat16")
+    fast = PACRoManNet(channels=8, rotations=4, primitives=("pick", "place"), dropout=0.0, precision=precision)
     fast.load_state_dict(exact.state_dict())
     color, height = _obs(h=32, w=24)
     for mode in ("eval", "train"):
@@ -163,7 +164,7 @@ def test_bfloat16_networks_agree_with_float32_and_return_float32_maps_with_float
     grads = [p.grad for p in fast.parameters() if p.grad is not None]
     assert grads and all(g.dtype == torch.float32 and torch.isfinite(g).all() for g in grads)
     with pytest.raises(ValueError, match="precision"):
-        PACRoManNet(channels=4, rotations=2, precision="float16")
+        PACRoManNet(channels=4, rotations=2, precision="int8")
 
 
 # -------------------------------------------------------------------------------------------- prev_q input
@@ -381,36 +382,43 @@ def test_greedy_action_refuses_bad_maps():
         greedy_action({"push": bad})
 
 
-def test_top_k_actions_on_hand_made_maps():
+def test_rank_actions_on_hand_made_maps():
     q = {"push": torch.zeros(2, 2, 3), "place": torch.full((1, 2, 3), -1.0)}
     q["push"][1, 0, 2] = 0.9
     q["place"][0, 1, 1] = 0.7
     q["push"][0, 1, 0] = 0.7
-    top = [_flat(scored) for scored in top_k_actions(q, 4)]
-    assert top == [
+    ranking = rank_actions(q, 3)
+    assert _flat(ranking.greedy) == ("push", 1, 0, 2, pytest.approx(0.9))
+    assert [_flat(scored) for scored in ranking.top["push"]] == [
         ("push", 1, 0, 2, pytest.approx(0.9)),
         ("push", 0, 1, 0, pytest.approx(0.7)),
-        ("place", 0, 1, 1, pytest.approx(0.7)),
         ("push", 0, 0, 0, 0.0),  # many zeros: the lowest index among them
     ]
-    assert top_k_actions(q, 1)[0] == greedy_action(q)
-    assert len(top_k_actions(q, 1000)) == 12 + 6
+    assert [_flat(scored) for scored in ranking.top["place"]] == [
+        ("place", 0, 1, 1, pytest.approx(0.7)), ("place", 0, 0, 0, -1.0), ("place", 0, 0, 1, -1.0)]
+    assert rank_actions(q, 1).top["push"] == [greedy_action(q)]
+    assert [len(top) for top in rank_actions(q, 1000).top.values()] == [12, 6]
+    assert rank_actions(q).top == {"push": [], "place": []}
     with pytest.raises(ValueError):
-        top_k_actions(q, 0)
+        rank_actions(q, -1)
 
 
-def test_top_k_actions_equals_a_full_sort_with_ties():
+def test_rank_actions_equals_a_full_sort_with_ties_and_masked_cells():
     g = torch.Generator().manual_seed(3)
     q = {p: torch.randint(0, 5, (3, 4, 5), generator=g).float() for p in ("pick", "push", "place")}
-    ref = []
-    for rank, (p, m) in enumerate(q.items()):
+    q["push"][torch.rand(3, 4, 5, generator=g) < 0.5] = float("-inf")  # an action mask
+    references = {}
+    for p, m in q.items():
+        ref = []
         for flat, v in enumerate(m.reshape(-1).tolist()):
             r, rest = divmod(flat, 20)
             i, j = divmod(rest, 5)
-            ref.append(((-v, rank, flat), (p, r, i, j, v)))
-    ref = [a for _, a in sorted(ref)]
-    for k in (1, 7, 10, 50, 180):
-        assert [_flat(scored) for scored in top_k_actions(q, k)] == ref[:k]
+            ref.append(((-v, flat), (p, r, i, j, v)))
+        references[p] = [a for _, a in sorted(ref)]
+    for k in (1, 7, 10, 50, 60):
+        ranking = rank_actions(q, k)
+        assert {p: [_flat(scored) for scored in top] for p, top in ranking.top.items()} == {
+            p: ref[:k] for p, ref in references.items()}
 
 
 def test_a_zero_initialised_head_starts_every_q_map_at_zero_and_draws_the_rest_alike():

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from PIL import Image, ImageDraw
 
 from romannet.envs.manipulation import ManipulationEnv
@@ -85,7 +86,7 @@ def record_episode(env: ManipulationEnv, policy: Policy, seed: int, case: str | 
         q_maps = getattr(policy, "last_q", None)  # a learned policy shows the Q maps it decided from
         if q_maps:
             chosen = q_maps[action.primitive][action.rotation]
-            panel = overlay_q(panel, np.asarray(chosen))
+            panel = overlay_q(panel, torch.as_tensor(chosen).cpu().numpy())
         observation, _, terminated, truncated, info = env.step(action)
         step += 1
         draw_action(panel, observation["height"].shape[0], env.bench.grid.resolution, action.row, action.col,

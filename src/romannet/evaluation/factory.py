@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import torch
+
 from romannet.config import RunConfig
 from romannet.envs.config import EnvConfig
 from romannet.envs.manipulation import ManipulationEnv
@@ -21,17 +23,18 @@ def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> Manipula
                            pick_span=env.pick_span)
 
 
-def make_policy(name: str, env: ManipulationEnv, config: RunConfig | None = None) -> Policy:
+def make_policy(name: str, env: ManipulationEnv, config: RunConfig | None = None,
+                device: str | torch.device = "auto") -> Policy:
     """``random``, ``oracle``, ``pretrained:NAME`` (shipped with the package), or the greedy policy of a training
-    run's folder (of the kind its config.json says). ``config``: the evaluation's configuration (the run's own with
-    the command line's overrides), whose ``learning`` a trial-and-error policy evaluates with (e.g.
-    ``learning.learn_while_evaluating``) and whose ``imitation`` decision rule a demonstration-trained one decides
-    by (e.g. ``imitation.decision``); None: the run's own."""
+    run's folder (of the kind its config.json says), a learned one's networks on ``device``. ``config``: the
+    evaluation's configuration (the run's own with the command line's overrides), whose ``learning`` a
+    trial-and-error policy evaluates with (e.g. ``learning.learn_while_evaluating``) and whose ``imitation``
+    decision rule a demonstration-trained one decides by (e.g. ``imitation.decision``); None: the run's own."""
     learning, imitation = (None, None) if config is None else (config.learning, config.imitation)
     if name.startswith(PRETRAINED):
-        return load_pretrained(name, env, learning)
+        return load_pretrained(name, env, learning, device)
     if Path(name).is_dir():
-        return load_run_policy(Path(name), env, learning, imitation)
+        return load_run_policy(Path(name), env, learning, imitation, device)
     return make_scripted_policy(name, env)
 
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
+from romannet.devices import resolve_device
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
 from romannet.evaluation.records import ActionRecord, TrialRecord, evaluation_cases, write_trials
@@ -92,16 +93,18 @@ PERIODIC_METRICS = ("completion_rate", "pick_success_rate", "action_efficiency")
 
 class PeriodicEvaluation:
     """The greedy policy of a training run's current weights on the same ``runs`` trials (per case) each time it is
-    called, in an environment of its own: seeds from PERIODIC_SEED_BASE up, the run's learning settings.
+    called, in an environment of its own: seeds from PERIODIC_SEED_BASE up, the run's learning settings, the
+    networks on ``device`` (the training run's).
 
     Training must go on as if it never ran: the policy gets a copy of the weights, and the global random states it
-    draws from (torch's, numpy's, Python's: building a model, each trial's reset) are put back afterwards.
+    draws from (torch's, a CUDA device's, numpy's, Python's: building a model, each trial's reset) are put back
+    afterwards.
     """
 
-    def __init__(self, config: RunConfig, runs: int) -> None:
+    def __init__(self, config: RunConfig, runs: int, device: str | torch.device = "auto") -> None:
         from romannet.evaluation.factory import make_env
 
-        self.config = config
+        self.config, self.device = config, resolve_device(device)
         self.env = make_env(config.task, config.sim, config.env)
         cases = evaluation_cases(config.task.name, self.env.task, None)
         self.plan = trial_plan(cases, runs, PERIODIC_SEED_BASE)
@@ -111,15 +114,16 @@ class PeriodicEvaluation:
         from romannet.evaluation.metrics import summarise
         from romannet.evaluation.policies import GreedyPolicy
 
-        states = torch.get_rng_state(), np.random.get_state(), random.getstate()
+        states = np.random.get_state(), random.getstate()
+        cuda = [self.device.index] if self.device.type == "cuda" else []
         try:
-            copy = {key: value.detach().clone() for key, value in weights.items()}
-            policy = GreedyPolicy(self.env, self.config.model, copy, self.config.learning)
-            records = evaluate(self.env, policy, "training", self.plan)
+            with torch.random.fork_rng(devices=cuda):  # torch's CPU state, and the GPU's dropout draws
+                copy = {key: value.detach().clone() for key, value in weights.items()}
+                policy = GreedyPolicy(self.env, self.config.model, copy, self.config.learning, self.device)
+                records = evaluate(self.env, policy, "training", self.plan)
         finally:
-            torch.set_rng_state(states[0])
-            np.random.set_state(states[1])
-            random.setstate(states[2])
+            np.random.set_state(states[0])
+            random.setstate(states[1])
         summary = summarise(records, self.env.task.name, "training", partial_credit=self.env.task.partial_credit)
         return {key: float(summary[key]) for key in PERIODIC_METRICS}
 

@@ -5,6 +5,9 @@ trial (the paper's evaluation), the previous action's Q map fed back as during t
 learning within a trial with the training run's learning step (learning/step.py); ``DemonstrationPolicy`` a
 ``romannet train-demos`` run (the pick-place kind: greedy pick, then the place conditioned on the pick's map, both
 on the pre-pick observation; the push kind: greedy push). ``load_run_policy`` builds either from a run's folder.
+
+Each runs its networks on a device of its own (``device``: ``auto``, ``cpu``, ``cuda``, ...), whatever device the
+run was trained on: the weights are loaded from the host (``romannet.learning.checkpoint``).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from typing import Any
 import gymnasium as gym
 import torch
 
+from romannet.devices import resolve_device
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
@@ -54,10 +58,10 @@ class GreedyPolicy:
     explored = False
 
     def __init__(self, env: ManipulationEnv, model: ModelConfig, weights: dict[str, torch.Tensor],
-                 learning: LearningConfig | None = None) -> None:
+                 learning: LearningConfig | None = None, device: str | torch.device = "auto") -> None:
         self.learning = learning or LearningConfig()
         # Unseeded: ``reset`` replaces the initial weights with ``weights`` before any use.
-        self.model = build_model(model, env)
+        self.model = build_model(model, env, resolve_device(device))
         self.learning_step = LearningStep(self.model, self.learning, env.action_grid)
         self.agent = Agent(self.model, self.learning, self.learn_within_trial,
                            resolution=env.action_grid.grid.resolution)
@@ -65,12 +69,12 @@ class GreedyPolicy:
 
     @classmethod
     def from_run(cls, run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None,
-                 saved: dict[str, Any] | None = None) -> GreedyPolicy:
+                 saved: dict[str, Any] | None = None, device: str | torch.device = "auto") -> GreedyPolicy:
         """The latest checkpoint of a training run's folder (its config.json, or ``saved`` when already read,
-        says the model, and the learning settings unless ``learning`` is given)."""
+        says the model, and the learning settings unless ``learning`` is given), on ``device``."""
         saved = read_run_config(run_dir) if saved is None else saved
         policy = cls(env, _section(saved, "model", ModelConfig), {},
-                     learning or _section(saved, "learning", LearningConfig))
+                     learning or _section(saved, "learning", LearningConfig), device)
         policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
         return policy
 
@@ -108,18 +112,18 @@ class DemonstrationPolicy:
     explored = False
 
     def __init__(self, model: ModelConfig, imitation: ImitationConfig, kind: Kind, rotations: int,
-                 weights: dict[str, torch.Tensor]) -> None:
-        self.model = build_demonstration_model(model, rotations, kind)
+                 weights: dict[str, torch.Tensor], device: str | torch.device = "auto") -> None:
+        self.model = build_demonstration_model(model, rotations, kind, resolve_device(device))
         self.kind, self.imitation, self.rotations, self.weights = kind, imitation, rotations, weights
         self.pick: tuple[dict[str, Any], torch.Tensor, int] | None = None
 
     @classmethod
     def from_run(cls, run_dir: Path, env: gym.Env, imitation: ImitationConfig | None = None,
-                 saved: dict[str, Any] | None = None) -> DemonstrationPolicy:
+                 saved: dict[str, Any] | None = None, device: str | torch.device = "auto") -> DemonstrationPolicy:
         """The latest checkpoint of a ``train-demos`` run's folder (its config.json, or ``saved`` when already
-        read); R from the environment's actions, the kind from its task's primitives, which must be the kind the
-        run learned. ``imitation``: the settings it decides with, of which only ``decision`` and ``decision_norm``
-        are taken (the rest is what the run learned); None: the run's own."""
+        read), on ``device``; R from the environment's actions, the kind from its task's primitives, which must be
+        the kind the run learned. ``imitation``: the settings it decides with, of which only ``decision`` and
+        ``decision_norm`` are taken (the rest is what the run learned); None: the run's own."""
         saved = read_run_config(run_dir) if saved is None else saved
         learned_settings = _section(saved, "imitation", ImitationConfig)
         imitation = learned_settings if imitation is None else replace(
@@ -133,7 +137,7 @@ class DemonstrationPolicy:
                                 f"primitives ({', '.join(primitives)}) call for the {kind} kind: evaluate it on a "
                                 "task of its own kind")
         policy = cls(_section(saved, "model", ModelConfig), imitation, kind, action_rotations(env.action_space),
-                     checkpoint.model)
+                     checkpoint.model, device)
         problem = model_difference(checkpoint.model, policy.model.state_dict())
         if problem is not None:
             raise RomannetError(f"the checkpoint in {run_dir} was saved for a different model: {problem}")
@@ -179,14 +183,14 @@ class DemonstrationPolicy:
 
 
 def load_run_policy(run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None,
-                    imitation: ImitationConfig | None = None) -> Policy:
-    """The greedy policy of a training run's folder, of the kind its config.json says (read here, once):
-    ``learning`` replaces a trial-and-error run's learning settings, ``imitation`` a demonstration-trained run's
-    decision rule (None: the run's own)."""
+                    imitation: ImitationConfig | None = None, device: str | torch.device = "auto") -> Policy:
+    """The greedy policy of a training run's folder, of the kind its config.json says (read here, once), on
+    ``device``: ``learning`` replaces a trial-and-error run's learning settings, ``imitation`` a
+    demonstration-trained run's decision rule (None: the run's own)."""
     saved = read_run_config(run_dir)
     if saved.get("learner", "trial-and-error") == "demonstrations":
-        return DemonstrationPolicy.from_run(run_dir, env, imitation, saved)
-    return GreedyPolicy.from_run(run_dir, env, learning, saved)
+        return DemonstrationPolicy.from_run(run_dir, env, imitation, saved, device)
+    return GreedyPolicy.from_run(run_dir, env, learning, saved, device)
 
 
 def read_run_config(run_dir: Path) -> dict[str, Any]:

@@ -59,13 +59,15 @@ def pretrained_dir(name: str) -> Path:
     return folder
 
 
-def load_pretrained(name: str, env: ManipulationEnv, learning: LearningConfig | None = None) -> GreedyPolicy:
-    """The greedy policy of ``pretrained:NAME`` on ``env`` (built from the policy's own config.json; ``learning``
-    replaces its learning settings)."""
+def load_pretrained(name: str, env: ManipulationEnv, learning: LearningConfig | None = None,
+                    device: str | torch.device = "auto") -> GreedyPolicy:
+    """The greedy policy of ``pretrained:NAME`` on ``env``, its networks on ``device`` (built from the policy's own
+    config.json; ``learning`` replaces its learning settings)."""
     folder = pretrained_dir(name)
     saved = json.loads((folder / CONFIG).read_text())
     model = build(ModelConfig, saved.get("model", {}), "model")
-    policy = GreedyPolicy(env, model, {}, learning or build(LearningConfig, saved.get("learning", {}), "learning"))
+    policy = GreedyPolicy(env, model, {}, learning or build(LearningConfig, saved.get("learning", {}), "learning"),
+                          device)
     try:
         weights = safetensors.torch.load_file(folder / WEIGHTS)
     except (SafetensorError, OSError) as exc:

@@ -30,6 +30,10 @@ How this differs from the one-process run:
   starting a new trial after the last one it had handed in: the trials in progress, the transitions in flight and
   the order of arrival are not restored, so a resumed run is not the exact continuation of an uninterrupted one.
 
+Devices: the learner's networks run on the run's device; each actor resolves the device it is handed in its own
+process (``romannet.devices.worker_device``: with CUDA, a share of the cluster's GPUs, so that N actors on one GPU
+share it) and names the one it uses (``ActorLearner.actor_devices``). The weights travel from the host.
+
 A crashed actor (its process died, or its step raised) is replaced by a new one starting at that actor's next
 trial; the run goes on, and the log row of the next iteration says so under ``"events"``. An actor that fails
 before handing in any transition is taken for a failure that would recur, and stops the run with its error.
@@ -48,6 +52,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from romannet.devices import describe, resolve_device, worker_device
 from romannet.distributed import ray_session
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.errors import RomannetError
@@ -82,10 +87,11 @@ class ExperienceActor:
     the Trainer's rollout, with a step 2 that hands each transition to the learner."""
 
     def __init__(self, make_env: Callable[[], ManipulationEnv], model: ModelConfig, learning: LearningConfig,
-                 index: int, first_trial: int) -> None:
+                 index: int, first_trial: int, device: str = "auto") -> None:
         torch.set_num_threads(1)  # one core per actor
+        self.device = resolve_device(device)
         self.env, self.learning, self.index = make_env(), learning, index
-        self.model = build_model(model, self.env)
+        self.model = build_model(model, self.env, self.device)
         self.exploration = make_exploration(learning)
         rng = np.random.default_rng([learning.seed, 2, index, first_trial])  # a replacement draws anew
         self.agent = Agent(self.model, learning, self.hand_on, self.exploration, rng,
@@ -99,6 +105,10 @@ class ExperienceActor:
 
     def trial_seed(self, trial: int) -> int:
         return actor_trial_seed(self.learning.seed, self.index, trial)
+
+    def device_name(self) -> str:
+        """The device this actor's networks run on, as records name it."""
+        return describe(self.device)
 
     def hand_on(self, pending: Pending, next_max_q: float) -> None:
         """Step 2 of an actor: the learner learns on the transition."""
@@ -121,6 +131,13 @@ class ExperienceActor:
         completed, self._completed = self._completed, []
         return [Transition(self.index, pending, next_max_q, self._rows.pop(pending.iteration))
                 for pending, next_max_q in completed]
+
+
+def failure(exc: Exception) -> str:
+    """What an actor's failure says, on one line: the type and first line of what it raised."""
+    cause = getattr(exc, "cause", None) or exc  # a RayTaskError wraps what the actor raised
+    lines = str(cause).strip().splitlines()
+    return f"{type(cause).__name__}: {lines[0] if lines else ''}"
 
 
 class ActorFleet:
@@ -165,6 +182,13 @@ class ActorFleet:
             self._ready.extend(batch)
         return self._ready.popleft()
 
+    def devices(self) -> list[str]:
+        """The device each actor's networks run on, in the actors' order (waiting for them to start)."""
+        try:
+            return self.ray.get([self.actors[index].device_name.remote() for index in sorted(self.actors)])
+        except (self.ray.exceptions.RayActorError, self.ray.exceptions.RayTaskError) as exc:
+            raise RomannetError(f"an actor failed to start: {failure(exc)}") from None
+
     def take_events(self) -> list[str]:
         """What happened to the actors since the last call (restarts), one line each."""
         events, self._events = self._events, []
@@ -187,9 +211,7 @@ class ActorFleet:
         self._in_flight[self.actors[index].collect.remote(version, weights, exploration)] = index
 
     def _replace(self, index: int, exc: Exception) -> None:
-        cause = getattr(exc, "cause", None) or exc  # a RayTaskError wraps what the actor raised
-        lines = str(cause).strip().splitlines()
-        reason = f"{type(cause).__name__}: {lines[0] if lines else ''}"
+        reason = failure(exc)
         if not self._delivered[index]:
             raise RomannetError(f"actor {index} failed before handing in any experience: {reason}")
         self.ray.kill(self.actors[index])
@@ -202,24 +224,33 @@ class ActorFleet:
 class ActorLearner(Trainer):
     """The learner of an Ape-X run: learns on what ``learning.actors`` Ray actors stream to it, writing into
     ``run_dir`` as the Trainer does. ``env`` gives the learner its shapes (the networks, the label maps) and is
-    not stepped; ``make_env`` builds each actor's; ``ray_address`` joins a cluster instead of starting one."""
+    not stepped; ``make_env`` builds each actor's; ``ray_address`` joins a cluster instead of starting one;
+    ``device`` is the learner's and what the actors ask for (see the module's docstring), ``on_actors`` hears
+    the devices the actors use (each actor's, in order) once they have started."""
 
     def __init__(self, env: ManipulationEnv, make_env: Callable[[], ManipulationEnv], model: ModelConfig,
-                 learning: LearningConfig, run_dir: Path, ray_address: str | None = None) -> None:
-        super().__init__(env, model, learning, run_dir)
+                 learning: LearningConfig, run_dir: Path, ray_address: str | None = None,
+                 device: str | torch.device = "auto", on_actors: Callable[[list[str]], None] | None = None) -> None:
+        super().__init__(env, model, learning, run_dir, device)
         self.make_env, self.model_config, self.ray_address = make_env, model, ray_address
+        self.asked_device, self.on_actors = str(device), on_actors
         self.actor_trials: dict[int, int] = {}
         self.fleet: ActorFleet | None = None
 
     def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
         """Train until ``iterations`` in total on the actors' experience (checkpoints, Ctrl-C as the Trainer)."""
-        with ray_session(self.learning.actors, self.ray_address, flag="--actors") as ray:
-            actor = ray.remote(num_cpus=1)(ExperienceActor)
+        count = self.learning.actors
+        with ray_session(count, self.ray_address, flag="--actors") as ray:
+            device, gpus = worker_device(self.asked_device, ray.cluster_resources().get("GPU", 0), count)
+            actor = ray.remote(num_cpus=1, num_gpus=gpus)(ExperienceActor)
             self.fleet = ActorFleet(
-                ray, lambda index, trial: actor.remote(self.make_env, self.model_config, self.learning, index, trial),
-                self.learning.actors, self.actor_trials)
+                ray, lambda index, trial: actor.remote(self.make_env, self.model_config, self.learning, index, trial,
+                                                       device),
+                count, self.actor_trials)
             self.publish()
             self.fleet.start()
+            if self.on_actors is not None:
+                self.on_actors(self.fleet.devices())
             try:
                 super().run(iterations, on_iteration)
             finally:
@@ -251,9 +282,10 @@ class ActorLearner(Trainer):
         return row
 
     def publish(self) -> None:
-        """Send the current weights and exploration state to the actors' next requests."""
+        """Send the current weights (from the host) and exploration state to the actors' next requests."""
         assert self.fleet is not None, "publish runs inside run()"
-        self.fleet.publish(self.model.state_dict(), self.exploration.state_dict())
+        weights = {key: value.detach().cpu() for key, value in self.model.state_dict().items()}
+        self.fleet.publish(weights, self.exploration.state_dict())
 
     def checkpoint_contents(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         arrays, state = super().checkpoint_contents()

@@ -31,11 +31,12 @@ import numpy as np
 import torch
 from scipy import ndimage
 
+from romannet.devices import to_device
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.learning.exploration import DecayingEpsilonGreedy, LossAdjustedExploration, choose_action
 from romannet.learning.step import action_reward
-from romannet.models import PACRoManNet, ScoredAction, greedy_action, top_k_actions
+from romannet.models import PACRoManNet, Ranking, ScoredAction, rank_actions
 from romannet.sim.actions import PixelAction
 
 Exploration = LossAdjustedExploration | DecayingEpsilonGreedy
@@ -72,11 +73,14 @@ class Decision:
     learned: dict[str, float] | None
 
 
-def build_model(model: ModelConfig, env: ManipulationEnv) -> PACRoManNet:
-    """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's."""
-    return PACRoManNet(channels=model.channels, rotations=env.action_grid.rotations, use_prev_q=model.use_prev_q,
-                       primitives=env.task.primitives, dropout=model.dropout, precision=model.precision,
-                       head_init=model.head_init, half_turn=env.action_grid.half_turn)
+def build_model(model: ModelConfig, env: ManipulationEnv, device: torch.device | None = None) -> PACRoManNet:
+    """PushNet / PickNet / PlaceNet for the task's primitives, R rotations as the environment's, on ``device``
+    (default: the CPU). The initial weights are drawn on the CPU, so a seed gives the same ones on any device."""
+    net = PACRoManNet(channels=model.channels, rotations=env.action_grid.rotations, use_prev_q=model.use_prev_q,
+                      primitives=env.task.primitives, dropout=model.dropout, precision=model.precision,
+                      head_init=model.head_init, half_turn=env.action_grid.half_turn,
+                      channels_last=model.channels_last)
+    return net if device is None else net.to(device)
 
 
 def decision_mode(model: PACRoManNet, norm: str) -> None:
@@ -126,7 +130,7 @@ def object_mask(height: np.ndarray, resolution: float, min_height: float, dilati
 
 def masked(q_maps: dict[str, torch.Tensor], mask: np.ndarray) -> dict[str, torch.Tensor]:
     """The Q maps {primitive: (R, H, W)} with -inf outside ``mask`` (H, W), so that no choice falls there."""
-    keep = torch.from_numpy(mask)
+    keep = to_device(mask, next(iter(q_maps.values())).device)
     return {primitive: maps.masked_fill(~keep, float("-inf")) for primitive, maps in q_maps.items()}
 
 
@@ -145,7 +149,7 @@ def forget_failures(q_maps: dict[str, torch.Tensor], failed: list[PixelAction],
         for action in mine:
             barred[action.rotation] |= (grid_rows - action.row) ** 2 + (grid_cols - action.col) ** 2 <= radius_cells**2
         if not barred.all():
-            out[primitive] = maps.masked_fill(torch.from_numpy(barred), float("-inf"))
+            out[primitive] = maps.masked_fill(to_device(barred, maps.device), float("-inf"))
     return out
 
 
@@ -187,22 +191,29 @@ class Agent:
                                                  learning.mask_dilation_m))
         if self.learning.failure_memory and self.failed:
             choices = forget_failures(choices, self.failed, int(self.learning.memory_radius_m / self.resolution))
-        greedy = greedy_action(choices)
-        learned = self.learn_pending(next_max_q=greedy.q)  # step 2: eq. 2 bootstraps with s_t's greedy Q
-        choice, explored, epsilon = self.explore(choices, greedy)  # step 3
+        # the decision's one transfer to the host: the greedy action and, to explore, each network's top k
+        ranking = rank_actions(choices, self.learning.top_k if self.explores else 0)
+        learned = self.learn_pending(next_max_q=ranking.greedy.q)  # step 2: eq. 2 bootstraps with s_t's greedy Q
+        choice, explored, epsilon = self.explore(ranking)  # step 3
         action = choice.action
         self.pending = Pending(iteration, observation["color"], observation["height"],
                                self._prev_q_input(observation), action, 0.0, False, choice.q)
-        self.prev_q = q_maps[action.primitive][action.rotation].numpy().astype(np.float32)
+        # the chosen map, the next decision's input and the replay's (host memory)
+        self.prev_q = q_maps[action.primitive][action.rotation].cpu().numpy().astype(np.float32)
         self.last_q = q_maps
         return Decision(action, choice.q, explored, epsilon, learned)
 
-    def explore(self, q_maps: dict[str, torch.Tensor], greedy: ScoredAction) -> tuple[ScoredAction, bool, float]:
-        """Step 3, eq. 9: (the chosen action, whether it explored, epsilon)."""
-        if self.exploration is None or self.rng is None:
+    @property
+    def explores(self) -> bool:
+        """Whether step 3 may explore (an exploration and a random generator), or is always greedy."""
+        return self.exploration is not None and self.rng is not None
+
+    def explore(self, ranking: Ranking) -> tuple[ScoredAction, bool, float]:
+        """Step 3, eq. 9, on the decision's ranking: (the chosen action, whether it explored, epsilon)."""
+        greedy = ranking.greedy
+        if not self.explores:
             return greedy, False, 0.0
-        candidates = [action for primitive, maps in q_maps.items()
-                      for action in top_k_actions({primitive: maps}, self.learning.top_k)
+        candidates = [action for top in ranking.top.values() for action in top
                       if action.q > float("-inf")]  # none outside the action mask
         epsilon = self.exploration.epsilon
         choice, explored = choose_action(candidates, greedy, epsilon, self.rng)

@@ -11,10 +11,15 @@ Layout, under `run_dir/checkpoints/`:
                                 and dicts with int keys (the per-parameter "state") by {"__dict__": [[k, v], ...]}
         arrays.safetensors      numpy arrays (e.g. RankBasedReplay.state_dict())
         state.json              the JSON-able trainer state
-        rng.safetensors         torch.get_rng_state() under "torch"
+        rng.safetensors         torch.get_rng_state() under "torch", and a CUDA run's device state under "cuda"
         manifest.json           format "romannet-checkpoint/1", the iteration, the sha256 and byte size of every
                                 other file, and the names / shapes / dtypes of the model's and the arrays' entries
     latest                      one line: the name of the newest complete checkpoint directory
+
+Every tensor is saved from the host and loads onto the host (``load_checkpoint``), so a checkpoint does not
+depend on the device that wrote it: a run trained on a GPU resumes and is evaluated on a CPU, and the other way
+round (``load_state_dict`` copies host tensors into a module on any device, and an optimiser's state follows its
+parameters' device).
 
 Everything loads with safetensors and json only: no `pickle`, `torch.load` or `np.load(allow_pickle=True)`.
 
@@ -75,6 +80,7 @@ _ANY_NAME = re.compile(r"(?:\.tmp-)?ckpt-(\d{8,})(?:-[A-Za-z0-9_]+)?")  # what `
 _TENSOR, _TUPLE, _DICT = "__tensor__", "__tuple__", "__dict__"
 _TAGS = (_TENSOR, _TUPLE, _DICT)
 _RNG_KEY = "torch"
+_CUDA_RNG_KEY = "cuda"
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,6 +95,8 @@ class Checkpoint:
     state: the JSON-able trainer state: dicts with str keys, lists, str, int (any size), float, bool, None
         (numpy Generator `bit_generator.state` dicts qualify; tuples and numpy scalars do not).
     torch_rng: torch.get_rng_state(), a uint8 tensor of shape (n,).
+    cuda_rng: a CUDA run's ``torch.cuda.get_rng_state(device)`` (its dropout draws), or None: a resume on a CUDA
+        device puts it back (``romannet.devices.restore_cuda_rng_state``); elsewhere it is not used.
     """
 
     iteration: int
@@ -97,6 +105,7 @@ class Checkpoint:
     arrays: dict[str, np.ndarray]
     state: dict[str, Any]
     torch_rng: torch.Tensor
+    cuda_rng: torch.Tensor | None = None
 
 
 def has_checkpoint(run_dir: Path) -> bool:
@@ -131,9 +140,12 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
     if not isinstance(checkpoint.state, dict):
         raise TypeError(f"state must be a dict, got {type(checkpoint.state).__name__}")
     _check_json(checkpoint.state, "state")
-    rng = checkpoint.torch_rng
-    if not isinstance(rng, torch.Tensor) or rng.dtype != torch.uint8 or rng.dim() != 1:
-        raise TypeError("torch_rng must be torch.get_rng_state(), a 1-d uint8 tensor")
+    rngs = {_RNG_KEY: checkpoint.torch_rng}
+    if checkpoint.cuda_rng is not None:
+        rngs[_CUDA_RNG_KEY] = checkpoint.cuda_rng
+    for key, rng in rngs.items():
+        if not isinstance(rng, torch.Tensor) or rng.dtype != torch.uint8 or rng.dim() != 1:
+            raise TypeError(f"{key}_rng must be a generator's state (torch.get_rng_state()), a 1-d uint8 tensor")
 
     root = Path(run_dir) / CHECKPOINTS
     latest_name, tmp = None, None
@@ -150,7 +162,8 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
         write_new_file(tmp / OPTIMIZER_JSON_FILE, _json_bytes(optimizer_json))
         _save_numpy(arrays, tmp / ARRAYS_FILE)
         write_new_file(tmp / STATE_FILE, _json_bytes(checkpoint.state))
-        _save_torch({_RNG_KEY: rng.detach().to("cpu", copy=True).contiguous()}, tmp / RNG_FILE)
+        _save_torch({key: rng.detach().to("cpu", copy=True).contiguous() for key, rng in rngs.items()},
+                    tmp / RNG_FILE)
         manifest = {
             "format": FORMAT,
             "iteration": iteration,
@@ -228,14 +241,16 @@ def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | Non
     state = _read_json(directory / STATE_FILE, fail)
     if not isinstance(state, dict):
         raise fail(f"{STATE_FILE} does not hold a JSON object")
-    rng = _read_safetensors(directory / RNG_FILE, safetensors.torch.load_file, fail).get(_RNG_KEY)
+    rngs = _read_safetensors(directory / RNG_FILE, safetensors.torch.load_file, fail)
+    rng, cuda_rng = rngs.get(_RNG_KEY), rngs.get(_CUDA_RNG_KEY)
     if rng is None or rng.dtype != torch.uint8 or rng.dim() != 1:
         raise fail(f"{RNG_FILE} holds no 1-d uint8 tensor {_RNG_KEY!r}")
     if expected_model is not None:
         problem = model_difference(model, expected_model)
         if problem is not None:
             raise fail(f"was saved for a different model: {problem}")
-    return Checkpoint(iteration=iteration, model=model, optimizer=optimizer, arrays=arrays, state=state, torch_rng=rng)
+    return Checkpoint(iteration=iteration, model=model, optimizer=optimizer, arrays=arrays, state=state, torch_rng=rng,
+                      cuda_rng=cuda_rng)
 
 
 # --- writing -----------------------------------------------------------------------------------------------

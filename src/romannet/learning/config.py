@@ -29,8 +29,12 @@ class ModelConfig:
     use_prev_q: bool = True
     #: The networks' arithmetic (``PACRoManNet``): bfloat16 is faster on a Xeon with AMX (measured in
     #: benchmarks/results/precision.json, ``python -m benchmarks.timings.precision``) and runs slower on CPUs without
-    #: bfloat16 units; float32 is the default everywhere.
-    precision: Literal["float32", "bfloat16"] = "float32"
+    #: bfloat16 units; float16 is meant for CUDA (its learning steps scale the loss with a grad scaler); float32 is
+    #: the default everywhere. ``python -m benchmarks.timings.gpu`` measures each on a GPU.
+    precision: Literal["float32", "bfloat16", "float16"] = "float32"
+    #: The convolutions in NHWC memory order (channels-last): the faster on 2 CPU threads at both presets
+    #: (``benchmarks/timings/learner.py``); ``benchmarks/timings/gpu.py`` times either order on a GPU.
+    channels_last: bool = True
     #: The Q heads' last convolution at the start: "xavier" (default, as every other layer: a fresh network's Q
     #: maps are then far above the rewards' [0, 1]) or "zero" (Q = 0 everywhere at the start, below every label).
     head_init: Literal["xavier", "zero"] = "xavier"

@@ -66,9 +66,11 @@ Choices the paper leaves open, made here:
 * Batch norm: the learning step runs in training mode (batch 1: the statistics of the one observation, across
   its rotations); decisions use ``decision_norm`` as the trial-and-error learner does.
 
-Checkpoints hold the weights, Adam's state, the random generators and the kind, so a resumed run continues exactly
-as an uninterrupted one (the samples are drawn from a generator whose state is checkpointed), and evaluating a run
-on a task of the other kind is refused.
+The networks run on a device of the command's (``romannet.devices``); the demonstrations stay in host memory and
+each sample's maps move to it when they are learned from. Checkpoints hold the weights, Adam's state (and the grad
+scaler's of float16 networks), the random generators and the kind, so a resumed run continues exactly as an
+uninterrupted one on the CPU (the samples are drawn from a generator whose state is checkpointed), and evaluating a
+run on a task of the other kind is refused.
 """
 
 from __future__ import annotations
@@ -84,11 +86,13 @@ import torch
 from scipy import ndimage
 from torch import Tensor
 
+from romannet.devices import cuda_rng_state, fetch, resolve_device, restore_cuda_rng_state
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from romannet.learning.config import Decision, ImitationConfig, ModelConfig
 from romannet.learning.demos import DemoFolder, Episode
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
+from romannet.learning.step import make_grad_scaler, restore_scaler, scaler_state
 from romannet.models import PACRoManNet
 
 Kind = Literal["pick-place", "push"]
@@ -107,11 +111,13 @@ class DemoSample:
     actions: tuple[tuple[int, int, int], ...]
 
 
-def build_model(model: ModelConfig, rotations: int, kind: Kind) -> PACRoManNet:
-    """The kind's networks (PickNet and PlaceNet, or PushNet), R rotations as the environment's action grid."""
-    return PACRoManNet(channels=model.channels, rotations=rotations, use_prev_q=model.use_prev_q,
-                       primitives=NETWORKS[kind], dropout=model.dropout, precision=model.precision,
-                       head_init=model.head_init)
+def build_model(model: ModelConfig, rotations: int, kind: Kind, device: torch.device | None = None) -> PACRoManNet:
+    """The kind's networks (PickNet and PlaceNet, or PushNet), R rotations as the environment's action grid, on
+    ``device`` (default: the CPU; the initial weights are drawn there)."""
+    net = PACRoManNet(channels=model.channels, rotations=rotations, use_prev_q=model.use_prev_q,
+                      primitives=NETWORKS[kind], dropout=model.dropout, precision=model.precision,
+                      head_init=model.head_init, channels_last=model.channels_last)
+    return net if device is None else net.to(device)
 
 
 def pixel_cross_entropy(logits: Tensor, rotation: int, row: int, col: int) -> Tensor:
@@ -128,10 +134,12 @@ def greedy_cell(logits: Tensor, decision: Decision) -> tuple[int, int, int]:
     ``ImitationConfig.decision``)."""
     _, h, w = logits.shape
     if decision == "joint":
-        rotation, cell = divmod(int(torch.argmax(logits.reshape(-1))), h * w)  # the first maximum's flat index
-        return rotation, *divmod(cell, w)
-    cell = int(torch.argmax(torch.logsumexp(logits, 0).reshape(-1)))
-    rotation = int(torch.argmax(logits.reshape(-1, h * w)[:, cell]))
+        best = torch.argmax(logits.reshape(-1))  # the first maximum's flat index
+        rotation, cell = best // (h * w), best % (h * w)
+    else:
+        cell = torch.argmax(torch.logsumexp(logits, 0).reshape(-1))
+        rotation = torch.argmax(logits.reshape(-1, h * w)[:, cell])
+    rotation, cell = (int(v) for v in fetch(rotation, cell))  # one transfer to the host
     return rotation, *divmod(cell, w)
 
 
@@ -259,10 +267,12 @@ def demo_sample(episode: Episode, t: int, kind: Kind) -> DemoSample:
 
 class ImitationTrainer(IterativeRun):
     """Learning the networks of the task's ``kind`` from the first ``config.demos`` demonstrations of ``demos``,
-    into ``run_dir`` (``config`` is kept as ``imitation``)."""
+    into ``run_dir`` (``config`` is kept as ``imitation``), the networks on ``device`` (``auto``: CUDA if
+    available)."""
 
     def __init__(self, demos: DemoFolder, model: ModelConfig, config: ImitationConfig, run_dir: Path,
-                 kind: Kind) -> None:
+                 kind: Kind, device: str | torch.device = "auto") -> None:
+        self.device = resolve_device(device)
         if len(demos) < config.demos:
             raise RomannetError(f"{demos.folder} holds {len(demos)} demonstrations, fewer than the {config.demos} "
                                 f"asked for: record more with `romannet demos --episodes {config.demos}`")
@@ -270,8 +280,9 @@ class ImitationTrainer(IterativeRun):
         self.demos, self.imitation, self.run_dir = demos, config, run_dir
         self.kind, self.steps = kind, learnable_steps(demos, config.demos, kind)
         torch.manual_seed(config.seed)
-        self.model = build_model(model, demos.rotations, self.kind)
+        self.model = build_model(model, demos.rotations, self.kind, self.device)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
+        self.scaler = make_grad_scaler(self.model)
         self.rng = np.random.default_rng([config.seed, 2])
         self.iteration = 0
 
@@ -306,10 +317,12 @@ class ImitationTrainer(IterativeRun):
         for _ in range(self.imitation.batch_size):
             where, sample = self.sample()
             losses = self.losses(sample)
-            (sum(losses.values()) / self.imitation.batch_size).backward()
+            self.scaler.scale(sum(losses.values()) / self.imitation.batch_size).backward()
             drawn.append(list(where))
-            totals = {name: total + float(losses[name].detach()) for name, total in totals.items()}
-        self.optimizer.step()
+            values = dict(zip(losses, fetch(*losses.values()), strict=True))  # one transfer a sample
+            totals = {name: total + float(values[name]) for name, total in totals.items()}
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
         n = self.imitation.batch_size
         means = {f"{name}_loss": total / n for name, total in totals.items()}
         row = {"iteration": self.iteration, "samples": drawn, **means, "loss": sum(totals.values()) / n}
@@ -327,9 +340,10 @@ class ImitationTrainer(IterativeRun):
     def save(self) -> Path:
         """Write a checkpoint of everything needed to continue exactly."""
         state = {"iteration": self.iteration, "rng": self.rng.bit_generator.state, "kind": self.kind}
+        scaler_state(self.scaler, state)
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
                                 optimizer=self.optimizer.state_dict(), arrays={}, state=state,
-                                torch_rng=torch.get_rng_state())
+                                torch_rng=torch.get_rng_state(), cuda_rng=cuda_rng_state(self.device))
         return save_checkpoint(self.run_dir, checkpoint)
 
     def resume(self) -> None:
@@ -337,7 +351,9 @@ class ImitationTrainer(IterativeRun):
         checkpoint = load_checkpoint(self.run_dir, expected_model=self.model.state_dict())
         self.model.load_state_dict(checkpoint.model)
         self.optimizer.load_state_dict(checkpoint.optimizer)
+        restore_scaler(self.scaler, checkpoint.state)
         self.rng.bit_generator.state = checkpoint.state["rng"]
         self.iteration = int(checkpoint.state["iteration"])
         torch.set_rng_state(checkpoint.torch_rng)
+        restore_cuda_rng_state(self.device, checkpoint.cuda_rng)
         truncate_log(self.run_dir / LOG_NAME, self.iteration)

@@ -14,6 +14,8 @@ import math
 import torch
 from torch import Tensor
 
+from romannet.devices import to_device
+
 
 def general_robust_loss(x: Tensor, alpha: float, scale: float) -> Tensor:
     """Barron's rho(x, alpha, c), elementwise: a tensor of x's shape (unitless, as x / c is).
@@ -39,15 +41,20 @@ def general_robust_loss(x: Tensor, alpha: float, scale: float) -> Tensor:
 
 
 def masked_mean_robust_loss(pred: Tensor, label: Tensor, mask: Tensor, alpha: float, scale: float) -> Tensor:
-    """The mean of rho(pred - label, alpha, scale) over the labelled cells (mask True), a scalar tensor.
+    """The mean of rho(pred - label, alpha, scale) over the labelled cells (mask True), a scalar tensor on pred's
+    device.
 
     pred, label: the predicted and target Q maps, same shape (e.g. (B, H, W)). mask: a boolean tensor of
-    that shape, True where a label exists; at least one cell must be True.
+    that shape, True where a label exists; at least one cell must be True. The cells are chosen where the mask
+    is: a mask and label on the host (a learning step's) keep the device from waiting, and only the labelled
+    cells' labels move to pred's device.
     """
     if pred.shape != label.shape or pred.shape != mask.shape:
         raise ValueError(f"shapes differ: pred {pred.shape}, label {label.shape}, mask {mask.shape}")
     if mask.dtype != torch.bool:
         raise ValueError(f"mask must be boolean, got {mask.dtype}")
-    if not bool(mask.any()):
+    cells = torch.nonzero(mask.reshape(-1)).reshape(-1)  # in row-major order, as pred[mask] takes them
+    if cells.numel() == 0:
         raise ValueError("the mask selects no cell")
-    return general_robust_loss(pred[mask] - label[mask], alpha, scale).mean()
+    target = to_device(label.reshape(-1)[cells], pred.device)
+    return general_robust_loss(pred.reshape(-1)[to_device(cells, pred.device)] - target, alpha, scale).mean()

@@ -10,7 +10,9 @@ Given an executed action and its outcome:
 * one SGD step on the executed rotation's map: the label spread by the TPG Gaussian (eq. 4-6), or the executed
   pixel alone for the baseline, and the robust loss over that labelled region.
 
-`LearningStep` holds the model, its optimiser and what the label maps need. learning/trainer.py's `Trainer`
+`LearningStep` holds the model, its optimiser (with the grad scaler of float16 networks) and what the label maps
+need. The model may sit on any device; the label maps are made on the host and only the labelled cells move to it,
+and the loss and the prediction come back in one transfer. learning/trainer.py's `Trainer`
 learns with it in step 2 of every iteration, adding replay, exploration and checkpoints; the evaluation's
 `GreedyPolicy` (evaluation/policies.py) learns with it within an evaluation trial, as the paper's evaluation does,
 with a fresh optimiser every trial.
@@ -19,10 +21,12 @@ with a fresh optimiser every trial.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import torch
 
+from romannet.devices import fetch
 from romannet.learning.config import LearningConfig
 from romannet.learning.rewards import (
     anisotropic_gaussian,
@@ -42,6 +46,29 @@ def make_optimizer(model: PACRoManNet, learning: LearningConfig) -> torch.optim.
                            weight_decay=learning.weight_decay)
 
 
+#: Where a checkpoint's state keeps the grad scaler of float16 networks.
+SCALER_KEY = "grad_scaler"
+
+
+def make_grad_scaler(model: PACRoManNet) -> torch.amp.GradScaler:
+    """The loss scaling of the model's precision: float16 gradients underflow unless the loss is scaled up (and the
+    step skipped where they overflow), so float16 networks get an enabled grad scaler on their device; the others a
+    disabled one, which passes the loss and the step through unchanged."""
+    return torch.amp.GradScaler(model.device.type, enabled=model.precision == "float16")
+
+
+def scaler_state(scaler: torch.amp.GradScaler, state: dict[str, Any]) -> None:
+    """Keep an enabled grad scaler's loss scale in a checkpoint's ``state`` (a disabled one has none)."""
+    if scaler.is_enabled():
+        state[SCALER_KEY] = scaler.state_dict()
+
+
+def restore_scaler(scaler: torch.amp.GradScaler, state: dict[str, Any]) -> None:
+    """Put back the loss scale ``scaler_state`` kept (a run of another precision has none, or needs none)."""
+    if SCALER_KEY in state and scaler.is_enabled():
+        scaler.load_state_dict(state[SCALER_KEY])
+
+
 def action_reward(learning: LearningConfig, primitive: str, success: bool, progress: float,
                   previous_progress: float) -> float:
     """The reward of one executed action: R_tp = W(Phi) X P (eq. 3), 0 on progress reversal, for TPG methods;
@@ -54,17 +81,19 @@ def action_reward(learning: LearningConfig, primitive: str, success: bool, progr
 
 
 class LearningStep:
-    """The model, its SGD optimiser (`make_optimizer`) and what the label maps need: the environment's action grid
-    (the maps' shape (H, W), the R rotations) and the TPG sigmas (sigma_x, sigma_y) in pixels at its resolution."""
+    """The model, its SGD optimiser (`make_optimizer`) and grad scaler (`make_grad_scaler`), and what the label maps
+    need: the environment's action grid (the maps' shape (H, W), the R rotations) and the TPG sigmas (sigma_x,
+    sigma_y) in pixels at its resolution."""
 
     def __init__(self, model: PACRoManNet, learning: LearningConfig, action_grid: ActionGrid) -> None:
         self.model, self.learning, self.action_grid = model, learning, action_grid
         self.sigmas_px = learning.tpg.sigmas_px(action_grid.grid.resolution)
-        self.optimizer = make_optimizer(model, learning)
+        self.reset_optimizer()
 
     def reset_optimizer(self) -> None:
-        """A fresh optimiser (no momentum yet) on the model's parameters."""
+        """A fresh optimiser (no momentum yet) on the model's parameters, and a fresh grad scaler."""
         self.optimizer = make_optimizer(self.model, self.learning)
+        self.scaler = make_grad_scaler(self.model)
 
     def label(self, reward: float, next_max_q: float) -> float:
         """The label of an action of reward ``reward`` whose next state's greedy Q is ``next_max_q`` (0 across the
@@ -85,9 +114,11 @@ class LearningStep:
         loss = masked_mean_robust_loss(prediction, torch.from_numpy(label_map), torch.from_numpy(mask),
                                        self.learning.loss_alpha, self.learning.loss_scale)
         self.optimizer.zero_grad()
-        loss.backward()
-        self.optimizer.step()
-        return float(loss.detach()), float(prediction[action.row, action.col].detach())
+        self.scaler.scale(loss).backward()
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
+        loss, predicted = fetch(loss, prediction[action.row, action.col])
+        return float(loss), float(predicted)
 
     def label_region(self, label: float, action: PixelAction) -> tuple[np.ndarray, np.ndarray]:
         """The label map (H, W) float32 and the labelled region (H, W) bool of one executed action.

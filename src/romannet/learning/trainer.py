@@ -18,7 +18,10 @@ A trial that ends (goal, cutoff, step cap) has its last transition learned at on
 new trial starts with seed ``1_000_000_000 + seed * 1_000_003 + trial``, apart from the evaluation's seeds.
 Checkpoints hold the weights, optimiser, replay, the exploration and random-generator states and the current
 trial's seed and actions; resuming replays those actions in the deterministic simulator, so a resumed run
-continues exactly as an uninterrupted one.
+continues exactly as an uninterrupted one (on the CPU; a GPU's kernels need not repeat their arithmetic exactly).
+
+The networks run on ``device`` (``romannet.devices``; ``auto``: CUDA if available); the replay and the
+observations stay in host memory, and checkpoints are written from it, so a run moves between devices freely.
 
 The decision cycle is learning/agent.py's `Agent` (decide, learn on the previous transition, explore, reward),
 written once for the Trainer, the actors of ``romannet train --actors N`` (learning/actors.py) and the
@@ -35,13 +38,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from romannet.devices import cuda_rng_state, resolve_device, restore_cuda_rng_state
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.learning.agent import Agent, Pending, Rollout, build_model, make_exploration
 from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.learning.replay import RankBasedReplay
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
-from romannet.learning.step import LearningStep
+from romannet.learning.step import LearningStep, restore_scaler, scaler_state
 from romannet.sim import PRIMITIVES
 from romannet.sim.actions import PixelAction
 
@@ -50,16 +54,19 @@ TRAINING_SEED_BASE = 1_000_000_000
 
 
 class Trainer(IterativeRun):
-    """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``.
+    """One training run of PAC-RoManNet (or an ablation) on one environment, writing into ``run_dir``, its networks
+    on ``device`` (``romannet.devices.resolve_device``: ``auto``, ``cpu``, ``cuda``, ``cuda:N``, ``mps``).
 
     ``learning_step`` (learning/step.py) holds the optimiser and takes the SGD steps; the Trainer adds the replay
     buffer, the exploration update and the checkpoints.
     """
 
-    def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path) -> None:
+    def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path,
+                 device: str | torch.device = "auto") -> None:
+        self.device = resolve_device(device)
         torch.manual_seed(learning.seed)  # before the model is built: its initial weights follow the seed
         self.env, self.learning, self.run_dir = env, learning, run_dir
-        self.model = build_model(model, env)
+        self.model = build_model(model, env, self.device)
         self.exploration = make_exploration(learning)
         self.rng = np.random.default_rng([learning.seed, 1])  # exploration's draws and replay's
         self.agent = Agent(self.model, learning, self.learn, self.exploration, self.rng,
@@ -134,7 +141,7 @@ class Trainer(IterativeRun):
         arrays, state = self.checkpoint_contents()
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
                                 optimizer=self.learning_step.optimizer.state_dict(), arrays=arrays, state=state,
-                                torch_rng=torch.get_rng_state())
+                                torch_rng=torch.get_rng_state(), cuda_rng=cuda_rng_state(self.device))
         return save_checkpoint(self.run_dir, checkpoint)
 
     def checkpoint_contents(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -152,6 +159,7 @@ class Trainer(IterativeRun):
             "recent": {p: [bool(v) for v in d] for p, d in self.recent.items()},
             "pending": None,
         }
+        scaler_state(self.learning_step.scaler, state)
         if agent.pending is not None:
             pending = agent.pending
             for name in ("color", "height", "prev_q"):
@@ -181,6 +189,7 @@ class Trainer(IterativeRun):
         checkpoint = load_checkpoint(self.run_dir, expected_model=self.model.state_dict())
         self.model.load_state_dict(checkpoint.model)
         self.learning_step.optimizer.load_state_dict(checkpoint.optimizer)
+        restore_scaler(self.learning_step.scaler, checkpoint.state)
         self.replay.load_state_dict({k.removeprefix("replay."): v for k, v in checkpoint.arrays.items()
                                      if k.startswith("replay.")})
         state = checkpoint.state
@@ -190,5 +199,6 @@ class Trainer(IterativeRun):
             self.recent[primitive].extend(outcomes)
         self.iteration = int(state["iteration"])
         torch.set_rng_state(checkpoint.torch_rng)
+        restore_cuda_rng_state(self.device, checkpoint.cuda_rng)
         truncate_log(self.run_dir / LOG_NAME, self.iteration)
         return checkpoint

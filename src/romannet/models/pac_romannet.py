@@ -41,8 +41,11 @@ Choices the paper leaves open, made here:
   learning step trains ``forward_rotation`` in training mode.
 * Memory format: ``channels_last=True`` (default) runs the convolutions in NHWC order, which was the faster
   on 2 CPU threads at both presets, for decisions and for the learning step (``benchmarks/timings/learner.py``
-  times both as they run). The parameters stay contiguous (safetensors-friendly) and the outputs equal the NCHW
-  path within float round-off (~1e-6).
+  times both as they run; ``benchmarks/timings/gpu.py`` times either order on a GPU). The parameters stay
+  contiguous (safetensors-friendly) and the outputs equal the NCHW path within float round-off (~1e-6).
+* Device: the module runs where its parameters are (``.to(device)``); inputs may be NumPy arrays or tensors
+  anywhere, and move to that device (``romannet.devices.to_device``). ``rank_actions`` brings a decision's
+  actions back to the host in one transfer.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from romannet.devices import fetch, to_device
 from romannet.models.grconvnet import GRConvNet
 from romannet.sim import PRIMITIVES
 from romannet.sim.actions import PixelAction
@@ -63,14 +67,16 @@ from romannet.sim.actions import PixelAction
 __all__ = [
     "IMAGENET_MEAN",
     "IMAGENET_STD",
+    "PRECISIONS",
     "PRIMITIVES",
     "PACRoManNet",
+    "Ranking",
     "ScoredAction",
     "greedy_action",
+    "rank_actions",
     "rotate_maps",
     "rotation_angles",
     "rotation_padding",
-    "top_k_actions",
     "unrotate_maps",
 ]
 
@@ -78,6 +84,8 @@ IMAGENET_MEAN: tuple[float, float, float] = (0.485, 0.456, 0.406)
 IMAGENET_STD: tuple[float, float, float] = (0.229, 0.224, 0.225)
 HEIGHT_OFFSET = 0.01  # metres
 HEIGHT_SCALE = 0.03  # metres
+#: The networks' arithmetic (``model.precision``) and the autocast type of each (None: no autocast).
+PRECISIONS: dict[str, torch.dtype | None] = {"float32": None, "bfloat16": torch.bfloat16, "float16": torch.float16}
 
 class ScoredAction(NamedTuple):
     """A pixel action and its Q value (the network's output at its cell of its primitive's map)."""
@@ -133,7 +141,7 @@ def _sample(x: Tensor, angles: Tensor, inverse: bool, mode: str) -> Tensor:
     if not torch.is_tensor(angles):
         angles = torch.as_tensor(angles, dtype=torch.float64)
     theta = _rotation_grid(angles.detach().cpu(), tuple(x.shape), inverse)
-    grid = F.affine_grid(theta.to(device=x.device, dtype=x.dtype), list(x.shape), align_corners=False)
+    grid = F.affine_grid(to_device(theta, x.device).to(x.dtype), list(x.shape), align_corners=False)
     return F.grid_sample(x, grid, mode=mode, padding_mode="zeros", align_corners=False)
 
 
@@ -176,10 +184,12 @@ class PACRoManNet(nn.Module):
             the others span the whole turn.
         head_init: each GR-ConvNet's head convolution at the start: ``"xavier"`` as every layer, or ``"zero"``
             (weights and bias 0: every Q map starts at 0; the earlier layers are drawn as with ``"xavier"``).
-        precision: the GR-ConvNets' arithmetic: ``"float32"``, or ``"bfloat16"`` (autocast; the weights, the
-            rotations and the returned maps stay float32). On a Xeon with AMX, bfloat16 makes a train-demos step
-            faster; CPUs without bfloat16 units run it slower. The speed-up and how far the maps lie from
-            float32's: benchmarks/results/precision.json (``python -m benchmarks.timings.precision``).
+        precision: the GR-ConvNets' arithmetic: ``"float32"``, ``"bfloat16"`` or ``"float16"`` (autocast; the
+            weights, the rotations and the returned maps stay float32; float16 is meant for CUDA, and its
+            learners scale the loss, see ``romannet.learning.step.make_grad_scaler``). On a Xeon with AMX,
+            bfloat16 makes a train-demos step faster; CPUs without bfloat16 units run it slower. The speed-up and
+            how far the maps lie from float32's: benchmarks/results/precision.json (``python -m
+            benchmarks.timings.precision``); on a GPU, ``python -m benchmarks.timings.gpu`` measures each.
 
     Attributes:
         nets: ``nn.ModuleDict`` primitive -> ``GRConvNet(in_channels, channels, heads=1)``.
@@ -195,15 +205,15 @@ class PACRoManNet(nn.Module):
         dropout: float = 0.1,
         *,
         channels_last: bool = True,
-        precision: Literal["float32", "bfloat16"] = "float32",
+        precision: Literal["float32", "bfloat16", "float16"] = "float32",
         head_init: Literal["xavier", "zero"] = "xavier",
         half_turn: tuple[str, ...] = (),
     ) -> None:
         super().__init__()
         if head_init not in ("xavier", "zero"):
             raise ValueError(f"head_init must be 'xavier' or 'zero', got {head_init!r}")
-        if precision not in ("float32", "bfloat16"):
-            raise ValueError(f"precision must be 'float32' or 'bfloat16', got {precision!r}")
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         self.precision = precision
         primitives = tuple(primitives)
         unknown = [p for p in primitives if p not in PRIMITIVES]
@@ -239,6 +249,11 @@ class PACRoManNet(nn.Module):
             return torch.arange(self.rotations, dtype=torch.float64) * (math.pi / self.rotations)
         return self.angles
 
+    @property
+    def device(self) -> torch.device:
+        """Where the networks run (their parameters' device)."""
+        return self._mean.device
+
     def _device_dtype(self) -> tuple[torch.device, torch.dtype]:
         # the normalisation buffer follows .to(device / dtype) like the parameters
         return self._mean.device, self._mean.dtype
@@ -250,8 +265,8 @@ class PACRoManNet(nn.Module):
         and rotating, see ``_normalise``).
         """
         device, dtype = self._device_dtype()
-        color = torch.as_tensor(color, device=device)
-        height = torch.as_tensor(height, device=device)
+        color = to_device(color, device)
+        height = to_device(height, device)
         if color.dim() != 4 or color.shape[-1] != 3:
             raise ValueError(f"color must be (B, H, W, 3), got {tuple(color.shape)}")
         b, h, w, _ = color.shape
@@ -263,7 +278,7 @@ class PACRoManNet(nn.Module):
             if prev_q is None:
                 q = torch.zeros(b, 1, h, w, device=device, dtype=dtype)
             else:
-                q = torch.as_tensor(prev_q, device=device).detach().to(dtype)
+                q = to_device(prev_q, device).detach().to(dtype)
                 if tuple(q.shape) != (b, h, w):
                     raise ValueError(f"prev_q must be (B, H, W) = {(b, h, w)}, got {tuple(q.shape)}")
                 q = q.unsqueeze(1)
@@ -300,7 +315,8 @@ class PACRoManNet(nn.Module):
         batch: int,
     ) -> Tensor:
         """Net on the canonical stack, rotate back, crop: -> (B, A, H, W)."""
-        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.precision == "bfloat16"):
+        autocast = PRECISIONS[self.precision]
+        with torch.autocast(x.device.type, dtype=autocast or torch.bfloat16, enabled=autocast is not None):
             out = self.nets[primitive](x)  # (B * A, 1, S, S)
         out = out.to(x.dtype)
         back = unrotate_maps(out, angles.repeat(batch), mode="bilinear")
@@ -375,9 +391,14 @@ class PACRoManNet(nn.Module):
 
 
 # --------------------------------------------------------------------------------------------------------
-def _flatten_maps(
-    q_maps: Mapping[str, Tensor],
-) -> tuple[list[str], list[tuple[int, int, int]], list[int], Tensor]:
+class Ranking(NamedTuple):
+    """A decision's candidates: the best action over all Q maps, and each map's k best, best first."""
+
+    greedy: ScoredAction
+    top: dict[str, list[ScoredAction]]
+
+
+def _flatten_maps(q_maps: Mapping[str, Tensor]) -> tuple[list[str], list[tuple[int, int, int]], list[int], Tensor]:
     if not q_maps:
         raise ValueError("q_maps is empty")
     names, shapes, offsets, flats = [], [], [], []
@@ -393,9 +414,21 @@ def _flatten_maps(
         flats.append(q.detach().reshape(-1))
     device = flats[0].device
     flat = torch.cat([f.to(device) for f in flats])  # promotes to the widest dtype given
-    if torch.isnan(flat).any():
-        raise ValueError("Q maps contain NaN")
     return names, shapes, offsets, flat
+
+
+def _top_indices(flat: Tensor, k: int) -> Tensor:
+    """The flat indices of the ``min(k, N)`` largest of ``flat`` (N,), best first, equal values by lower index;
+    exact at the k-th value too. Computed where ``flat`` is, without waiting for its device."""
+    k = min(k, flat.numel())
+    kth = torch.topk(flat, k, sorted=True).values[-1]
+    above = flat > kth  # fewer than k
+    equal = flat == kth
+    chosen = above | (equal & (torch.cumsum(equal, 0) <= k - above.sum()))  # k cells: the first equal ones
+    # their indices in ascending order: the k largest of N - index over the chosen cells (0 elsewhere)
+    n = flat.numel()
+    index = n - torch.topk(torch.where(chosen, n - torch.arange(n, device=flat.device), 0), k, sorted=True).values
+    return index[torch.sort(flat[index], descending=True, stable=True).indices]
 
 
 def _decode(names, shapes, offsets, index: int, value: float) -> ScoredAction:
@@ -407,36 +440,39 @@ def _decode(names, shapes, offsets, index: int, value: float) -> ScoredAction:
     return ScoredAction(PixelAction(names[k], r, i, j), float(value))
 
 
-def greedy_action(q_maps: Mapping[str, Tensor]) -> ScoredAction:
-    """The best action over all given Q maps.
+def rank_actions(q_maps: Mapping[str, Tensor], k: int = 0) -> Ranking:
+    """The greedy action over all given Q maps and the ``k`` best of each map, brought to the host in one transfer.
 
     Args:
-        q_maps: ``{primitive: (R, H, W)}`` (e.g. ``{p: q[p][0] for p in q}`` from ``PACRoManNet.forward``).
+        q_maps: ``{primitive: (R, H, W)}`` (e.g. ``{p: q[p][0] for p in q}`` from ``PACRoManNet.forward``), on any
+            one device.
+        k: candidates per map (0: none; above a map's cells, all of them).
 
     Returns:
-        The pixel action (primitive, rotation index r, row i, column j) and its Q value. Ties go to the
-        primitive that comes first in ``q_maps``' order, then to the lowest flat index ``r * H * W + i * W + j``.
+        ``Ranking(greedy, top)``: the pixel action (primitive, rotation index r, row i, column j) and Q value of the
+        best action, ties going to the primitive that comes first in ``q_maps``' order, then to the lowest flat
+        index ``r * H * W + i * W + j``; and ``{primitive: its k best, best first}``, in the same tie order, exact
+        at the k-th value too (empty lists for k = 0).
     """
+    if k < 0:
+        raise ValueError(f"k must be >= 0, got {k}")
     names, shapes, offsets, flat = _flatten_maps(q_maps)
-    index = int(torch.argmax(flat))  # torch.argmax returns the first maximal index
-    return _decode(names, shapes, offsets, index, float(flat[index]))
+    picks = [torch.argmax(flat).reshape(1)]  # torch.argmax returns the first maximal index
+    if k:
+        ends = [*offsets[1:], flat.numel()]
+        picks += [start + _top_indices(flat[start:end], k) for start, end in zip(offsets, ends, strict=True)]
+    index = torch.cat(picks)
+    has_nan, index, values = fetch(torch.isnan(flat).any(), index, flat[index])
+    if has_nan:
+        raise ValueError("Q maps contain NaN")
+    actions = [_decode(names, shapes, offsets, i, v) for i, v in zip(index.tolist(), values.tolist(), strict=True)]
+    top, at = {}, 1
+    for name, shape in zip(names, shapes, strict=True):
+        count = min(k, math.prod(shape))
+        top[name], at = actions[at : at + count], at + count
+    return Ranking(actions[0], top)
 
 
-def top_k_actions(q_maps: Mapping[str, Tensor], k: int) -> list[ScoredAction]:
-    """The k best actions over all given Q maps, best first (for exploration among the top k).
-
-    Same tie order as ``greedy_action`` (equal values: earlier primitive, then lower flat
-    index); the set is exact at the k-th value too. A ``k`` above the number of candidates returns them all.
-    """
-    if k < 1:
-        raise ValueError(f"k must be >= 1, got {k}")
-    names, shapes, offsets, flat = _flatten_maps(q_maps)
-    k = min(int(k), flat.numel())
-    kth = torch.topk(flat, k, sorted=True).values[-1]
-    above = torch.nonzero(flat > kth).reshape(-1)  # ascending indices, fewer than k
-    equal = torch.nonzero(flat == kth).reshape(-1)[: k - above.numel()]
-    idx = torch.cat([above, equal])
-    order = torch.sort(flat[idx], descending=True, stable=True).indices
-    idx = idx[order]
-    values = flat[idx]
-    return [_decode(names, shapes, offsets, int(ix), float(v)) for ix, v in zip(idx, values, strict=True)]
+def greedy_action(q_maps: Mapping[str, Tensor]) -> ScoredAction:
+    """The best action over all given Q maps (``rank_actions(q_maps).greedy``)."""
+    return rank_actions(q_maps).greedy

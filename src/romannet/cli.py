@@ -9,6 +9,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,6 +17,8 @@ from romannet import __version__
 from romannet.errors import RomannetError
 
 if TYPE_CHECKING:  # the command line imports its heavy modules when a command runs
+    import torch
+
     from romannet.config import RunConfig
 
 #: The configuration key each flag sets (argparse dest -> dotted key), in one table: the task flags ("task", of
@@ -52,6 +55,21 @@ OUT_RULE = ("A folder is used by one command at a time (a second one is refused,
 def _add_gui_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gui", action="store_true",
                         help="watch the simulation in PyBullet's own viewer (needs a display; default: headless)")
+
+
+def _add_device_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--device", default="auto",
+        help="where the networks run: auto (CUDA if available, else the CPU), cpu, cuda, cuda:N or mps; a property "
+        "of this command, recorded (asked and used) in config.json's provenance, never inherited from a run's "
+        "config.json; Ray workers and actors ask for a share of the cluster's GPUs (default: auto)")
+
+
+def _device(args: argparse.Namespace) -> torch.device:
+    """The device --device names on this machine (torch.device), or a one-line error before any work."""
+    from romannet.devices import resolve_device
+
+    return resolve_device(args.device)
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -116,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "same configuration and policy; start afresh after changing the policy or the code)",
                         "an evaluation")
     _add_worker_options(evaluate, "trials")
+    _add_device_option(evaluate)
     _add_gui_option(evaluate)
     _add_config_options(evaluate)
     evaluate.set_defaults(handler=_evaluate)
@@ -132,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--seed", type=int, default=0, help="the trial's seed (default 0)")
     show.add_argument("--fps", type=float, default=1.5, help="frames per second (default 1.5)")
     show.add_argument("--out", type=Path, required=True, help="episode.gif or episode.mp4")
+    _add_device_option(show)
     _add_gui_option(show)
     _add_config_options(show)
     show.set_defaults(handler=_show)
@@ -166,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(eval/...); training goes on exactly as without it (default: never)")
     train.add_argument("--eval-runs", type=int,
                        help=f"with --eval-every: trials per evaluation, per case (default {EVAL_RUNS})")
+    _add_device_option(train)
     _add_gui_option(train)
     _add_config_options(train)
     train.set_defaults(handler=_train)
@@ -229,6 +250,7 @@ def _train(args: argparse.Namespace) -> None:
     from romannet.progress import Status
 
     config = _training_config(args)
+    device = _device(args)
     learning = config.learning
     distributed = learning.actors > 1 or args.ray_address is not None
     if distributed:
@@ -241,24 +263,23 @@ def _train(args: argparse.Namespace) -> None:
     with _run_folder(out, args):
         env = _make_env(config, args.gui)
         if distributed:
-            from functools import partial
-
             from romannet.evaluation.factory import make_env
             from romannet.learning.actors import ActorLearner
 
             trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env), config.model,
-                                   learning, out, args.ray_address)
+                                   learning, out, args.ray_address, args.device,
+                                   on_actors=partial(_record_workers, config, out / "config.json"))
         else:
-            trainer = Trainer(env, config.model, learning, out)
+            trainer = Trainer(env, config.model, learning, out, device)
         if args.resume:
             with Status("resuming from the last checkpoint (replaying its trial)"):
                 trainer.resume()  # refuses a checkpoint of another model before anything is written
-        _start_run(config, out, args)
+        _start_run(config, out, args, device)
         evaluation = None
         if args.eval_every is not None:
             from romannet.evaluation.harness import PeriodicEvaluation
 
-            evaluator = PeriodicEvaluation(config, args.eval_runs or EVAL_RUNS)
+            evaluator = PeriodicEvaluation(config, args.eval_runs or EVAL_RUNS, device)
             evaluation = (args.eval_every, lambda: evaluator(trainer.model.state_dict()))
         _run_training(trainer, learning.iterations, out, evaluation, _hparams(config))
         if evaluation is not None:
@@ -321,15 +342,15 @@ def _run_folder(out: Path, args: argparse.Namespace) -> Iterator[None]:
         yield
 
 
-def _start_run(config: RunConfig, out: Path, args: argparse.Namespace) -> None:
+def _start_run(config: RunConfig, out: Path, args: argparse.Namespace, device: torch.device) -> None:
     """Once everything is checked: the earlier run's files removed (--overwrite) and the run's config.json saved
-    (with --resume, beside the provenance of the commands before)."""
+    (with --resume, beside the provenance of the commands before), with the ``device`` the run uses."""
     from romannet.files import remove_entries
     from romannet.learning.runs import RUN_FILES
 
     if args.overwrite:
         remove_entries(out, RUN_FILES)
-    _save_config(config, out / "config.json", args, history=args.resume)
+    _save_config(config, out / "config.json", args, history=args.resume, device=device)
 
 
 def _run_training(trainer, iterations: int, out: Path, evaluation=None, hparams=None) -> None:
@@ -340,15 +361,29 @@ def _run_training(trainer, iterations: int, out: Path, evaluation=None, hparams=
     print(f"{state} at iteration {trainer.iteration} of {iterations}; run in {out}")
 
 
-def _save_config(config: RunConfig, path: Path, args: argparse.Namespace, history: bool = False) -> None:
+def _save_config(config: RunConfig, path: Path, args: argparse.Namespace, history: bool = False,
+                 device: torch.device | None = None) -> None:
     """Write ``config`` to ``path`` with this command's provenance (``history``: after that of the commands that
-    wrote the file before)."""
+    wrote the file before), and, for a command that runs networks, the ``device`` (torch.device) it uses for the
+    --device it was given."""
+    from romannet.devices import device_record
     from romannet.provenance import provenance
     from romannet.typed_config import save_json, saved_provenance
 
     earlier = saved_provenance(path) if history else []
+    record = None if device is None else device_record(args.device, device)
     with _writing(path):
-        save_json(config, path, [*earlier, provenance(args.command_line)])
+        save_json(config, path, [*earlier, provenance(args.command_line, record)])
+
+
+def _record_workers(config: RunConfig, path: Path, devices: list[str]) -> None:
+    """Add the devices the command's Ray workers (or actors) use, one each, to its provenance record in ``path``."""
+    from romannet.typed_config import save_json, saved_provenance
+
+    records = saved_provenance(path)
+    records[-1]["device"]["workers"] = devices
+    with _writing(path):
+        save_json(config, path, records)
 
 
 @contextmanager
@@ -404,13 +439,12 @@ def _add_demo_commands(commands) -> None:
     train_demos.add_argument("--seed", type=int, help="random seed (default 0)")
     train_demos.add_argument("--out", type=Path, help="run folder (default runs/TASK-demosN-seedS)")
     _add_folder_options(train_demos, "continue the run in --out from its checkpoint", "a run")
+    _add_device_option(train_demos)
     _add_config_options(train_demos)
     train_demos.set_defaults(handler=_train_demos, learner="demonstrations")
 
 
 def _demos(args: argparse.Namespace) -> None:
-    from functools import partial
-
     from romannet.config import RunConfig
     from romannet.envs.policies import make_scripted_policy
     from romannet.evaluation.factory import make_env
@@ -453,6 +487,7 @@ def _train_demos(args: argparse.Namespace) -> None:
     from romannet.typed_config import as_dict
 
     config = _training_config(args)
+    device = _device(args)
     data = Path(config.imitation.data or Path("demos") / f"{config.task.name}-train")
     # the run names the data it learned from
     config = replace(config, imitation=replace(config.imitation, data=str(data)))
@@ -462,10 +497,10 @@ def _train_demos(args: argparse.Namespace) -> None:
     kind = task_kind(TASKS[config.task.name].primitives)
     out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"
     with _run_folder(out, args):
-        trainer = ImitationTrainer(demos, config.model, imitation, out, kind)
+        trainer = ImitationTrainer(demos, config.model, imitation, out, kind, device)
         if args.resume:
             trainer.resume()  # refuses a checkpoint of another model before anything is written
-        _start_run(config, out, args)
+        _start_run(config, out, args, device)
         _run_training(trainer, imitation.iterations, out)
 
 
@@ -481,10 +516,11 @@ def _show(args: argparse.Namespace) -> None:
         raise RomannetError(f"{args.out} is a folder: give the episode's file, e.g. {args.out / 'episode.gif'}")
     check_writable_folder(args.out.parent)  # before the episode is played, not after
     config = _resolve_config(args, _policy_base(args.policy))
+    device = _device(args)
     from romannet.evaluation.factory import make_policy
 
     env = _make_env(config, args.gui)
-    policy = make_policy(args.policy, env, config)
+    policy = make_policy(args.policy, env, config, device)
     case = args.case
     if args.task == "challenging-arrangements" and case is None:
         case = env.task.cases[0].name
@@ -578,10 +614,11 @@ def _evaluate(args: argparse.Namespace) -> None:
 
     parallel = _parallel(args)
     config = _resolve_config(args, _policy_base(args.policy))
+    device = _device(args)
     from romannet.evaluation.factory import make_policy, policy_label
 
     env = _make_env(config, args.gui)
-    policy = make_policy(args.policy, env, config)
+    policy = make_policy(args.policy, env, config, device)
     policy_name = policy_label(args.policy)
     cases = evaluation_cases(args.task, env.task, args.case)
     out = args.out or Path("out") / "evaluate" / f"{args.task}-{policy_name}"
@@ -599,7 +636,7 @@ def _evaluate(args: argparse.Namespace) -> None:
                                     "continue it, --overwrite to replace it, or another --out")
             remove_entries(out, EVALUATION_FILES)
             kept = {}
-        _save_config(config, out / "config.json", args, history=args.resume)
+        _save_config(config, out / "config.json", args, history=args.resume, device=device)
         todo = [entry for entry in plan if entry[2] not in kept]
         with ProgressBar(f"{args.task} / {policy_name}", len(plan), len(kept), unit="trials", per="min",
                          quiet=args.json) as bar:
@@ -607,7 +644,8 @@ def _evaluate(args: argparse.Namespace) -> None:
                 from romannet.evaluation.parallel import evaluate_parallel
 
                 new = evaluate_parallel(config, args.policy, todo, args.workers, args.ray_address, trials_path,
-                                        on_trial=lambda _: bar.update(), split=args.split)
+                                        on_trial=lambda _: bar.update(), split=args.split, device=args.device,
+                                        on_workers=partial(_record_workers, config, out / "config.json"))
             else:
                 new = evaluate(env, policy, policy_name, todo, trials_path, on_trial=lambda _: bar.update(),
                                split=args.split)

@@ -2,7 +2,9 @@
 
 Every command that writes a folder's ``config.json`` (train, train-demos, evaluate, demos, render) records this
 there under ``provenance`` (``romannet.typed_config.PROVENANCE``), which the readers of a saved configuration
-drop; the benchmarks record the same machine beside their results.
+drop; the benchmarks record the same machine beside their results. A command that runs networks records the device
+it asked for and the one it used (``romannet.devices.device_record``), and its Ray workers' devices: a property of
+the command and the machine, which no later command inherits.
 """
 
 from __future__ import annotations
@@ -20,15 +22,19 @@ _PACKAGE = Path(__file__).resolve().parent
 _GIT_TIMEOUT_S = 5
 
 
-def provenance(command: str) -> dict[str, Any]:
-    """The record of one command (``command``: its line as typed) run now, on this machine."""
-    return {
+def provenance(command: str, device: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The record of one command (``command``: its line as typed) run now, on this machine; ``device``: the
+    device it asked for and used, for a command that runs networks."""
+    record = {
         "romannet": __version__,
         "git_commit": git_commit(),
         "command": command,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "machine": machine(),
     }
+    if device is not None:
+        record["device"] = device
+    return record
 
 
 def git_commit() -> str | None:

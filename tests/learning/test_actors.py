@@ -7,6 +7,7 @@ import torch
 
 from romannet.cli import main
 from romannet.config import load_config
+from romannet.devices import describe, resolve_device
 from romannet.evaluation.factory import make_env
 from romannet.learning.actors import ActorLearner, actor_trial_seed
 from romannet.learning.agent import build_model
@@ -38,6 +39,8 @@ def test_two_actors_train_checkpoint_and_resume(local_ray, tmp_path):
     assert main([*TRAIN, "--iterations", "6", "--actors", "2", "--publish-every", "2", "--out", str(out)]) == 0
     config = json.loads((out / "config.json").read_text())
     assert config["learning"]["actors"] == 2 and config["learning"]["publish_every"] == 2
+    device = config["provenance"][0]["device"]
+    assert device["asked"] == "auto" and device["workers"] == [describe(resolve_device("auto"))] * 2
     rows = _rows(out)
     assert [r["iteration"] for r in rows] == list(range(6))
     assert all(r["actor"] in (0, 1) and r["label"] is not None and r["loss"] is not None for r in rows)

@@ -89,7 +89,8 @@ def test_a_refused_resume_writes_nothing_and_a_log_row_cut_off_mid_write_is_drop
     provenance = json.loads((out / "config.json").read_text())["provenance"]
     assert [record["command"].endswith("--resume") for record in provenance] == [False, True], "the run's history"
     first = provenance[0]
-    assert set(first) == {"romannet", "git_commit", "command", "date", "machine"}
+    assert set(first) == {"romannet", "git_commit", "command", "date", "machine", "device"}
+    assert first["device"]["asked"] == "auto"
     assert first["command"].startswith("romannet train --task block-stacking") and first["date"].startswith("20")
     assert {"cpu", "cores", "torch", "torch_threads"} <= set(first["machine"])
     assert first["git_commit"] is None or len(first["git_commit"]) == 40

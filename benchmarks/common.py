@@ -27,9 +27,10 @@ def command() -> str:
     return " ".join(["python", *program, *sys.argv[1:]])
 
 
-def write(name: str, results: dict[str, Any]) -> Path:
-    """Write ``results`` to benchmarks/results/<name>.json with the machine, command and date."""
-    RESULTS.mkdir(parents=True, exist_ok=True)
+def write(name: str, results: dict[str, Any], folder: Path = RESULTS) -> Path:
+    """Write ``results`` to ``folder``/<name>.json (benchmarks/results by default) with the machine, command and
+    date."""
+    folder.mkdir(parents=True, exist_ok=True)
     record = {
         "benchmark": name,
         "command": command(),
@@ -37,7 +38,7 @@ def write(name: str, results: dict[str, Any]) -> Path:
         "machine": machine(),
         "results": results,
     }
-    path = RESULTS / f"{name}.json"
+    path = folder / f"{name}.json"
     path.write_text(json.dumps(record, indent=2) + "\n")
     return path
 

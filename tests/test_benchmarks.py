@@ -1,7 +1,8 @@
 """The benchmark scripts import against the package as it is (they are run by hand, so nothing else would notice
-an API they use going away)."""
+an API they use going away); the GPU benchmark's one-shot script runs at a tiny size on the CPU."""
 
 import importlib
+import json
 import pkgutil
 from pathlib import Path
 
@@ -50,3 +51,31 @@ def test_failure_causes_count_exact_and_near_repeats_edge_failures_and_pushes():
     assert counts["by_primitive"]["push"] == {"actions": 2, "failed": 1, "failed_repeat": 0,
                                               "failed_near_repeat": 0, "failed_at_edge": 1}
     assert (counts["pushes_per_completed_trial"], counts["pushes_per_other_trial"]) == (1.0, 1.0)
+
+
+def test_the_gpu_benchmark_writes_its_record_at_a_tiny_size_on_the_cpu(tmp_path):
+    from benchmarks.timings import gpu
+
+    record = json.loads(gpu.main(["--tiny", "--device", "cpu", "--out", str(tmp_path)]).read_text())
+    results = record["results"]
+    assert record["benchmark"] == "gpu" and results["device"] == "cpu" and results["size"] == "tiny"
+    preset = results["cpu"]
+    for part in ("decision", "learning_step"):
+        assert set(preset[part]) == set(gpu.PRECISIONS)
+        assert all(figures[f"{layout}_s"] > 0 for figures in preset[part].values() for layout in gpu.LAYOUTS)
+    assert preset["decision"]["float32"]["max_difference_over_spread"] == 0
+    assert preset["anchor"]["ratio"] > 0 and preset["anchor"]["max_abs_difference"] < 1e-4
+    for run in preset["iterations"].values():
+        assert run["iterations"] == gpu.SIZES["tiny"]["iterations"] and not run["stopped_by_budget"]
+        assert 0 < run["physics_share"] < 1 and 0 < run["networks_share"] < 1
+    assert set(preset["iterations"]) == set(gpu.ITERATION_PRECISIONS)
+
+
+def test_the_gpu_benchmark_refuses_a_missing_device_in_one_line(monkeypatch):
+    import torch
+
+    from benchmarks.timings import gpu
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(SystemExit, match="^gpu: error: --device cuda: CUDA is not available"):
+        gpu.main([])

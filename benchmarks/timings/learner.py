@@ -1,5 +1,6 @@
 """Time the learner: one decision (all rotations of the allowed networks), one learning step and one whole
-training iteration (decide, learn, act), at the CPU and paper presets.
+training iteration (decide, learn, act), at the CPU and paper presets, the networks on the CPU (a GPU's:
+``benchmarks.timings.gpu``).
 
     python -m benchmarks.timings.learner [--repeats 5] [--paper-repeats 2] [--consecutive 100] [--trained RUN_DIR]
 
@@ -35,7 +36,7 @@ def time_preset(preset: str, repeats: int, consecutive: int, trained: Path | Non
     config = load_config(preset, ["task.name='block-stacking'", "task.goal_height=4"])
     env = ManipulationEnv(make_task("block-stacking", goal_height=4), sim=config.sim, rotations=config.env.rotations)
     with tempfile.TemporaryDirectory() as run_dir:
-        trainer = Trainer(env, config.model, config.learning, Path(run_dir))
+        trainer = Trainer(env, config.model, config.learning, Path(run_dir), "cpu")
         if trained is not None:
             trainer.model.load_state_dict(load_checkpoint(trained).model)
         rollout = trainer.rollout

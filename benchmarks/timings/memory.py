@@ -3,7 +3,7 @@
     python -m benchmarks.timings.memory [--run runs/memory-10k] [--iterations 10000]
 
 Runs (or resumes, when the run folder holds a checkpoint) `romannet train --task block-stacking --goal-height 2
---preset cpu --seed 1 --iterations N --out RUN` in a subprocess and samples its resident set size (VmRSS of
+--preset cpu --seed 1 --iterations N --device cpu --out RUN` in a subprocess and samples its resident set size (VmRSS of
 /proc/PID/status) every 30 s with the iteration reached, appending to RUN/rss.jsonl so that a run interrupted
 and resumed across sessions keeps every part's samples. When the run is complete it writes
 benchmarks/results/memory-10k.json. Target (issue: the learner): under 4 GiB over 10,000 iterations.
@@ -50,7 +50,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=10_000)
     args = parser.parse_args()
     command = ["romannet", "train", "--task", "block-stacking", "--goal-height", "2", "--preset", "cpu", "--seed", "1",
-               "--iterations", str(args.iterations), "--out", str(args.run)]
+               "--iterations", str(args.iterations), "--device", "cpu", "--out", str(args.run)]
     samples = args.run / "rss.jsonl"
     if checkpoint_iteration(args.run) < args.iterations:
         resume = ["--resume"] if checkpoint_iteration(args.run) > 0 else ["--overwrite"]

@@ -1,5 +1,5 @@
 """Scaling out with Ray at the CPU preset: evaluation trials per minute with 1 and 2 workers, and acting steps per
-second with 1 and 2 actors.
+second with 1 and 2 actors (the networks on the CPU, whatever the machine has).
 
     python -m benchmarks.timings.scaling [--trials 10] [--iterations 100] [--warmup 10] [--record scaling]
 
@@ -54,7 +54,7 @@ def time_evaluation(config: Any, trials: int, workers: int) -> dict[str, Any]:
         records = evaluate(env, make_policy("oracle", env), "oracle", plan, on_trial=mark)
         env.close()
     else:
-        records = evaluate_parallel(config, "oracle", plan, workers, on_trial=mark)
+        records = evaluate_parallel(config, "oracle", plan, workers, on_trial=mark, device="cpu")
     wall = ended[-1] - started
     steady = (ended[-1] - ended[workers - 1]) / 60  # after each worker's first trial, which includes its set-up
     metrics = summarise(records, config.task.name, "oracle")
@@ -77,10 +77,10 @@ def time_acting(config: Any, actors: int, iterations: int, warmup: int) -> dict[
     with tempfile.TemporaryDirectory() as run_dir:
         env = make_env(config.task, config.sim, config.env)
         if actors == 0:
-            trainer = Trainer(env, config.model, config.learning, Path(run_dir))
+            trainer = Trainer(env, config.model, config.learning, Path(run_dir), "cpu")
         else:
             trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env), config.model,
-                                   dataclasses.replace(config.learning, actors=actors), Path(run_dir))
+                                   dataclasses.replace(config.learning, actors=actors), Path(run_dir), device="cpu")
         trainer.run(warmup + iterations, on_iteration)
         env.close()
     seconds = stamps[-1] - stamps[warmup - 1]

@@ -32,7 +32,8 @@ How this differs from the one-process run:
 
 Devices: the learner's networks run on the run's device; each actor resolves the device it is handed in its own
 process (``romannet.devices.worker_device``: with CUDA, a share of the cluster's GPUs, so that N actors on one GPU
-share it) and names the one it uses (``ActorLearner.actor_devices``). The weights travel from the host.
+share it) and names the one it uses (``ActorLearner``'s ``on_actors`` hears them). The weights travel from the
+host.
 
 A crashed actor (its process died, or its step raised) is replaced by a new one starting at that actor's next
 trial; the run goes on, and the log row of the next iteration says so under ``"events"``. An actor that fails

@@ -12,10 +12,10 @@ Given an executed action and its outcome:
 
 `LearningStep` holds the model, its optimiser (with the grad scaler of float16 networks) and what the label maps
 need. The model may sit on any device; the label maps are made on the host and only the labelled cells move to it,
-and the loss and the prediction come back in one transfer. learning/trainer.py's `Trainer`
-learns with it in step 2 of every iteration, adding replay, exploration and checkpoints; the evaluation's
-`GreedyPolicy` (evaluation/policies.py) learns with it within an evaluation trial, as the paper's evaluation does,
-with a fresh optimiser every trial.
+and the loss and the prediction come back in one transfer. learning/trainer.py's `Trainer` learns with it in step 2
+of every iteration, adding replay, exploration and checkpoints; the evaluation's `GreedyPolicy`
+(evaluation/policies.py) learns with it within an evaluation trial, as the paper's evaluation does, with a fresh
+optimiser every trial.
 """
 
 from __future__ import annotations

@@ -66,7 +66,8 @@ PAPER_TABLE_V = {
 }
 METHOD_LABELS = {"baseline": "baseline (X reward, epsilon-greedy)", "tpg": "TPG reward + epsilon-greedy",
                  "pac-romannet": "TPG + LAE (PAC-RoManNet)", "no-prev-q": "TPG + LAE, no previous-action Q"}
-ADOPTED_LABELS = {"xavier-head": "TPG + LAE, Q heads drawn as the other layers", "all-cells": "TPG + LAE, every cell "
+ADOPTED_LABELS = {"xavier-head": "TPG + LAE, Q heads drawn as the other layers",
+                  "zero-initial-q": "TPG + LAE, Q heads starting at 0", "all-cells": "TPG + LAE, every cell "
                   "a choice", "no-progress-offset": "TPG + LAE, the paper's P in eq. 3",
                   "no-failure-memory": "TPG + LAE, failed actions not barred",
                   "full-pick-span": "TPG + LAE, picks over a full turn"}

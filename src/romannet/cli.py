@@ -30,7 +30,7 @@ FLAG_KEYS: dict[str, dict[str, str]] = {
                     "iterations": "imitation.iterations", "seed": "imitation.seed"},
 }
 #: Every task, as --task's help lists them (romannet.tasks.TASKS, which the parser does not import: it loads PyBullet).
-TASK_NAMES = ("clutter-removal", "challenging-arrangements", "block-stacking", "place-red-in-green",
+TASK_NAMES = ("clutter-removal", "challenging-arrangements", "block-stacking", "bin-picking", "place-red-in-green",
               "stack-block-pyramid", "align-box-corner", "block-insertion", "palletizing-boxes", "towers-of-hanoi",
               "sweeping-piles", "packing-boxes", "assembling-kits", "manipulating-rope")
 #: The task flags that apply to one task only.
@@ -171,6 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=_train)
     _add_demo_commands(commands)
     _add_listing_commands(commands)
+    from romannet.robot.commands import add_robot_commands  # the robot's commands live with the robot
+
+    add_robot_commands(commands)
     return parser
 
 

@@ -124,6 +124,20 @@ def whole_lines(text: str) -> str:
     return text[: text.rfind("\n") + 1]
 
 
+def read_json_format(path: Path, format_name: str, missing: str) -> dict[str, Any]:
+    """The JSON table in ``path`` whose ``"format"`` is ``format_name``, refused in one line: ``missing`` where there
+    is no file, else naming the file and what is wrong with it."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise RomannetError(missing) from None
+    except (OSError, ValueError) as exc:
+        raise RomannetError(f"cannot read {path}: {one_line(exc)}") from None
+    if not isinstance(data, dict) or data.get("format") != format_name:
+        raise RomannetError(f"{path} is not a {format_name} file")
+    return data
+
+
 def one_line(error: BaseException) -> str:
     """An exception's message on one line (its type's name when it has none)."""
     text = " ".join(str(error).split())

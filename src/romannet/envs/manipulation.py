@@ -20,6 +20,8 @@
   rotation, row and column.
 - Construction: ``preset=`` (``cpu``, ``paper``, ``ravens-cpu``, ``ravens`` or a TOML file) takes the workbench and
   the rotations from a preset, as ``romannet evaluate --preset`` does; explicit ``sim=`` and ``rotations=`` win.
+  ``bench=`` runs the task on a workbench already built instead of a simulated one of ``sim``: a real robot's
+  (:class:`~romannet.robot.bench.RobotBench`, for the tasks that run on a robot).
   An unknown keyword is a ``TypeError`` (wrappers such as TorchRL's ``GymEnv`` retry without it).
 """
 
@@ -36,12 +38,13 @@ from romannet.envs.config import EnvConfig
 from romannet.errors import RomannetError
 from romannet.sim import PRIMITIVES
 from romannet.sim.actions import ActionGrid, PixelAction
+from romannet.sim.bench import Bench
 from romannet.sim.config import WorkbenchConfig
 from romannet.sim.workbench import Outcome, Workbench
 from romannet.tasks import TASKS, Task, make_task
 
 #: The constructor's own keywords, besides the task's options.
-_ENV_KEYWORDS = ("task", "sim", "rotations", "pick_span", "preset", "render_mode")
+_ENV_KEYWORDS = ("task", "sim", "rotations", "pick_span", "preset", "render_mode", "bench")
 
 if TYPE_CHECKING:
     from romannet.config import RunConfig
@@ -60,13 +63,16 @@ class ManipulationEnv(gym.Env):
         render_mode: str | None = None,
         preset: str | None = None,
         pick_span: str | None = None,
+        bench: Bench | None = None,
         **task_options: Any,
     ) -> None:
         """``task`` by name with its options (``goal_height=``, ``objects=``, ``cases=``), or a task already built;
         the workbench ``sim`` (default: the preset's, else the task's own) and ``rotations`` (default: the
         preset's, else 18) and ``pick_span`` ("full" or "half", see ``EnvConfig``; default: the preset's, else
-        "full")."""
+        "full"); ``bench``: a workbench already built (a robot's), in place of a simulated one of ``sim``."""
         _check_keywords(task, task_options)
+        if bench is not None and sim is not None:
+            raise RomannetError("give the environment a workbench (bench=) or its configuration (sim=), not both")
         self.task = task if isinstance(task, Task) else make_task(task, **task_options)
         if preset is not None:
             configured = _preset_config(preset, self.task.name)
@@ -77,7 +83,7 @@ class ManipulationEnv(gym.Env):
         pick_span = pick_span or defaults.pick_span
         if pick_span not in ("full", "half"):
             raise RomannetError(f"pick_span must be 'full' or 'half', got {pick_span!r}")
-        self.bench = Workbench(sim or self.task.default_workbench)
+        self.bench: Bench = bench if bench is not None else Workbench(sim or self.task.default_workbench)
         self.action_grid = ActionGrid(defaults.rotations if rotations is None else rotations, self.bench.grid,
                                       ("pick",) if pick_span == "half" else ())
         self.render_mode = render_mode

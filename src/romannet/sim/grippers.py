@@ -86,6 +86,11 @@ class FloatingGripper:
         rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
         return np.array(position) + rotation @ np.array(self.tool_offset)
 
+    @property
+    def yaw(self) -> float:
+        """The yaw (rad) the gripper is driven to."""
+        return self._yaw
+
     def teleport(self, position: tuple[float, float, float] | np.ndarray, theta: float) -> None:
         """Jump the tool point to ``position`` with yaw ``theta``, with the held block (only through free space)."""
         orientation = yaw_quaternion(theta)

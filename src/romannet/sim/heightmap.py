@@ -7,6 +7,7 @@ x_min = y_min = -0.224 m). Heights are metres above the table, empty cells 0.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -57,14 +58,17 @@ class MapGrid:
         return min(max(i, 0), rows - 1), min(max(j, 0), cols - 1)
 
 
-def pixel_rays(width: int, height: int, fx: float, fy: float, camera_to_world: np.ndarray) -> np.ndarray:
+def pixel_rays(width: int, height: int, fx: float, fy: float, camera_to_world: np.ndarray,
+               principal: tuple[float, float] | None = None) -> np.ndarray:
     """World-frame direction of every pixel, scaled to unit depth along the optical axis, (h * w, 3) row-major.
 
-    The camera frame is x right, y down, z forward; the principal point is the image centre and pixel (u, v)
-    is sampled at its centre (u + 0.5, v + 0.5). A point at depth d is then ``origin + d * ray``.
+    The camera frame is x right, y down, z forward. ``principal`` is the principal point (cx, cy) in pixels, pixel
+    (u, v)'s centre at (u, v) (OpenCV's and RealSense's convention); None: the image centre, (w / 2 - 0.5,
+    h / 2 - 0.5), as the simulated camera renders. A point at depth d is then ``origin + d * ray``.
     """
-    u = (np.arange(width, dtype=np.float64) + 0.5 - width / 2) / fx
-    v = (np.arange(height, dtype=np.float64) + 0.5 - height / 2) / fy
+    cx, cy = (width / 2 - 0.5, height / 2 - 0.5) if principal is None else principal
+    u = (np.arange(width, dtype=np.float64) - cx) / fx
+    v = (np.arange(height, dtype=np.float64) - cy) / fy
     grid_u, grid_v = np.meshgrid(u, v)
     rays_camera = np.stack([grid_u, grid_v, np.ones_like(grid_u)], axis=-1).reshape(-1, 3)
     return (rays_camera @ camera_to_world[:3, :3].T).astype(np.float32)
@@ -128,6 +132,23 @@ def _cells_hit(
     inside = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
     heights = np.clip(points[inside, 2], 0.0, max_height).astype(np.float32)
     return i[inside] * cols + j[inside], heights, colors[inside]
+
+
+def surface_height(height: np.ndarray, grid: MapGrid, x: float, y: float) -> float:
+    """The height map's value (m) at workspace point (x, y) (its cell clipped to the map)."""
+    i, j = grid.clip(*grid.cell_of(x, y))
+    return float(height[i, j])
+
+
+def clearance_height(height: np.ndarray, grid: MapGrid, x: float, y: float, radius: float) -> float:
+    """The highest surface (m) of the height map within ``radius`` metres of (x, y): a tool can start above it."""
+    i, j = grid.cell_of(x, y)
+    cells = math.ceil(radius / grid.resolution)
+    height_cells, width_cells = grid.shape
+    rows = slice(max(i - cells, 0), max(min(i + cells + 1, height_cells), 0))
+    cols = slice(max(j - cells, 0), max(min(j + cells + 1, width_cells), 0))
+    window = height[rows, cols]
+    return float(window.max()) if window.size else 0.0
 
 
 def changed_cells(before: np.ndarray, after: np.ndarray, low: float = 0.01, high: float = 0.3) -> int:

@@ -164,11 +164,13 @@ class Scene:
         return obj
 
     def drop_random(
-        self, count: int, rng: np.random.Generator, shapes: tuple[str, ...] = SHAPE_NAMES
+        self, count: int, rng: np.random.Generator, shapes: tuple[str, ...] = SHAPE_NAMES,
+        region: tuple[tuple[float, float], tuple[float, float]] | None = None,
     ) -> list[SceneObject]:
         """Drop ``count`` blocks of random shape (from ``shapes``), colour and orientation from 0.15 m at random
-        x, y inside the workspace shrunk by 0.1 m a side, one after the other, and let them settle."""
-        low, high = self.workspace.inner(_DROP_MARGIN)
+        x, y inside ``region`` ((low x, y), (high x, y) in metres; default: the workspace shrunk by 0.1 m a side),
+        one after the other, and let them settle."""
+        low, high = self.workspace.inner(_DROP_MARGIN) if region is None else region
         dropped = []
         for _ in range(count):
             shape = shapes[int(rng.integers(len(shapes)))]

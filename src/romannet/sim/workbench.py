@@ -43,7 +43,9 @@ from romannet.sim.heightmap import (
     MapGrid,
     change_threshold_cells,
     changed_cells,
+    clearance_height,
     fuse_views,
+    surface_height,
 )
 from romannet.sim.scene import Scene, SceneObject, StackHeight
 from romannet.sim.shapes import SHAPE_NAMES, SHAPES
@@ -56,8 +58,8 @@ LIFT = 0.15  # m
 DRAG_LIFT = 0.02  # m a pick lifts a block joined to others: the rest of the rope stays on the table
 DRAG_SPEED = 0.1  # m/s a block joined to others is carried at: the rope follows without whipping
 PLACE_CLEARANCE = 0.01  # the held block's bottom above the surface when released (m)
-_APPROACH_MARGIN = 0.02  # m above everything under the gripper where a primitive starts
-_FOOTPRINT_RADIUS = 0.07  # m, covers the palm (0.105 m long) at any yaw
+APPROACH_MARGIN = 0.02  # m above everything under the gripper where a primitive starts
+FOOTPRINT_RADIUS = 0.07  # m, covers the palm (0.105 m long) at any yaw
 
 
 @dataclass(frozen=True)
@@ -153,11 +155,12 @@ class Workbench:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def drop_random(self, count: int, shapes: tuple[str, ...] = SHAPE_NAMES) -> list[SceneObject]:
-        """Drop ``count`` random blocks of ``shapes`` (see :meth:`Scene.drop_random`); more than the workspace
-        holds (``clutter_capacity``) is refused."""
+    def drop_random(self, count: int, shapes: tuple[str, ...] = SHAPE_NAMES,
+                    region: tuple[tuple[float, float], tuple[float, float]] | None = None) -> list[SceneObject]:
+        """Drop ``count`` random blocks of ``shapes`` over ``region`` (see :meth:`Scene.drop_random`); more than the
+        workspace holds (``clutter_capacity``) is refused."""
         check_clutter(count, self.config.workspace, "the number of blocks to drop")
-        dropped = self.scene.drop_random(count, self.rng, shapes)
+        dropped = self.scene.drop_random(count, self.rng, shapes, region)
         self._observation = None
         return dropped
 
@@ -191,19 +194,11 @@ class Workbench:
 
     def surface_height(self, x: float, y: float) -> float:
         """Height-map value (m) at workspace point (x, y)."""
-        i, j = self.grid.clip(*self.grid.cell_of(x, y))
-        return float(self.observe().height[i, j])
+        return surface_height(self.observe().height, self.grid, x, y)
 
-    def clearance_height(self, x: float, y: float, radius: float = _FOOTPRINT_RADIUS) -> float:
+    def clearance_height(self, x: float, y: float, radius: float = FOOTPRINT_RADIUS) -> float:
         """Highest surface (m) within ``radius`` of (x, y): the gripper can start above it."""
-        height = self.observe().height
-        i, j = self.grid.cell_of(x, y)
-        cells = math.ceil(radius / self.grid.resolution)
-        height_cells, width_cells = self.grid.shape
-        rows = slice(max(i - cells, 0), max(min(i + cells + 1, height_cells), 0))
-        cols = slice(max(j - cells, 0), max(min(j + cells + 1, width_cells), 0))
-        window = height[rows, cols]
-        return float(window.max()) if window.size else 0.0
+        return clearance_height(self.observe().height, self.grid, x, y, radius)
 
     # -- primitives -----------------------------------------------------------------------------------------
 
@@ -215,7 +210,7 @@ class Workbench:
         before = self.observe().height
         gripper = self.gripper
         gripper.close_empty()
-        gripper.teleport((x, y, self.clearance_height(x, y) + _APPROACH_MARGIN), theta)
+        gripper.teleport((x, y, self.clearance_height(x, y) + APPROACH_MARGIN), theta)
         push_height = PUSH_HEIGHT if gripper.push_height is None else gripper.push_height
         gripper.move((x, y, push_height), self.config.physics.approach_speed, stop_on_contact=True)
         start = gripper.tool_position()
@@ -235,7 +230,7 @@ class Workbench:
         grasp_z = max(self.surface_height(x, y) - PICK_DEPTH, PICK_FLOOR)
         gripper = self.gripper
         gripper.prepare_pick()
-        start_z = self.clearance_height(x, y) + _APPROACH_MARGIN
+        start_z = self.clearance_height(x, y) + APPROACH_MARGIN
         gripper.teleport((x, y, start_z), theta)
         gripper.move((x, y, grasp_z), self.config.physics.approach_speed, stop_on_contact=True)
         gripper.grip()
@@ -265,7 +260,7 @@ class Workbench:
             gripper.move((x, y, max(release_z, float(gripper.tool_position()[2]))), DRAG_SPEED, theta=theta)
         else:
             release_z = self.surface_height(x, y) + drop + PLACE_CLEARANCE
-            start_z = max(self.clearance_height(x, y) + drop + _APPROACH_MARGIN, release_z)
+            start_z = max(self.clearance_height(x, y) + drop + APPROACH_MARGIN, release_z)
             gripper.teleport((x, y, start_z), theta)
         gripper.move((x, y, release_z), self.config.physics.approach_speed, stop_on_contact=True)
         released = gripper.unlock()
@@ -370,11 +365,15 @@ class Workbench:
         return changed_cells(before, self.observe().height)
 
     def _check_pose(self, primitive: str, x: float, y: float, theta: float) -> None:
-        if not all(math.isfinite(v) for v in (x, y, theta)):
-            raise RomannetError(f"{primitive}: the pose ({x}, {y}, {theta}) is not finite")
-        workspace = self.config.workspace
-        if not workspace.contains(x, y):
-            raise RomannetError(
-                f"{primitive}: ({x:.3f}, {y:.3f}) m is outside the workspace "
-                f"(x {workspace.x[0]}..{workspace.x[1]}, y {workspace.y[0]}..{workspace.y[1]} m)"
-            )
+        check_pose(primitive, x, y, theta, self.config.workspace)
+
+
+def check_pose(primitive: str, x: float, y: float, theta: float, workspace: WorkspaceConfig) -> None:
+    """Refuse, in one line, a primitive's pose that is not finite or lies outside ``workspace``."""
+    if not all(math.isfinite(v) for v in (x, y, theta)):
+        raise RomannetError(f"{primitive}: the pose ({x}, {y}, {theta}) is not finite")
+    if not workspace.contains(x, y):
+        raise RomannetError(
+            f"{primitive}: ({x:.3f}, {y:.3f}) m is outside the workspace "
+            f"(x {workspace.x[0]}..{workspace.x[1]}, y {workspace.y[0]}..{workspace.y[1]} m)"
+        )

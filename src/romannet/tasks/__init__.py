@@ -1,5 +1,5 @@
-"""The simulated tasks, one per file, sharing :mod:`romannet.tasks.base`: the paper's three here, the Ravens-10
-tasks in :mod:`romannet.tasks.ravens`."""
+"""The simulated tasks, one per file, sharing :mod:`romannet.tasks.base`: the paper's three and its real-world bin
+picking here, the Ravens-10 tasks in :mod:`romannet.tasks.ravens`."""
 
 from __future__ import annotations
 
@@ -8,13 +8,14 @@ from typing import Any
 import romannet.sim  # noqa: F401  (first: it imports pybullet without its banner, before tasks.base does)
 from romannet.errors import RomannetError
 from romannet.tasks.base import Judgement, Task, WorldAction
+from romannet.tasks.bin_picking import BinPicking
 from romannet.tasks.block_stacking import BlockStacking
 from romannet.tasks.challenging_arrangements import ChallengingArrangements
 from romannet.tasks.clutter_removal import ClutterRemoval
 from romannet.tasks.ravens import RAVENS_TASKS
 
 TASKS: dict[str, type[Task]] = {
-    task.name: task for task in (ClutterRemoval, ChallengingArrangements, BlockStacking, *RAVENS_TASKS)
+    task.name: task for task in (ClutterRemoval, ChallengingArrangements, BlockStacking, BinPicking, *RAVENS_TASKS)
 }
 
 

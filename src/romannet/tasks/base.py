@@ -58,6 +58,9 @@ class Task:
     failure_cutoff: int | None = CONSECUTIVE_FAILURES_CUTOFF
     #: The split of the trials to come, one of ``MODES`` (see :meth:`set_mode`).
     mode: str = "train"
+    #: Whether the task judges from what the bench observes and the primitives' outcomes alone, never from the
+    #: simulator's state, so that it runs on a real robot's bench as well (``romannet robot``; see sim/bench.py).
+    on_robot: bool = False
 
     def set_mode(self, mode: str) -> None:
         """Draw the next trials from split ``mode`` ("train" or "test"). Only a task whose splits differ reads it

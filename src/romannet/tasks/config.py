@@ -13,7 +13,7 @@ class TaskConfig:
     """The task and its options (only the chosen task's options are used)."""
 
     name: str = "block-stacking"
-    #: clutter removal: blocks dropped.
+    #: clutter removal: blocks dropped; bin picking: items in the bins.
     objects: int = 10
     #: block stacking: the goal stack height (2 to 5).
     goal_height: int = 4
@@ -28,4 +28,5 @@ class TaskConfig:
     def options(self) -> dict[str, object]:
         """Keyword options of the named task."""
         return {"clutter-removal": {"objects": self.objects}, "block-stacking": {"goal_height": self.goal_height},
-                "challenging-arrangements": {"cases": self.cases or None}}.get(self.name, {})
+                "challenging-arrangements": {"cases": self.cases or None},
+                "bin-picking": {"objects": self.objects}}.get(self.name, {})

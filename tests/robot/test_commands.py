@@ -83,6 +83,7 @@ def test_a_recorded_session_is_dry_run_without_an_arm(tmp_path, toml, monkeypatc
         (["run", "--camera", "recorded", "--dry-run", "--policy", "random"], "needs --session DIR"),
         (["train", "--resume"], "no checkpoint"),
         (["calibrate"], "give --out FILE"),
+        (["run", "--camera", "realsense", "--dry-run", "--policy", "random"], "names no camera.calibration"),
         (["train", "--iterations", "0"], "--iterations must be >= 1"),
     ],
 )

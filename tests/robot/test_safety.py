@@ -1,5 +1,6 @@
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -102,3 +103,14 @@ def test_a_robot_toml_is_refused_in_one_line_naming_the_file_and_the_key(tmp_pat
     path.write_text("[camera]\ncalibration = 'calibration.json'\n")
     assert load_robot_config(path).camera.calibration == str(tmp_path / "calibration.json")
     assert RobotConfig(arm=ArmConfig(speed=0.5)).arm.speed == 0.5
+
+
+def test_the_readmes_robot_toml_loads(tmp_path):
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    section = readme[readme.index("## The real robot"):]
+    block = section[section.index("```toml\n") + len("```toml\n"):]
+    path = tmp_path / "robot.toml"
+    path.write_text(block[:block.index("```")])
+    robot = load_robot_config(path)
+    assert robot.arm.backend == "ur" and robot.camera.backend == "realsense" and robot.table_z == -0.05
+    assert robot.camera.calibration == str(tmp_path / "calibration.json")

@@ -21,7 +21,10 @@ from romannet.errors import RomannetError
 if TYPE_CHECKING:  # the parser imports nothing heavy: the commands import these when they run
     from romannet.config import RunConfig
     from romannet.envs.manipulation import ManipulationEnv
+    from romannet.robot.arm import Arm
     from romannet.robot.bench import RobotBench
+    from romannet.robot.calibration import Calibration
+    from romannet.robot.camera import CameraBackend
     from romannet.robot.config import RobotConfig
     from romannet.robot.simulated import SimWorld
 
@@ -292,6 +295,9 @@ def _robot_bench(args: argparse.Namespace, robot: RobotConfig, config: RunConfig
     from romannet.robot.calibration import load_calibration
 
     arm_kind, camera_kind = _backends(args, robot, move)
+    if calibrated and camera_kind == "realsense" and not robot.camera.calibration:
+        raise RomannetError("robot.toml names no camera.calibration: the camera's pose is needed for the maps "
+                            "(romannet robot calibrate writes it)")
     calibration = (load_calibration(Path(robot.camera.calibration))
                    if calibrated and robot.camera.calibration and camera_kind != "recorded" else None)
     with ExitStack() as stack:
@@ -319,7 +325,8 @@ def _lay_out(world: SimWorld, config: RunConfig) -> None:
     make_task(config.task.name, **config.task.options()).reset(world.bench)
 
 
-def _camera(kind: str, robot: RobotConfig, world: SimWorld | None, calibration, session: Path | None):
+def _camera(kind: str, robot: RobotConfig, world: SimWorld | None, calibration: Calibration | None,
+            session: Path | None) -> CameraBackend:
     if kind == "sim":
         from romannet.robot.simulated import SimCamera
 
@@ -336,7 +343,7 @@ def _camera(kind: str, robot: RobotConfig, world: SimWorld | None, calibration, 
     return RealSenseCamera(robot.camera, calibration)
 
 
-def _arm(kind: str, robot: RobotConfig, world: SimWorld | None):
+def _arm(kind: str, robot: RobotConfig, world: SimWorld | None) -> Arm:
     if kind == "sim":
         from romannet.robot.simulated import SimArm
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Callable
 
 from romannet.errors import RomannetError
 from romannet.files import one_line
@@ -52,7 +53,7 @@ class RobotiqGripper:
         self._wait(f"the request of position {position}", lambda: self._get("PRE") == position)
         self._wait(f"the motion to position {position}", lambda: self._get("OBJ") != 0)
 
-    def _wait(self, what: str, done) -> None:
+    def _wait(self, what: str, done: Callable[[], bool]) -> None:
         deadline = time.monotonic() + self.timeout
         while not done():
             if time.monotonic() > deadline:

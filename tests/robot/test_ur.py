@@ -30,7 +30,8 @@ def controller(monkeypatch):
 
 @pytest.fixture
 def ur_robot(robot):
-    return replace(robot, arm=replace(robot.arm, backend="ur", host="10.0.0.2", tcp=(0.0, 0.0, 0.2, 0.0, 0.0, 0.0)))
+    return replace(robot, arm=replace(robot.arm, backend="ur", host="10.0.0.2", tcp=(0.0, 0.0, 0.2, 0.0, 0.0, 0.0)),
+                   tool=replace(robot.tool, settle_time=0.0))
 
 
 def ur_bench(robot, sim):

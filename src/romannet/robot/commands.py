@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import ExitStack, contextmanager
@@ -440,9 +441,11 @@ def _trials(env: ManipulationEnv, policy: Any, recorder: _Recorder, runs: int, s
             ended = terminated or truncated
             row = {"trial": trial, "step": step, **row, "X": info["sub_task_success"], "P": info["progress"],
                    "outcome": info["outcome"], "done": bool(terminated)}
+            where = f"trial {trial} step {step}: {action.primitive}"
             recorder.add(env, camera, seen, policy, action, row,
-                         f"trial {trial} step {step}: {action.primitive} r={action.rotation}  "
-                         f"X={int(row['X'])}  P={row['P']:.2f}  {row['outcome']}")
+                         f"{where} r={action.rotation}  X={int(row['X'])}  P={row['P']:.2f}  {row['outcome']}")
+            if row["outcome"].startswith("refused: "):  # the safety envelope's: said at once, the run goes on
+                print(f"{where} {row['outcome']}", file=sys.stderr)
             stopped = env.bench.stopped
             if stopped is not None:
                 raise RomannetError(f"the arm stopped at trial {trial}, action {step} ({stopped}): the actions so far "

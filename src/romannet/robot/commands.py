@@ -91,6 +91,7 @@ def add_robot_commands(commands: Any) -> None:
     run.add_argument("--out", type=Path, help="output folder (default out/robot/TASK-POLICY)")
     run.add_argument("--overwrite", action="store_true",
                      help="replace what --out holds of an earlier robot run (default: off)")
+    cli._add_device_option(run)
     cli._add_config_options(run)
     run.set_defaults(handler=_run)
 
@@ -108,6 +109,7 @@ def add_robot_commands(commands: Any) -> None:
     train.add_argument("--seed", type=int, help="random seed (default 0)")
     train.add_argument("--out", type=Path, help="run folder (default runs/robot-TASK-METHOD-seedS)")
     cli._add_folder_options(train, "continue the run in --out from its last checkpoint", "a run")
+    cli._add_device_option(train)
     cli._add_config_options(train)
     train.set_defaults(handler=_train)
 
@@ -191,6 +193,7 @@ def _run(args: argparse.Namespace) -> None:
         raise RomannetError("--steps is for --dry-run; a run on the robot goes by --runs")
     config = _config(args, cli._policy_base(args.policy))
     robot = _robot_config(args)
+    device = cli._device(args)
     suffix = "-dry-run" if args.dry_run else ""
     out = args.out or Path("out") / "robot" / f"{config.task.name}-{policy_label(args.policy)}{suffix}"
     with locked_folder(out, args.command_line):
@@ -202,8 +205,8 @@ def _run(args: argparse.Namespace) -> None:
         remove_entries(out, RUN_FILES)
         with _robot_bench(args, robot, config, move=not args.dry_run, seed=args.seed) as (bench, _world):
             env = _environment(config, bench)
-            policy = make_policy(args.policy, env, config)
-            cli._save_config(config, out / "config.json", args)
+            policy = make_policy(args.policy, env, config, device)
+            cli._save_config(config, out / "config.json", args, device=device)
             recorder = _Recorder(out)
             if args.dry_run:
                 _dry_run(env, policy, recorder, args.steps, args.seed)
@@ -221,16 +224,17 @@ def _train(args: argparse.Namespace) -> None:
 
     config = _training_config(args)
     robot = _robot_config(args)
+    device = cli._device(args)
     learning = config.learning
     out = args.out or Path("runs") / f"robot-{config.task.name}-{learning.method}-seed{learning.seed}"
     with cli._run_folder(out, args), _robot_bench(args, robot, config, move=True, seed=learning.seed) as (bench, _):
         bench.start()
         env = _environment(config, bench)
-        trainer = RobotTrainer(env, config.model, learning, out)
+        trainer = RobotTrainer(env, config.model, learning, out, device)
         if args.resume:
             with Status("resuming from the last checkpoint"):
                 trainer.resume()  # refuses a checkpoint of another model before anything is written
-        cli._start_run(config, out, args)
+        cli._start_run(config, out, args, device)
         train_with_progress(trainer, learning.iterations, out, None, cli._hparams(config))
     if trainer.stopped is not None:
         raise RomannetError(f"the arm stopped at iteration {trainer.iteration} ({trainer.stopped}): the run is "

@@ -13,6 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.learning.agent import Rollout
 from romannet.learning.config import LearningConfig, ModelConfig
@@ -30,8 +32,9 @@ class RobotRollout(Rollout):
 class RobotTrainer(Trainer):
     """The Trainer on a robot's bench (``env.bench``, a :class:`~romannet.robot.bench.RobotBench`)."""
 
-    def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path) -> None:
-        super().__init__(env, model, learning, run_dir)
+    def __init__(self, env: ManipulationEnv, model: ModelConfig, learning: LearningConfig, run_dir: Path,
+                 device: str | torch.device = "auto") -> None:
+        super().__init__(env, model, learning, run_dir, device)
         self.rollout = RobotRollout(env, self.agent, self.trial_seed)
         #: Why the arm stopped the run, if it did.
         self.stopped: str | None = None

@@ -192,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=_train)
     _add_demo_commands(commands)
     _add_listing_commands(commands)
-    from romannet.robot.commands import add_robot_commands  # the robot's commands live with the robot
+    from romannet.robot_commands import add_robot_commands  # the robot's commands, in their own module
 
     add_robot_commands(commands)
     return parser

@@ -11,8 +11,9 @@ learners and the evaluation drive as they drive the simulated workbench (see :mo
   :mod:`~romannet.robot.session` (recorded sessions): the camera backends.
 - :mod:`~romannet.robot.calibration`: the camera's pose in the base frame from a marker on the tool.
 - :mod:`~romannet.robot.bench`: the paper's primitives on a camera and an arm.
-- :mod:`~romannet.robot.training` and :mod:`~romannet.robot.commands`: ``romannet robot ...``, at the command
-  line's level (they use the learning and evaluation layers).
+
+The layers above use it from their own modules: :mod:`romannet.learning.robot_training` (the Trainer on a robot's
+bench) and :mod:`romannet.robot_commands` (``romannet robot ...``, at the command line's level).
 
 The heavy optional libraries (``pyrealsense2``, ``ur_rtde``, OpenCV) are imported inside the backends that use them:
 ``pip install 'romannet[robot]'``.

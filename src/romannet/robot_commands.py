@@ -218,9 +218,9 @@ def _run(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
+    from romannet.learning.robot_training import RobotTrainer
     from romannet.learning.runs import train_with_progress
     from romannet.progress import Status
-    from romannet.robot.training import RobotTrainer
 
     config = _training_config(args)
     robot = _robot_config(args)

@@ -1,3 +1,4 @@
+import time
 import json
 
 import pytest
@@ -78,5 +79,9 @@ def test_each_trial_ending_in_the_log_gets_its_actions_and_outcome_in_tensorboar
     resumed = Trials(tmp_path / "resumed")
     train_with_progress(resumed, 5, tmp_path / "resumed")
     truncate_log(tmp_path / "resumed" / LOG_NAME, 5)
+    # TensorBoard reads a folder's event files in the order of their names, which start with the second they were
+    # made in and end with a per-process counter (".9" sorts after ".10"): a resume within the same second, which
+    # only a test makes, could be read before the part it resumes.
+    time.sleep(1.0 - time.time() % 1.0 + 0.01)
     train_with_progress(resumed, 6, tmp_path / "resumed")  # continues trial 2, begun before the resume
     assert trial_scalars(tmp_path / "resumed", "trial/actions")[-1] == (2, 2)

@@ -1,4 +1,5 @@
-"""The networks: GR-ConvNet and PAC-RoManNet (three GR-ConvNets over rotated heightmaps)."""
+"""The networks: GR-ConvNet, PAC-RoManNet (three GR-ConvNets over rotated heightmaps) and the Transporter Networks
+baseline."""
 
 from romannet.models.grconvnet import GRConvNet, ResidualBlock, grconvnet_parameter_count
 from romannet.models.pac_romannet import (
@@ -16,6 +17,7 @@ from romannet.models.pac_romannet import (
     rotation_padding,
     unrotate_maps,
 )
+from romannet.models.transporter import Transporter
 
 __all__ = [
     "IMAGENET_MEAN",
@@ -27,6 +29,7 @@ __all__ = [
     "Ranking",
     "ResidualBlock",
     "ScoredAction",
+    "Transporter",
     "grconvnet_parameter_count",
     "greedy_action",
     "rank_actions",

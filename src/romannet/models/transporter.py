@@ -1,0 +1,187 @@
+"""Transporter Networks (Zeng et al., CoRL 2020): an attention FCN for the pick and a transport for the place, the
+field's standard demonstration learner, here in the same frames as PAC-RoManNet (``romannet.models.pac_romannet``).
+
+* **Attention**: one fully convolutional ResNet over the unrotated map, one logit per cell (a suction pick's yaw is
+  not learned: its rotation is 0), or one per cell and rotation for a network that learns a push (``push``: its
+  rotation is the direction it slides).
+* **Transport**: a ``crop x crop`` window of the map centred on the pick cell, turned R ways, goes through the query
+  FCN; the whole map, zero-padded by ``crop // 2`` a side, through the key FCN. Their cross-correlation (the R
+  turned query features as the kernels of one ``conv2d`` over the key features) is the (R, H, W) place logits:
+  ``place[r, i, j] = sum_{f, a, b} key[f, i + a, j + b] * query_r[f, a, b]``, the window of the padded key map
+  centred on cell [i, j] against the pick's surroundings turned by ``theta_r = r * 2 pi / R``. Rotation index r is
+  the place's yaw relative to the pick's.
+
+Choices the paper leaves open, made here:
+
+* Input: colour scaled to [0, 1] and normalised with the ImageNet mean and std, height (metres) as
+  ``(h - 0.01) / 0.03``, as PAC-RoManNet's networks take them; 4 channels. The reference repeats the height
+  three times (6 channels), which a first convolution's weights can do as well.
+* The FCN (``ResNetFCN``): a ResNet43_8s-like encoder-decoder without batch norm, as the reference's: a 3x3 stem,
+  residual blocks (two 3x3 convolutions, a 1x1 projection where the width or stride changes) down to 1/8 of the
+  size at 8x the width, back up by bilinear x2 upsampling to the input's size, and a residual head to the output
+  channels (no activation: logits). ``channels`` is the stem's width (the reference: 64). Any H and W: each
+  upsampling lands on the size of the matching encoder stage.
+* ``crop`` is odd, so the window has a centre cell (the pick) and the turn (``unrotate_maps``, bilinear, about the
+  window's centre) keeps it in place; the correlation's output is then exactly (H, W). The turned window is cut
+  from a window large enough that no turn brings in cells from outside the map's padding, and the padding reads
+  as an empty black table (colour 0, height 0 m) as PAC-RoManNet's.
+* ``unrotate_maps`` turns the window's content by +theta_r (counter-clockwise from +column towards +row, the sense
+  in which a yaw grows), so query r shows the picked object as it lies after a place at relative rotation r.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from romannet.devices import to_device
+from romannet.models.pac_romannet import (
+    HEIGHT_OFFSET,
+    HEIGHT_SCALE,
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    rotation_angles,
+    unrotate_maps,
+)
+
+__all__ = ["TRANSPORTER_PRIMITIVES", "ResNetFCN", "Transporter", "correlate"]
+
+#: The networks a Transporter may hold: the pick's attention, the place's transport, a push's attention.
+TRANSPORTER_PRIMITIVES = ("pick", "place", "push")
+
+
+class _Block(nn.Module):
+    """conv3x3 (stride s) -> ReLU -> conv3x3, plus the input (through a 1x1 projection where the shape changes),
+    then ReLU unless ``last``."""
+
+    def __init__(self, c_in: int, c_out: int, stride: int = 1, last: bool = False) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(c_in, c_out, 3, stride, 1)
+        self.conv2 = nn.Conv2d(c_out, c_out, 3, 1, 1)
+        self.skip = nn.Conv2d(c_in, c_out, 1, stride) if (c_in != c_out or stride != 1) else nn.Identity()
+        self.last = last
+
+    def forward(self, x: Tensor) -> Tensor:
+        y = self.conv2(F.relu(self.conv1(x))) + self.skip(x)
+        return y if self.last else F.relu(y)
+
+
+class ResNetFCN(nn.Module):
+    """A ResNet43_8s-like fully convolutional network: (N, in, H, W) -> (N, out, H, W) logits.
+
+    Widths c, c, 2c, 4c, 8c down to H/8 x W/8, then 4c, 2c, c on the way up, each upsampling to the size of the
+    matching encoder stage.
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, channels: int = 64) -> None:
+        super().__init__()
+        c = channels
+        self.stem = nn.Sequential(nn.Conv2d(in_channels, c, 3, 1, 1), nn.ReLU(), _Block(c, c))
+        self.down = nn.ModuleList([nn.Sequential(_Block(a, b, 2), _Block(b, b))
+                                   for a, b in ((c, 2 * c), (2 * c, 4 * c), (4 * c, 8 * c))])
+        self.up = nn.ModuleList([_Block(a, b) for a, b in ((8 * c, 4 * c), (4 * c, 2 * c), (2 * c, c))])
+        self.head = _Block(c, out_channels, last=True)
+
+    def forward(self, x: Tensor) -> Tensor:
+        x = self.stem(x)
+        sizes = []
+        for stage in self.down:
+            sizes.append(x.shape[-2:])
+            x = stage(x)
+        for block, size in zip(self.up, reversed(sizes), strict=True):
+            x = F.interpolate(block(x), size=tuple(size), mode="bilinear", align_corners=False)
+        return self.head(x)
+
+
+def correlate(keys: Tensor, queries: Tensor) -> Tensor:
+    """Cross-correlation of each batch element's key features with its R query kernels.
+
+    Args:
+        keys: (B, F, H + k - 1, W + k - 1) key features (the map zero-padded by ``k // 2`` a side, k odd).
+        queries: (B, R, F, k, k) query features, the kernels.
+
+    Returns:
+        (B, R, H, W): ``out[b, r, i, j] = sum_{f, a, b'} keys[b, f, i + a, j + b'] * queries[b, r, f, a, b']``, one
+        grouped ``conv2d`` over the batch.
+    """
+    b, r, f, k, _ = queries.shape
+    out = F.conv2d(keys.reshape(1, b * f, *keys.shape[-2:]), queries.reshape(b * r, f, k, k), groups=b)
+    return out.reshape(b, r, *out.shape[-2:])
+
+
+class Transporter(nn.Module):
+    """The attention and transport networks of the requested primitives.
+
+    Args:
+        rotations: R, the environment's yaws (``theta_r = r * 2 pi / R``): the transport's turns of the query and a
+            push's rotations.
+        channels: the FCNs' stem width (the reference: 64).
+        crop: the query window's side in cells, odd (the reference: 64 cells of 3.125 mm, 0.2 m).
+        features: channels of the key and query features (the reference: 3).
+        primitives: a subset of ``("pick", "place", "push")``: "pick" builds the attention FCN (1 output), "place"
+            the key and query FCNs, "push" an attention FCN with R outputs.
+
+    Attributes:
+        nets: ``nn.ModuleDict``: "pick", "key" and "query", "push", as built.
+    """
+
+    def __init__(self, rotations: int, channels: int = 64, crop: int = 33, features: int = 3,
+                 primitives: tuple[str, ...] = ("pick", "place")) -> None:
+        super().__init__()
+        if crop < 1 or crop % 2 == 0:
+            raise ValueError(f"crop must be an odd number of cells, got {crop}")
+        if not primitives or any(p not in TRANSPORTER_PRIMITIVES for p in primitives):
+            raise ValueError(f"primitives must be names from {TRANSPORTER_PRIMITIVES}, got {primitives}")
+        self.rotations, self.crop, self.primitives = rotations, crop, tuple(primitives)
+        self.precision = "float32"  # the learners' grad scaler reads it (no autocast here)
+        self.nets = nn.ModuleDict()
+        if "pick" in primitives:
+            self.nets["pick"] = ResNetFCN(4, 1, channels)
+        if "place" in primitives:
+            self.nets["key"] = ResNetFCN(4, features, channels)
+            self.nets["query"] = ResNetFCN(4, features, channels)
+        if "push" in primitives:
+            self.nets["push"] = ResNetFCN(4, rotations, channels)
+        self.register_buffer("_mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("_std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    @property
+    def device(self) -> torch.device:
+        """Where the networks run (their parameters' device)."""
+        return self._mean.device
+
+    def _raw(self, color: Tensor, height: Tensor) -> Tensor:
+        """(B, H, W, 3) colour (uint8 0-255 or float 0-1) and (B, H, W) height [m] -> (B, 4, H, W), colour in
+        [0, 1], height in metres, on the networks' device."""
+        color, height = to_device(color, self.device), to_device(height, self.device)
+        rgb = color.float() / 255.0 if color.dtype == torch.uint8 else color.float()
+        return torch.cat([rgb.permute(0, 3, 1, 2), height.float().unsqueeze(1)], dim=1)
+
+    def _normalise(self, raw: Tensor) -> Tensor:
+        return torch.cat([(raw[:, :3] - self._mean) / self._std, (raw[:, 3:] - HEIGHT_OFFSET) / HEIGHT_SCALE], 1)
+
+    def attention(self, color: Tensor, height: Tensor, primitive: str = "pick") -> Tensor:
+        """The pick's logits (B, 1, H, W), or a push's (B, R, H, W), over the unrotated map."""
+        return self.nets[primitive](self._normalise(self._raw(color, height)))
+
+    def transport(self, color: Tensor, height: Tensor, pick: Tensor) -> Tensor:
+        """The place logits (B, R, H, W) given the pick cells ``pick`` (B, 2) (row, column): [b, r, i, j] scores
+        placing at cell [i, j] with yaw theta_r relative to the pick's."""
+        raw = self._raw(color, height)
+        b, _, h, w = raw.shape
+        k, half = self.crop, self.crop // 2
+        # a window that keeps the crop's corners inside it at every turn, odd so that the pick is its centre
+        margin = math.ceil(half * (math.sqrt(2) - 1)) + 1
+        big = k + 2 * margin
+        pad = half + margin
+        padded = F.pad(raw, (pad, pad, pad, pad))
+        keys = self.nets["key"](self._normalise(padded[..., margin : pad + h + half, margin : pad + w + half]))
+        cells = [(int(i), int(j)) for i, j in torch.as_tensor(pick).reshape(b, 2).tolist()]
+        windows = torch.stack([padded[n, :, i : i + big, j : j + big] for n, (i, j) in enumerate(cells)])
+        r = self.rotations
+        turned = unrotate_maps(windows.repeat_interleave(r, 0), rotation_angles(r).repeat(b))
+        queries = self.nets["query"](self._normalise(turned[..., margin : margin + k, margin : margin + k]))
+        return correlate(keys, queries.reshape(b, r, *queries.shape[1:]))

@@ -29,8 +29,8 @@ FLAG_KEYS: dict[str, dict[str, str]] = {
     "task": {"task": "task.name", "objects": "task.objects", "goal_height": "task.goal_height", "cases": "task.cases"},
     "train": {"method": "learning.method", "use_prev_q": "model.use_prev_q", "iterations": "learning.iterations",
               "seed": "learning.seed", "actors": "learning.actors", "publish_every": "learning.publish_every"},
-    "train-demos": {"learner": "learner", "demos": "imitation.demos", "data": "imitation.data",
-                    "iterations": "imitation.iterations", "seed": "imitation.seed"},
+    "train-demos": {"learner": "learner", "imitation_learner": "imitation.learner", "demos": "imitation.demos",
+                    "data": "imitation.data", "iterations": "imitation.iterations", "seed": "imitation.seed"},
 }
 #: Every task, as --task's help lists them (romannet.tasks.TASKS, which the parser does not import: it loads PyBullet).
 TASK_NAMES = ("clutter-removal", "challenging-arrangements", "block-stacking", "bin-picking", "place-red-in-green",
@@ -440,6 +440,10 @@ def _add_demo_commands(commands) -> None:
     train_demos.add_argument("--data", type=Path, help="the demonstrations folder (default demos/TASK-train)")
     train_demos.add_argument("--iterations", type=int, help="total training iterations (default 1000)")
     train_demos.add_argument("--seed", type=int, help="random seed (default 0)")
+    train_demos.add_argument("--learner", dest="imitation_learner", choices=["pac-romannet", "transporter"],
+                             help="the networks that learn: pac-romannet (PickNet and PlaceNet, or PushNet) or "
+                             "transporter (the Transporter Networks baseline: an attention FCN picks, a transport "
+                             "places; its settings transporter.*) (default pac-romannet)")
     train_demos.add_argument("--out", type=Path, help="run folder (default runs/TASK-demosN-seedS)")
     _add_folder_options(train_demos, "continue the run in --out from its checkpoint", "a run")
     _add_device_option(train_demos)
@@ -486,6 +490,7 @@ def _train_demos(args: argparse.Namespace) -> None:
     from romannet.config import RunConfig
     from romannet.learning.demos import DemoFolder
     from romannet.learning.imitation import ImitationTrainer, task_kind
+    from romannet.learning.transporter import TransporterTrainer
     from romannet.tasks import TASKS
     from romannet.typed_config import as_dict
 
@@ -500,7 +505,10 @@ def _train_demos(args: argparse.Namespace) -> None:
     kind = task_kind(TASKS[config.task.name].primitives)
     out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"
     with _run_folder(out, args):
-        trainer = ImitationTrainer(demos, config.model, imitation, out, kind, device)
+        if imitation.learner == "transporter":
+            trainer = TransporterTrainer(demos, config.transporter, imitation, out, kind, device)
+        else:
+            trainer = ImitationTrainer(demos, config.model, imitation, out, kind, device)
         if args.resume:
             trainer.resume()  # refuses a checkpoint of another model before anything is written
         _start_run(config, out, args, device)

@@ -21,7 +21,7 @@ from typing import Any, Literal
 from romannet import typed_config
 from romannet.envs.config import EnvConfig
 from romannet.errors import RomannetError
-from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
+from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig, TransporterConfig
 from romannet.sim.config import WorkbenchConfig
 from romannet.sim.workbench import check_clutter
 from romannet.tasks import TASKS
@@ -48,6 +48,7 @@ class RunConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     learning: LearningConfig = field(default_factory=LearningConfig)
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
+    transporter: TransporterConfig = field(default_factory=TransporterConfig)
 
 
 def load_config(preset: str = "cpu", overrides: Iterable[str | tuple[str, Any]] = ()) -> RunConfig:

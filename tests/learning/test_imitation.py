@@ -8,7 +8,7 @@ import torch
 from romannet.config import RunConfig
 from romannet.errors import RomannetError
 from romannet.evaluation.policies import DemonstrationPolicy
-from romannet.learning.config import ImitationConfig, ModelConfig
+from romannet.learning.config import ImitationConfig, ModelConfig, TransporterConfig
 from romannet.learning.demos import DemoFolder, record_demos
 from romannet.learning.imitation import (
     DemoSample,
@@ -24,6 +24,7 @@ from romannet.learning.imitation import (
     task_kind,
 )
 from romannet.learning.runs import LOG_NAME
+from romannet.learning.transporter import TransporterTrainer
 from romannet.models.pac_romannet import rotate_maps, rotation_angles
 from romannet.sim.actions import PixelAction
 from romannet.typed_config import as_dict
@@ -53,6 +54,15 @@ def trained_run(synthetic, folder, iterations=2):
     saved = {"learner": "demonstrations", "model": as_dict(MODEL), "imitation": as_dict(config)}
     (folder / "run" / "config.json").write_text(json.dumps(saved))
     return folder / "run"
+
+
+def pick_then_place(policy, env, seed=0):
+    """The policy's pick and then its place on the environment's scene of ``seed``."""
+    policy.reset(seed)
+    observation, info = env.reset(seed=seed)
+    pick = policy.act(observation, info)
+    observation, _, _, _, info = env.step(pick)
+    return pick, policy.act(observation, info)
 
 
 def test_the_loss_is_softmax_cross_entropy_over_every_rotation_and_pixel():
@@ -262,11 +272,7 @@ def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(s
     make_env, _ = synthetic
     env = make_env()
     policy = DemonstrationPolicy(MODEL, config, "pick-place", 4, trainer.model.state_dict())
-    policy.reset(0)
-    observation, info = env.reset(seed=0)
-    pick = policy.act(observation, info)
-    observation, _, _, _, info = env.step(pick)
-    place = policy.act(observation, info)
+    pick, place = pick_then_place(policy, env)
     # absolute rotations: the oracle's pick at rotation 1, its place turned by the seed's turn from there
     assert pick == PixelAction("pick", 1, *env.block) and place == PixelAction("place", (1 + env.turn) % 4, *env.target)
     assert env.step(place)[2], "the one demonstration, reproduced"
@@ -351,20 +357,25 @@ def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, 
         assert policy.act(observation, info).cell == pick
 
 
-@pytest.mark.parametrize(("env", "precision"), [("synthetic", "float32"), ("synthetic_push", "float32"),
-                                               ("synthetic", "float16")])  # float16: with its grad scaler's state
-def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, request, tmp_path):
+@pytest.mark.parametrize(("env", "precision", "learner"), [
+    ("synthetic", "float32", "pac-romannet"), ("synthetic_push", "float32", "pac-romannet"),
+    ("synthetic", "float16", "pac-romannet"),  # float16: with its grad scaler's state
+    ("synthetic", "float32", "transporter"), ("synthetic_push", "float32", "transporter")])
+def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, learner, request, tmp_path):
     synthetic = request.getfixturevalue(env)
     demos, kind = make_demos(synthetic, tmp_path / "d", 3), kind_of(synthetic)
-    config = ImitationConfig(demos=3, iterations=6, shift_px=2, checkpoint_every=3)
+    config = ImitationConfig(demos=3, iterations=6, shift_px=2, checkpoint_every=3, learner=learner)
     # dropout draws from torch's generator, which is checkpointed
     model = ModelConfig(channels=4, dropout=0.1, precision=precision)
-    straight = ImitationTrainer(demos, model, config, tmp_path / "straight", kind)
+    trainer = ImitationTrainer
+    if learner == "transporter":
+        trainer, model = TransporterTrainer, TransporterConfig(channels=4, crop_px=5)
+    straight = trainer(demos, model, config, tmp_path / "straight", kind)
     straight.run(6)
-    first = ImitationTrainer(demos, model, config, tmp_path / "resumed", kind)
+    first = trainer(demos, model, config, tmp_path / "resumed", kind)
     first.run(3)
     torch.manual_seed(123)  # a fresh process would start elsewhere
-    resumed = ImitationTrainer(demos, model, config, tmp_path / "resumed", kind)
+    resumed = trainer(demos, model, config, tmp_path / "resumed", kind)
     resumed.resume()
     resumed.run(6)
     rows_a = (tmp_path / "straight" / LOG_NAME).read_text().splitlines()

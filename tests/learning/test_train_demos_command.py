@@ -77,3 +77,22 @@ def test_demos_and_train_demos_refuse_a_folder_in_use(tmp_path, capsys, hold_loc
     assert f"in use by process {holder.pid}" in capsys.readouterr().err
     assert main(["train-demos", *TASK, *TINY, "--demos", "1", "--data", str(data), "--out", str(data)]) == 2
     assert "holds demonstrations (index.json), not a training run" in capsys.readouterr().err
+
+
+def test_train_demos_with_the_transporter_learner_and_evaluate_it(tmp_path, capsys):
+    data, out = tmp_path / "demos", tmp_path / "run"
+    assert main(["demos", *TASK, "--episodes", "1", "--out", str(data)]) == 0
+    tiny = ["--set", "transporter.channels=2", "--set", "transporter.crop_px=5"]
+    train = ["train-demos", *TASK, *tiny, "--learner", "transporter", "--demos", "1", "--data", str(data),
+             "--iterations", "2", "--out", str(out)]
+    assert main(train) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["imitation"]["learner"] == "transporter" and config["transporter"]["crop_px"] == 5
+    assert len((out / "log.jsonl").read_text().splitlines()) == 2
+    assert main(["train-demos", *TASK, "--iterations", "3", "--out", str(out), "--resume"]) == 0
+    assert len((out / "log.jsonl").read_text().splitlines()) == 3
+    capsys.readouterr()
+    assert main(["evaluate", "--task", "block-stacking", "--goal-height", "2", "--policy", str(out), "--runs", "1",
+                 "--seed", "1", "--out", str(tmp_path / "ev"), "--json"]) == 0
+    trials = [json.loads(line) for line in (tmp_path / "ev" / "trials.jsonl").read_text().splitlines()]
+    assert trials[0]["actions"][0]["primitive"] == "pick" and trials[0]["actions"][0]["rotation"] == 0

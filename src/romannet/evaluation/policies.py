@@ -4,7 +4,8 @@ trial (the paper's evaluation), the previous action's Q map fed back as during t
 ``GreedyPolicy`` runs a ``romannet train`` run (trial and error) with the learning layer's agent (learning/agent.py),
 learning within a trial with the training run's learning step (learning/step.py); ``DemonstrationPolicy`` a
 ``romannet train-demos`` run (the pick-place kind: greedy pick, then the place conditioned on the pick's map, both
-on the pre-pick observation; the push kind: greedy push). ``load_run_policy`` builds either from a run's folder.
+on the pre-pick observation; the push kind: greedy push), and ``TransporterPolicy`` one of the Transporter Networks
+baseline (``imitation.learner = "transporter"``). ``load_run_policy`` builds any of them from a run's folder.
 
 Each runs its networks on a device of its own (``device``: ``auto``, ``cpu``, ``cuda``, ...), whatever device the
 run was trained on: the weights are loaded from the host (``romannet.learning.checkpoint``).
@@ -26,7 +27,7 @@ from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
 from romannet.learning.agent import Agent, Pending, build_model, decision_mode
 from romannet.learning.checkpoint import load_checkpoint, model_difference
-from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig
+from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig, TransporterConfig
 from romannet.learning.demos import action_rotations
 from romannet.learning.imitation import (
     Kind,
@@ -40,6 +41,7 @@ from romannet.learning.imitation import (
 )
 from romannet.learning.imitation import build_model as build_demonstration_model
 from romannet.learning.step import LearningStep
+from romannet.learning.transporter import build_transporter, place_logits
 from romannet.sim.actions import PixelAction
 from romannet.typed_config import build
 
@@ -110,12 +112,20 @@ class DemonstrationPolicy:
     kind: PushNet's push."""
 
     explored = False
+    #: The run's configuration section that says its networks, and its type.
+    model_section: tuple[str, type[Any]] = ("model", ModelConfig)
 
-    def __init__(self, model: ModelConfig, imitation: ImitationConfig, kind: Kind, rotations: int,
+    def __init__(self, model: Any, imitation: ImitationConfig, kind: Kind, rotations: int,
                  weights: dict[str, torch.Tensor], device: str | torch.device = "auto") -> None:
-        self.model = build_demonstration_model(model, rotations, kind, resolve_device(device))
+        self.model = self.build(model, rotations, kind, resolve_device(device))
         self.kind, self.imitation, self.rotations, self.weights = kind, imitation, rotations, weights
-        self.pick: tuple[dict[str, Any], torch.Tensor, int] | None = None
+        #: The last pick's observation, what its place is conditioned on, and its rotation.
+        self.pick: tuple[dict[str, Any], Any, int] | None = None
+
+    @staticmethod
+    def build(model: ModelConfig, rotations: int, kind: Kind, device: torch.device) -> torch.nn.Module:
+        """The networks the run learned, on ``device``."""
+        return build_demonstration_model(model, rotations, kind, device)
 
     @classmethod
     def from_run(cls, run_dir: Path, env: gym.Env, imitation: ImitationConfig | None = None,
@@ -136,7 +146,7 @@ class DemonstrationPolicy:
             raise RomannetError(f"{run_dir} learned the {learned} kind from its demonstrations, but this task's "
                                 f"primitives ({', '.join(primitives)}) call for the {kind} kind: evaluate it on a "
                                 "task of its own kind")
-        policy = cls(_section(saved, "model", ModelConfig), imitation, kind, action_rotations(env.action_space),
+        policy = cls(_section(saved, *cls.model_section), imitation, kind, action_rotations(env.action_space),
                      checkpoint.model, device)
         problem = model_difference(checkpoint.model, policy.model.state_dict())
         if problem is not None:
@@ -153,16 +163,20 @@ class DemonstrationPolicy:
         decision_mode(self.model, self.imitation.decision_norm)
         with torch.no_grad():
             if self.kind == "push":
-                action = PixelAction("push", *self._greedy(push_maps(self.model, *_batch(observation))[0]))
+                action = PixelAction("push", *self._greedy(self._push_logits(observation)))
             elif observation["holding"] and self.pick is not None:
-                seen, pick_q, pick_rotation = self.pick
-                action, self.pick = PixelAction("place", *self._place(seen, pick_q, pick_rotation)), None
+                seen, condition, pick_rotation = self.pick
+                action, self.pick = PixelAction("place", *self._place(seen, condition, pick_rotation)), None
             else:
-                pick, pick_q = self._pick(observation)
-                self.pick = (observation, pick_q, pick[0])
+                pick, condition = self._pick(observation)
+                self.pick = (observation, condition, pick[0])
                 action = PixelAction("pick", *pick)
         self.model.train(mode)
         return action
+
+    def _push_logits(self, observation: dict[str, Any]) -> torch.Tensor:
+        """PushNet's (R, H, W) logits."""
+        return push_maps(self.model, *_batch(observation))[0]
 
     def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], torch.Tensor]:
         """The greedy pick (rotation, row, column) and PlaceNet's input from its map."""
@@ -182,6 +196,31 @@ class DemonstrationPolicy:
         return greedy_cell(logits, self.imitation.decision)
 
 
+class TransporterPolicy(DemonstrationPolicy):
+    """A demonstration-trained Transporter (romannet/learning/transporter.py), greedy: the attention's pick at yaw
+    0, then the transport's place around the picked cell on the observation the pick was chosen from, at its
+    rotation relative to the pick's; or the push attention's push."""
+
+    model_section = ("transporter", TransporterConfig)
+
+    @staticmethod
+    def build(model: TransporterConfig, rotations: int, kind: Kind, device: torch.device) -> torch.nn.Module:
+        return build_transporter(model, rotations, kind, device)
+
+    def _push_logits(self, observation: dict[str, Any]) -> torch.Tensor:
+        return self.model.attention(*_batch(observation), "push")[0]
+
+    def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], tuple[int, int]]:
+        """The greedy pick (0, row, column) and its cell, which the place's query window is cut around."""
+        pick = self._greedy(self.model.attention(*_batch(observation))[0])
+        return pick, pick[1:]
+
+    def _place(self, observation: dict[str, Any], cell: tuple[int, int], pick_rotation: int) -> tuple[int, int, int]:
+        """The greedy place (absolute rotation, row, column) around the picked cell."""
+        rotation, row, col = self._greedy(place_logits(self.model, *_batch(observation), cell))
+        return (rotation + pick_rotation) % self.rotations, row, col
+
+
 def load_run_policy(run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None,
                     imitation: ImitationConfig | None = None, device: str | torch.device = "auto") -> Policy:
     """The greedy policy of a training run's folder, of the kind its config.json says (read here, once), on
@@ -189,7 +228,9 @@ def load_run_policy(run_dir: Path, env: ManipulationEnv, learning: LearningConfi
     demonstration-trained run's decision rule (None: the run's own)."""
     saved = read_run_config(run_dir)
     if saved.get("learner", "trial-and-error") == "demonstrations":
-        return DemonstrationPolicy.from_run(run_dir, env, imitation, saved, device)
+        transporter = saved.get("imitation", {}).get("learner") == "transporter"
+        return (TransporterPolicy if transporter else DemonstrationPolicy).from_run(run_dir, env, imitation, saved,
+                                                                                   device)
     return GreedyPolicy.from_run(run_dir, env, learning, saved, device)
 
 

@@ -176,6 +176,11 @@ class ImitationConfig:
     checkpoint_every: int = 100
     #: Batch norm at decisions, as ``LearningConfig.decision_norm``.
     decision_norm: Literal["batch", "running"] = "batch"
+    #: Which networks learn: "pac-romannet" (PickNet and PlaceNet, or PushNet; ``model``) or "transporter", the
+    #: Transporter Networks baseline (``transporter``; romannet/learning/transporter.py), with the same data,
+    #: loss, optimiser, batches and augmentation; it learns the pick at yaw 0 and the place's rotation relative to
+    #: the pick's, whatever ``rotate_pick`` says.
+    learner: Literal["pac-romannet", "transporter"] = "pac-romannet"
 
     def __post_init__(self) -> None:
         at_least(self, 0, "seed")
@@ -185,3 +190,22 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.shift_px < 0:
             raise ValueError(f"shift_px must be >= 0, got {self.shift_px}")
+
+
+@dataclass(frozen=True)
+class TransporterConfig:
+    """The Transporter Networks baseline's networks (``imitation.learner = "transporter"``; romannet/models/
+    transporter.py)."""
+
+    #: The FCNs' stem width (the reference: 64).
+    channels: int = 64
+    #: The place's query window, in cells, odd: 33 is 0.2 m at the ravens-cpu map's 6.25 mm (the reference: 64
+    #: cells of 3.125 mm; 65 here at the ravens preset's cells).
+    crop_px: int = 33
+    #: Channels of the key and query features (the reference: 3).
+    features: int = 3
+
+    def __post_init__(self) -> None:
+        at_least(self, 1, "channels", "crop_px", "features")
+        if self.crop_px % 2 == 0:
+            raise ValueError(f"crop_px must be odd (the window's centre is the pick), got {self.crop_px}")

@@ -65,7 +65,7 @@ SPLITS = ("train", "test")
 #: Episodes are kept only when their total reward exceeds this (the Ravens protocol).
 KEEP_ABOVE = 0.99
 #: The sections of a run's configuration that do not shape the episodes (those of the learners).
-LEARNER_SECTIONS = ("preset", "learner", "model", "learning", "imitation")
+LEARNER_SECTIONS = ("preset", "learner", "model", "learning", "imitation", "transporter")
 #: Recording gives up after this many rejected episodes in a row: the oracle is not solving the task.
 MAX_REJECTED_IN_A_ROW = 20
 ARRAYS = {"color": np.uint8, "height": np.float32, "actions": np.int64, "rewards": np.float32}

@@ -280,11 +280,15 @@ class ImitationTrainer(IterativeRun):
         self.demos, self.imitation, self.run_dir = demos, config, run_dir
         self.kind, self.steps = kind, learnable_steps(demos, config.demos, kind)
         torch.manual_seed(config.seed)
-        self.model = build_model(model, demos.rotations, self.kind, self.device)
+        self.model = self.build_networks(model)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
         self.scaler = make_grad_scaler(self.model)
         self.rng = np.random.default_rng([config.seed, 2])
         self.iteration = 0
+
+    def build_networks(self, model: ModelConfig) -> torch.nn.Module:
+        """The kind's networks, on the run's device (a learner of other networks overrides it and ``losses``)."""
+        return build_model(model, self.demos.rotations, self.kind, self.device)
 
     @property
     def checkpoint_every(self) -> int:

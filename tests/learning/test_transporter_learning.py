@@ -50,3 +50,17 @@ def test_a_run_folder_loads_as_a_transporter_policy(env, request, tmp_path):
     observation, info = env.reset(seed=0)
     action = policy.act(observation, info)
     assert env.action_space.contains(action.to_array())
+
+
+@pytest.mark.parametrize("learner", ["pac-romannet", "transporter"])
+def test_the_checkpoints_of_keep_at_are_kept_beside_the_latest(synthetic, learner, tmp_path):
+    from romannet.learning.imitation import ImitationTrainer
+    from tests.learning.test_imitation import MODEL
+
+    demos = make_demos(synthetic, tmp_path / "d", 1)
+    config = ImitationConfig(demos=1, iterations=7, checkpoint_every=2, keep_at=(1, 3), learner=learner)
+    trainer = (TransporterTrainer(demos, NETS, config, tmp_path / "run", "pick-place") if learner == "transporter"
+               else ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place"))
+    trainer.run(7)
+    kept = sorted(p.name for p in (tmp_path / "run" / "checkpoints").glob("ckpt-*"))
+    assert kept == [f"ckpt-{k:08d}" for k in (1, 3, 6, 7)], "1 and 3 kept; 6 and 7 the two latest"

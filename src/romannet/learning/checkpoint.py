@@ -38,7 +38,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Collection, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -121,10 +121,11 @@ def checkpoint_iteration(run_dir: Path) -> int:
     return int(match.group(1)) if match else 0
 
 
-def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Path:
+def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2, keep_at: Collection[int] = ()) -> Path:
     """Write `checkpoint` atomically as `run_dir/checkpoints/ckpt-<iteration:08d>` and point `latest` at it.
 
-    keep: how many checkpoints to keep (>= 1), the one just saved included. Returns the checkpoint directory.
+    keep: how many checkpoints to keep (>= 1), the one just saved included; besides them, those of the iterations
+    in `keep_at` are kept (a learning curve's points). Returns the checkpoint directory.
     Raises TypeError / ValueError for contents that cannot be stored exactly (a non-JSON state, an object array),
     and RomannetError, in one line, for a write that fails (a full disk, a folder that cannot be written): the
     latest complete checkpoint stays as it was, and the temporary directory of this one is removed.
@@ -185,7 +186,7 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2) -> Pat
         os.rename(tmp, final)
         fsync_dir(root)
         _replace_latest(root, final.name)
-        _prune(root, iteration, keep)
+        _prune(root, iteration, keep, keep_at)
         _remove_strays(root, spare=final.name)
         return final
     except OSError as exc:
@@ -307,8 +308,9 @@ def _remove_strays(root: Path, spare: str | None) -> None:
             entry.unlink()
 
 
-def _prune(root: Path, iteration: int, keep: int) -> None:
-    """Keep the `keep` highest complete checkpoints up to `iteration`; delete the rest (and any above it)."""
+def _prune(root: Path, iteration: int, keep: int, keep_at: Collection[int] = ()) -> None:
+    """Keep the `keep` highest complete checkpoints up to `iteration` and those of the iterations in `keep_at`;
+    delete the rest (and any above it)."""
     kept: list[tuple[int, Path]] = []
     for entry in root.iterdir():
         match = _FINAL_NAME.fullmatch(entry.name)
@@ -317,7 +319,7 @@ def _prune(root: Path, iteration: int, keep: int) -> None:
         number = int(match.group(1))
         if number > iteration or (number < iteration and not _looks_complete(entry)):
             shutil.rmtree(entry)
-        else:
+        elif number not in keep_at:
             kept.append((number, entry))
     kept.sort(reverse=True)
     for _, entry in kept[keep:]:

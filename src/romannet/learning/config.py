@@ -174,6 +174,9 @@ class ImitationConfig:
     rotate: bool = True
     shift_px: int = 24
     checkpoint_every: int = 100
+    #: Iterations whose checkpoints are kept beside the latest ones (a learning curve's points, e.g. [1000, 2000,
+    #: 5000, 10000]); each is saved when reached, whatever ``checkpoint_every`` says.
+    keep_at: tuple[int, ...] = ()
     #: Batch norm at decisions, as ``LearningConfig.decision_norm``.
     decision_norm: Literal["batch", "running"] = "batch"
     #: Which networks learn: "pac-romannet" (PickNet and PlaceNet, or PushNet; ``model``) or "transporter", the
@@ -190,6 +193,8 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.shift_px < 0:
             raise ValueError(f"shift_px must be >= 0, got {self.shift_px}")
+        if any(k < 1 for k in self.keep_at):
+            raise ValueError(f"keep_at must hold iterations >= 1, got {list(self.keep_at)}")
 
 
 @dataclass(frozen=True)

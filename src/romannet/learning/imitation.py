@@ -294,6 +294,10 @@ class ImitationTrainer(IterativeRun):
     def checkpoint_every(self) -> int:
         return self.imitation.checkpoint_every
 
+    @property
+    def keep_at(self) -> tuple[int, ...]:
+        return self.imitation.keep_at
+
     def sample(self) -> tuple[tuple[int, int], DemoSample]:
         """A uniformly drawn sample's (episode, step), and the (augmented) sample."""
         k, t = self.steps[int(self.rng.integers(len(self.steps)))]
@@ -348,7 +352,7 @@ class ImitationTrainer(IterativeRun):
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
                                 optimizer=self.optimizer.state_dict(), arrays={}, state=state,
                                 torch_rng=torch.get_rng_state(), cuda_rng=cuda_rng_state(self.device))
-        return save_checkpoint(self.run_dir, checkpoint)
+        return save_checkpoint(self.run_dir, checkpoint, keep_at=self.imitation.keep_at)
 
     def resume(self) -> None:
         """Continue from the latest checkpoint in ``run_dir``."""

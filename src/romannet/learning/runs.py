@@ -39,6 +39,11 @@ class IterativeRun:
     def checkpoint_every(self) -> int:
         """Iterations between two checkpoints."""
         raise NotImplementedError
+
+    @property
+    def keep_at(self) -> tuple[int, ...]:
+        """Iterations whose checkpoints are saved when reached and kept (none by default)."""
+        return ()
     _stop_requested: bool = False
 
     def step(self) -> dict[str, Any]:
@@ -81,7 +86,7 @@ class IterativeRun:
                                         "checkpoint is kept: --resume continues from it)") from None
                 if on_iteration is not None:
                     on_iteration(row)
-                if self.iteration % self.checkpoint_every == 0:
+                if self.iteration % self.checkpoint_every == 0 or self.iteration in self.keep_at:
                     self.save()
             self.save()
         finally:

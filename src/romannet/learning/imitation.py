@@ -280,15 +280,23 @@ class ImitationTrainer(IterativeRun):
         self.demos, self.imitation, self.run_dir = demos, config, run_dir
         self.kind, self.steps = kind, learnable_steps(demos, config.demos, kind)
         torch.manual_seed(config.seed)
-        self.model = build_model(model, demos.rotations, self.kind, self.device)
+        self.model = self.build_networks(model)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
         self.scaler = make_grad_scaler(self.model)
         self.rng = np.random.default_rng([config.seed, 2])
         self.iteration = 0
 
+    def build_networks(self, model: ModelConfig) -> torch.nn.Module:
+        """The kind's networks, on the run's device (a learner of other networks overrides it and ``losses``)."""
+        return build_model(model, self.demos.rotations, self.kind, self.device)
+
     @property
     def checkpoint_every(self) -> int:
         return self.imitation.checkpoint_every
+
+    @property
+    def keep_at(self) -> tuple[int, ...]:
+        return self.imitation.keep_at
 
     def sample(self) -> tuple[tuple[int, int], DemoSample]:
         """A uniformly drawn sample's (episode, step), and the (augmented) sample."""
@@ -344,7 +352,7 @@ class ImitationTrainer(IterativeRun):
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
                                 optimizer=self.optimizer.state_dict(), arrays={}, state=state,
                                 torch_rng=torch.get_rng_state(), cuda_rng=cuda_rng_state(self.device))
-        return save_checkpoint(self.run_dir, checkpoint)
+        return save_checkpoint(self.run_dir, checkpoint, keep_at=self.imitation.keep_at)
 
     def resume(self) -> None:
         """Continue from the latest checkpoint in ``run_dir``."""

@@ -79,3 +79,18 @@ def test_the_gpu_benchmark_refuses_a_missing_device_in_one_line(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     with pytest.raises(SystemExit, match="^gpu: error: --device cuda: CUDA is not available"):
         gpu.main([])
+
+
+def test_learning_curves_average_over_seeds_window_by_window_and_skip_missing_values():
+    pytest.importorskip("matplotlib")
+    from benchmarks.reporting.results_tables import _completion, _mean_curve
+
+    def record(points):
+        return {"results": {"curve": [{"start": 100 * i, "end": 100 * (i + 1), **p} for i, p in enumerate(points)]}}
+
+    group = [record([{"rate": 0.2, "trials_ended": 2, "trials_completed": 1}, {"rate": None, "trials_ended": 0,
+                                                                              "trials_completed": 0}]),
+             record([{"rate": 0.4, "trials_ended": 4, "trials_completed": 4}])]
+    x, rates = _mean_curve(group, "rate")
+    assert x == [50.0, 150.0] and rates[0] == pytest.approx(0.3) and rates[1] != rates[1]  # NaN: no seed has one
+    assert _mean_curve(group, _completion)[1][0] == pytest.approx(0.75)

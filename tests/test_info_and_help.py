@@ -43,9 +43,12 @@ def test_info_lists_the_shipped_policies_and_prints_a_card(capsys):
     assert capsys.readouterr().out.split() == [f"pretrained:{name}" for name in sorted(PRETRAINED)]
     assert main(["info", "pretrained:block-stacking"]) == 0
     out = capsys.readouterr().out
-    assert "trained on block-stacking (goal_height 2)" in out and "licence: MIT" in out
-    assert "romannet train --task block-stacking --goal-height 2 --preset cpu --iterations 2500" in out
-    assert "stack-2: 30 trials, completion 100.0%" in out
+    card = json.loads((pretrained_root() / "block-stacking" / "card.json").read_text())
+    goal = card["task"]["goal_height"]
+    assert f"trained on block-stacking (goal_height {goal})" in out and "licence: MIT" in out
+    assert card["training"]["command"] in out
+    for case, metrics in card["metrics"].items():
+        assert f"{case}: {metrics['runs']} trials, completion {100 * metrics['completion_rate']:.1f}%" in out
 
 
 @pytest.mark.parametrize("name", sorted(PRETRAINED))

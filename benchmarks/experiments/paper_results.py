@@ -133,12 +133,19 @@ def _train(experiment: Experiment) -> tuple[str, float]:
 
 
 def _evaluate(experiment: Experiment, label: str, arguments: tuple[str, ...]) -> dict:
+    """One evaluation of the experiment's policy; an evaluation that was stopped (the arrangements' 330 trials
+    outlast a session) resumes from its finished trials, and its wall time is that of the last part."""
     out = EVAL_ROOT / experiment.name / label
     command = ["romannet", "evaluate", *arguments, "--policy", str(experiment.run_dir), "--runs", str(RUNS),
-               "--seed", "0", "--preset", "cpu", "--out", str(out), "--json", "--overwrite"]
+               "--seed", "0", "--preset", "cpu", "--out", str(out), "--json"]
+    resume = ["--resume"] if (out / "trials.jsonl").exists() else ["--overwrite"]
     started = time.monotonic()
-    metrics = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
-    return {"command": " ".join(command), "wall_time_s": round(time.monotonic() - started, 1), **metrics}
+    try:
+        done = subprocess.run([*command, *resume], check=True, capture_output=True, text=True)
+    except subprocess.CalledProcessError as error:
+        sys.exit(f"{experiment.name}: evaluation {label} stopped: {(error.stderr or '').strip().splitlines()[-1:]}")
+    return {"command": " ".join(command), "wall_time_s": round(time.monotonic() - started, 1),
+            **json.loads(done.stdout)}
 
 
 def ideal_actions(config: dict) -> int:

@@ -94,3 +94,12 @@ def test_learning_curves_average_over_seeds_window_by_window_and_skip_missing_va
     x, rates = _mean_curve(group, "rate")
     assert x == [50.0, 150.0] and rates[0] == pytest.approx(0.3) and rates[1] != rates[1]  # NaN: no seed has one
     assert _mean_curve(group, _completion)[1][0] == pytest.approx(0.75)
+
+
+def test_the_demo_step_benchmark_times_both_learners_at_a_tiny_size(tmp_path):
+    from benchmarks.timings import demo_step
+
+    results = json.loads(demo_step.main(["--tiny", "--out", str(tmp_path)]).read_text())["results"]
+    for learner in demo_step.LEARNERS:
+        assert results[learner]["steps"] == 2 and results[learner]["median_s"] > 0
+    assert results["transporter_over_pac_romannet"] > 0

@@ -1,0 +1,93 @@
+"""Seconds per ``romannet train-demos`` step of each demonstration learner, side by side in one process.
+
+    python -m benchmarks.timings.demo_step [--task place-red-in-green] [--episodes 2] [--steps 20]
+
+Records ``--episodes`` oracle demonstrations of ``--task`` at the ravens-cpu preset (``romannet demos``) into a
+temporary folder, then times ``--steps`` training steps (after 2 warm-up steps) of PAC-RoManNet's learner
+(PickNet and PlaceNet) and of the Transporter learner (``--learner transporter``) on them, each from a fresh run
+folder, the same settings otherwise. Writes benchmarks/results/demo-step.json: per learner the median and mean seconds
+per step, and the Transporter's over PAC-RoManNet's. A faster PAC-RoManNet step is measured against this record's
+figures, rerun side by side on the same machine. ``--tiny`` (a narrow network on a coarse map, 2 steps) checks the
+script in the test suite; ``--out`` writes the record elsewhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from benchmarks.common import RESULTS, write
+from romannet.config import load_config
+from romannet.learning.demos import DemoFolder
+from romannet.learning.imitation import ImitationTrainer, task_kind
+from romannet.learning.transporter import TransporterTrainer
+from romannet.tasks import TASKS
+
+PRESET = "ravens-cpu"
+WARMUP = 2
+LEARNERS = ("pac-romannet", "transporter")
+TINY = ["model.channels=4", "transporter.channels=4", "transporter.crop_px=9", "sim.heightmap.resolution=0.025"]
+
+
+def step_seconds(trainer: Any, steps: int) -> list[float]:
+    """The wall seconds of each of ``steps`` training steps, after WARMUP untimed ones."""
+    for _ in range(WARMUP):
+        trainer.step()
+    seconds = []
+    for _ in range(steps):
+        started = time.perf_counter()
+        trainer.step()
+        seconds.append(time.perf_counter() - started)
+    return seconds
+
+
+def measure(task: str, episodes: int, steps: int, overrides: list[str], work: Path) -> dict[str, Any]:
+    """Record the demonstrations into ``work`` and time each learner on them."""
+    data = work / "demos"
+    subprocess.run(["romannet", "demos", "--task", task, "--episodes", str(episodes), "--preset", PRESET,
+                    "--out", str(data), *(item for o in overrides for item in ("--set", o))],
+                   check=True, capture_output=True, text=True)
+    config = load_config(PRESET, [f"task.name='{task}'", *overrides])
+    demos = DemoFolder.open(data)
+    kind = task_kind(TASKS[task].primitives)
+    results: dict[str, Any] = {}
+    for learner in LEARNERS:
+        imitation = replace(config.imitation, data=str(data), learner=learner, demos=episodes)
+        out = work / f"run-{learner}"
+        if learner == "transporter":
+            trainer = TransporterTrainer(demos, config.transporter, imitation, out, kind, "cpu")
+        else:
+            trainer = ImitationTrainer(demos, config.model, imitation, out, kind, "cpu")
+        seconds = step_seconds(trainer, steps)
+        results[learner] = {"steps": steps, "median_s": statistics.median(seconds), "mean_s": statistics.fmean(seconds)}
+    results["transporter_over_pac_romannet"] = results["transporter"]["median_s"] / results["pac-romannet"]["median_s"]
+    return results
+
+
+def main(argv: list[str] | None = None) -> Path:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="place-red-in-green")
+    parser.add_argument("--episodes", type=int, default=2, help="demonstrations recorded (default 2)")
+    parser.add_argument("--steps", type=int, default=20, help="timed steps of each learner (default 20)")
+    parser.add_argument("--tiny", action="store_true", help="a tiny size, to check the script")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="the record's folder (default benchmarks/results)")
+    args = parser.parse_args(argv)
+    overrides = TINY if args.tiny else []
+    steps = 2 if args.tiny else args.steps
+    with tempfile.TemporaryDirectory() as work:
+        results = measure(args.task, args.episodes, steps, overrides, Path(work))
+    record = {"task": args.task, "preset": PRESET, "overrides": overrides, "episodes": args.episodes,
+              "warmup_steps": WARMUP, **results}
+    path = write("demo-step", record, folder=args.out)
+    print(f"{path}: {results}")
+    return path
+
+
+if __name__ == "__main__":
+    main()

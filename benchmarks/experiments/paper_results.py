@@ -73,10 +73,9 @@ ABLATIONS = {"baseline": ("--method", "baseline"), "tpg": ("--method", "tpg"), "
 #: The settings the CPU preset adopted beyond the paper for the learning issue, one ablation row each: the full
 #: method with that setting turned back to the paper's, same seeds and budget, so that the table says what each
 #: bought (the preset's comments point here).
-ADOPTED = {"xavier-head": "model.head_init=xavier model.initial_q=0", "zero-initial-q": "model.initial_q=0",
-           "all-cells": "learning.action_mask=all",
-           "no-progress-offset": "learning.tpg.progress_offset=0", "no-failure-memory": "learning.failure_memory=false",
-           "full-pick-span": "env.pick_span=full"}
+ADOPTED = {"xavier-head": ("model.head_init=xavier", "model.initial_q=0"), "zero-initial-q": ("model.initial_q=0",),
+           "all-cells": ("learning.action_mask=all",), "no-progress-offset": ("learning.tpg.progress_offset=0",),
+           "no-failure-memory": ("learning.failure_memory=false",), "full-pick-span": ("env.pick_span=full",)}
 
 
 def experiments() -> list[Experiment]:
@@ -96,7 +95,7 @@ def experiments() -> list[Experiment]:
             found.append(Experiment(f"stack{goal}-s{seed}", _stacking(goal),
                                     {f"stack-{test}": _stacking(test) for test in tests}, seed))
     rows = {**{method: flags for method, flags in ABLATIONS.items() if method != "pac-romannet"},
-            **{name: tuple(flag for setting in settings.split() for flag in ("--set", setting))
+            **{name: tuple(flag for setting in settings for flag in ("--set", setting))
                for name, settings in ADOPTED.items()}}
     for seed in SEEDS:
         for name, flags in rows.items():

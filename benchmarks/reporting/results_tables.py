@@ -239,7 +239,8 @@ def _ablation_plot(groups: dict[str, list[dict]]) -> Path:
 
 def _ablation(records: dict[str, dict]) -> list[str]:
     groups = _ablation_groups(records)
-    labels = {**METHOD_LABELS, **{row: f"{label} (`{ADOPTED[row]}`)" for row, label in ADOPTED_LABELS.items()}}
+    labels = {**METHOD_LABELS,
+              **{row: f"{label} (`{' '.join(ADOPTED[row])}`)" for row, label in ADOPTED_LABELS.items()}}
     lines = [f"## Fig. 4 ablation: block stacking to {ABLATION_GOAL}", "",
              "Same seeds and budget for each row; greedy evaluation of the final weights. The Fig. 4 methods, then "
              "the full method with one of the CPU preset's settings beyond the paper turned back to the paper's:", "",

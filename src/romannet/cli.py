@@ -621,7 +621,6 @@ def _evaluate(args: argparse.Namespace) -> None:
     from romannet.evaluation.records import EVALUATION_FILES, TRIALS_NAME, evaluation_cases, finished_trials
     from romannet.files import locked_folder, present, remove_entries, write_text_atomically
     from romannet.progress import ProgressBar
-    from romannet.typed_config import as_dict
 
     parallel = _parallel(args)
     config = _resolve_config(args, _policy_base(args.policy))
@@ -638,7 +637,7 @@ def _evaluate(args: argparse.Namespace) -> None:
         trials_path = out / TRIALS_NAME
         plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
         if args.resume:
-            kept = finished_trials(out, as_dict(config), policy_name, {seed for _, _, seed in plan})
+            kept = finished_trials(out, config, policy_name, {seed for _, _, seed in plan})
         else:
             earlier = present(out, EVALUATION_FILES[1:])  # a config.json alone holds no result
             # the default folder (no --out) holds the latest evaluation of its task and policy, replaced as it stands

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 from trial_records import act, picks, trial
 
+from romannet.config import load_config
 from romannet.errors import RomannetError
 from romannet.evaluation.records import ActionRecord, TrialRecord, finished_trials, read_trials, write_trials
+from romannet.typed_config import as_dict, override
 
 
 def test_a_done_trial_cannot_also_be_cut_off_or_capped():
@@ -172,7 +174,7 @@ def test_an_arrangements_evaluation_runs_its_cases_and_any_other_task_its_one_sc
 def test_a_resumed_evaluation_keeps_the_whole_trials_of_its_configuration_and_policy(tmp_path):
     from romannet.evaluation.records import finished_trials
 
-    config = {"task": {"name": "clutter"}}
+    config = load_config("cpu", ["task.name=clutter-removal"])
     assert finished_trials(tmp_path, config, "pac", {1000}) == {}, "nothing written yet"
     records = sample_records()[:2]
     write_trials(tmp_path / "trials.jsonl", records)
@@ -180,7 +182,7 @@ def test_a_resumed_evaluation_keeps_the_whole_trials_of_its_configuration_and_po
         out.write('{"task": "clut')  # stopped while writing the third trial
     with pytest.raises(RomannetError, match="holds an evaluation of another configuration"):
         finished_trials(tmp_path, config, "pac", {1000, 1001})
-    (tmp_path / "config.json").write_text(json.dumps(config))
+    (tmp_path / "config.json").write_text(json.dumps(as_dict(config)))
     with pytest.raises(RomannetError, match="holds a trial of policy 'pac', seed 1001, not of this evaluation"):
         finished_trials(tmp_path, config, "pac", {1000})
     assert finished_trials(tmp_path, config, "pac", {1000, 1001}) == {1000: records[0], 1001: records[1]}
@@ -190,10 +192,27 @@ def test_a_resumed_evaluation_keeps_the_whole_trials_of_its_configuration_and_po
 def test_resume_compares_the_configuration_not_the_provenance_beside_it(tmp_path):
     write_trials(tmp_path / "trials.jsonl", sample_records()[:1])
     record = sample_records()[0]
-    config = {"task": {"name": record.task}, "model": {"channels": 4}}
-    saved = {**config, "provenance": [{"command": "romannet evaluate ...", "date": "2026-01-01T00:00:00+00:00"}]}
+    config = load_config("cpu", [f"task.name={record.task}", "model.channels=4"])
+    saved = {**as_dict(config), "provenance": [{"command": "romannet evaluate ...", "date": "2026-01-01T00:00:00+00:00"}]}
     (tmp_path / "config.json").write_text(json.dumps(saved))
     kept = finished_trials(tmp_path, config, record.policy, {record.seed})
     assert list(kept) == [record.seed]
     with pytest.raises(RomannetError, match="another configuration"):
-        finished_trials(tmp_path, {**config, "model": {"channels": 8}}, record.policy, {record.seed})
+        finished_trials(tmp_path, override(config, "model.channels=8"), record.policy, {record.seed})
+
+
+def test_resume_reads_keys_a_saved_configuration_lacks_at_their_defaults(tmp_path):
+    """An evaluation saved before an option existed resumes after it, unless the option is set otherwise now."""
+    write_trials(tmp_path / "trials.jsonl", sample_records()[:1])
+    record = sample_records()[0]
+    config = load_config("cpu", [f"task.name={record.task}"])
+    saved = as_dict(config)
+    del saved["transporter"], saved["model"]["channels_last"]  # as an earlier version saved it
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    assert list(finished_trials(tmp_path, config, record.policy, {record.seed})) == [record.seed]
+    changed = override(config, "transporter.crop_px=17")
+    with pytest.raises(RomannetError, match="another configuration"):
+        finished_trials(tmp_path, changed, record.policy, {record.seed})
+    (tmp_path / "config.json").write_text(json.dumps({**saved, "model": {"no_such_key": 1}}))
+    with pytest.raises(RomannetError, match="another configuration"):
+        finished_trials(tmp_path, config, record.policy, {record.seed})

@@ -23,7 +23,7 @@ from romannet.errors import RomannetError
 from romannet.files import whole_lines, write_text_atomically
 from romannet.sim import PRIMITIVES
 from romannet.sim.actions import PixelAction
-from romannet.typed_config import without_provenance
+from romannet.typed_config import as_dict, build, without_provenance
 
 if TYPE_CHECKING:
     from romannet.tasks.base import Task
@@ -317,15 +317,16 @@ def evaluation_cases(task_name: str, task: Task, case: str | None) -> list[str |
     return [find_case(task.cases, case).name] if case else [c.name for c in task.cases]
 
 
-def finished_trials(out: Path, config: Mapping[str, Any], policy: str, seeds: set[int]) -> dict[int, TrialRecord]:
+def finished_trials(out: Path, config: Any, policy: str, seeds: set[int]) -> dict[int, TrialRecord]:
     """The finished trial records in ``out`` that ``evaluate --resume`` keeps, by seed: the evaluation there must
-    have had this configuration (``config``, as ``typed_config.as_dict`` gives it) and policy and the plan's
-    seeds (the provenance saved beside the configuration is not compared). A last line cut off mid-write is
-    dropped."""
+    have had this configuration (``config``, a configuration dataclass) and policy and the plan's seeds. The
+    provenance saved beside the configuration is not compared, and keys the saved one lacks take their defaults:
+    options added to the package since keep the behaviour from before them (their defaults are that behaviour), so
+    an evaluation stopped before an upgrade resumes after it. A last line cut off mid-write is dropped."""
     trials_path, saved = out / TRIALS_NAME, out / "config.json"
     if not trials_path.exists():
         return {}
-    if not saved.exists() or _saved_config(saved) != config:
+    if not saved.exists() or _saved_config(saved, type(config)) != as_dict(config):
         raise RomannetError(f"--resume: {out} holds an evaluation of another configuration; evaluate into "
                             "another --out, or without --resume")
     text = trials_path.read_text(encoding="utf-8")
@@ -340,10 +341,16 @@ def finished_trials(out: Path, config: Mapping[str, Any], policy: str, seeds: se
     return {record.seed: record for record in records}
 
 
-def _saved_config(path: Path) -> Any:
-    """The configuration saved in an evaluation's config.json (None where it is no JSON object)."""
+def _saved_config(path: Path, cls: type) -> dict[str, Any] | None:
+    """The configuration saved in an evaluation's config.json as dataclass ``cls`` gives it, missing keys at their
+    defaults (None where it is no JSON object or no configuration of ``cls``)."""
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return without_provenance(data) if isinstance(data, dict) else None
+    if not isinstance(data, dict):
+        return None
+    try:
+        return as_dict(build(cls, without_provenance(data)))
+    except RomannetError:
+        return None

@@ -193,7 +193,8 @@ def test_resume_compares_the_configuration_not_the_provenance_beside_it(tmp_path
     write_trials(tmp_path / "trials.jsonl", sample_records()[:1])
     record = sample_records()[0]
     config = load_config("cpu", [f"task.name={record.task}", "model.channels=4"])
-    saved = {**as_dict(config), "provenance": [{"command": "romannet evaluate ...", "date": "2026-01-01T00:00:00+00:00"}]}
+    provenance = [{"command": "romannet evaluate ...", "date": "2026-01-01T00:00:00+00:00"}]
+    saved = {**as_dict(config), "provenance": provenance}
     (tmp_path / "config.json").write_text(json.dumps(saved))
     kept = finished_trials(tmp_path, config, record.policy, {record.seed})
     assert list(kept) == [record.seed]

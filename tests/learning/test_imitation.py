@@ -260,11 +260,13 @@ def test_samples_are_turned_and_shifted_by_default_with_their_labels_on_the_obje
         assert labels(sample, 4, rotate_pick=False)[1][0] == labels(raw, 4, rotate_pick=False)[1][0]
 
 
-def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path):
+@pytest.mark.parametrize("train_rotations", [0, 2])  # every rotation, and a sampled softmax over 2 of 4
+def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path,
+                                                                               train_rotations):
     demos = make_demos(synthetic, tmp_path / "d", 1)
     # unaugmented: the synthetic task's turn differs from seed to seed, so only this seed's pixels can be learned
     config = ImitationConfig(demos=1, iterations=40, learning_rate=0.01, checkpoint_every=100, rotate=False,
-                             shift_px=0)
+                             shift_px=0, train_rotations=train_rotations)
     trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place")
     trainer.run(40)
     losses = [json.loads(line)["loss"] for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]
@@ -357,14 +359,16 @@ def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, 
         assert policy.act(observation, info).cell == pick
 
 
-@pytest.mark.parametrize(("env", "precision", "learner"), [
-    ("synthetic", "float32", "pac-romannet"), ("synthetic_push", "float32", "pac-romannet"),
-    ("synthetic", "float16", "pac-romannet"),  # float16: with its grad scaler's state
-    ("synthetic", "float32", "transporter"), ("synthetic_push", "float32", "transporter")])
-def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, learner, request, tmp_path):
+@pytest.mark.parametrize(("env", "precision", "learner", "train_rotations"), [
+    ("synthetic", "float32", "pac-romannet", 0), ("synthetic_push", "float32", "pac-romannet", 0),
+    ("synthetic", "float16", "pac-romannet", 0),  # float16: with its grad scaler's state
+    ("synthetic", "float32", "pac-romannet", 3),  # the sampled rotations draw from the checkpointed generator
+    ("synthetic", "float32", "transporter", 0), ("synthetic_push", "float32", "transporter", 0)])
+def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, learner, train_rotations, request, tmp_path):
     synthetic = request.getfixturevalue(env)
     demos, kind = make_demos(synthetic, tmp_path / "d", 3), kind_of(synthetic)
-    config = ImitationConfig(demos=3, iterations=6, shift_px=2, checkpoint_every=3, learner=learner)
+    config = ImitationConfig(demos=3, iterations=6, shift_px=2, checkpoint_every=3, learner=learner,
+                             train_rotations=train_rotations)
     # dropout draws from torch's generator, which is checkpointed
     model = ModelConfig(channels=4, dropout=0.1, precision=precision)
     trainer = ImitationTrainer
@@ -385,6 +389,50 @@ def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, learner, req
         assert torch.equal(value, resumed.model.state_dict()[name]), name
     assert resumed.scaler.is_enabled() == (precision == "float16")
     assert resumed.scaler.state_dict() == straight.scaler.state_dict()
+
+
+@pytest.mark.parametrize("kind_fixture", ["synthetic", "synthetic_push"])
+def test_a_sampled_softmax_scores_the_labelled_rotation_and_k_minus_1_others_only(kind_fixture, request, tmp_path):
+    synthetic = request.getfixturevalue(kind_fixture)
+    demos, kind = make_demos(synthetic, tmp_path / "d", 1), kind_of(synthetic)
+    config = ImitationConfig(demos=1, rotate=False, shift_px=0, train_rotations=2)
+    trainer = ImitationTrainer(demos, ModelConfig(channels=4, dropout=0.0), config, tmp_path / "run", kind)
+    for label in range(4):
+        scored = trainer.scored_rotations(label)
+        assert len(scored) == 2 and scored[0] == label and len(set(scored)) == 2 and 0 <= min(scored) <= max(scored) < 4
+    calls = []
+    trainer.model.forward = lambda *_: pytest.fail("a sampled step runs no network over every rotation")
+    forward_rotations = trainer.model.forward_rotations
+    trainer.model.forward_rotations = lambda *a: calls.append(a[-2:]) or forward_rotations(*a)
+    _, sample = trainer.sample()
+    trainer.model.eval()
+    state = trainer.rng.bit_generator.state
+    losses = trainer.losses(sample)
+    assert [primitive for primitive, _ in calls] == list(losses) and all(len(r) == 2 for _, r in calls)
+    trainer.rng.bit_generator.state = state  # the same draws again, to check the loss against the logits
+    color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
+    name, (rotation, row, col) = list(losses)[-1], sample.actions[-1]
+    prev_q = None
+    if kind == "pick-place":  # the place is conditioned on the pick's map at the labelled rotation
+        prev_q = pick_q_input(forward_rotations(color, height, None, "pick", trainer.scored_rotations(
+            sample.actions[0][0]))[0, 0])[None]
+    logits = forward_rotations(color, height, prev_q, name, trainer.scored_rotations(rotation))[0]
+    expected = pixel_cross_entropy(logits, 0, row, col).detach()
+    assert float(losses[name].detach()) == pytest.approx(float(expected), rel=1e-5)
+
+
+def test_scoring_every_rotation_draws_nothing_and_more_rotations_than_the_actions_have_are_refused(synthetic,
+                                                                                                  tmp_path):
+    demos = make_demos(synthetic, tmp_path / "d", 1)
+    for every in (0, 4):
+        trainer = ImitationTrainer(demos, MODEL, ImitationConfig(demos=1, train_rotations=every), tmp_path / "r",
+                                   "pick-place")
+        state = trainer.rng.bit_generator.state
+        assert trainer.scored_rotations(1) is None and trainer.rng.bit_generator.state == state
+    with pytest.raises(RomannetError, match="train_rotations = 5 exceeds the 4 rotations"):
+        ImitationTrainer(demos, MODEL, ImitationConfig(demos=1, train_rotations=5), tmp_path / "r", "pick-place")
+    with pytest.raises(ValueError, match="train_rotations must be >= 0"):
+        ImitationConfig(train_rotations=-1)
 
 
 def test_too_few_demonstrations_are_refused(synthetic, tmp_path):

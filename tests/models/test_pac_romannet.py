@@ -326,6 +326,18 @@ def test_batch_elements_are_independent_in_eval():
     torch.testing.assert_close(both[:1], first, atol=1e-5, rtol=1e-5)
 
 
+def test_forward_rotations_scores_the_named_rotations_in_their_order_batched():
+    model = PACRoManNet(channels=4, rotations=6, primitives=("pick",), half_turn=("pick",)).eval()
+    color, height = _obs()
+    with torch.no_grad():
+        every = model(color, height, None, ("pick",))["pick"]
+        some = model.forward_rotations(color, height, None, "pick", [4, 1, 2])
+    torch.testing.assert_close(some, every[:, [4, 1, 2]])
+    for wrong in ([], [6], [-1]):
+        with pytest.raises(ValueError, match=r"rotations must be indices in \[0, 6\)"):
+            model.forward_rotations(color, height, None, "pick", wrong)
+
+
 def test_forward_rotation_trains_only_its_network():
     torch.manual_seed(0)
     model = PACRoManNet(channels=4, rotations=4, primitives=("push", "pick")).train()

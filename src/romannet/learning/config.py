@@ -158,6 +158,12 @@ class ImitationConfig:
     #: the augmentation's fill and ``decision`` below were changed: then True scored 87.8% there and 76.7% on
     #: block-insertion.
     rotate_pick: bool = True
+    #: Rotations each PAC-RoManNet network scores per sample in a learning step (a sampled softmax): 0 (default,
+    #: the behaviour before the option) scores all R; K in [1, R] scores the labelled rotation and K - 1 others
+    #: drawn uniformly without replacement, and the cross-entropy runs over those K x H x W logits only, so a step
+    #: costs about K / R of the full one (the networks dominate it: ``benchmarks.timings.demo_step``). Decisions
+    #: always score all R. The Transporter learner ignores it: its transport correlates every rotation at once.
+    train_rotations: int = 0
     #: How a decision turns a network's (R, H, W) logits into its (rotation, row, column): "joint", the highest
     #: logit; "position-first" (default), the cell whose logits summed over the rotations (logsumexp, the cell's
     #: probability under the softmax the loss trains) are highest, then the best rotation at that cell. Decisions
@@ -193,6 +199,8 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.shift_px < 0:
             raise ValueError(f"shift_px must be >= 0, got {self.shift_px}")
+        if self.train_rotations < 0:
+            raise ValueError(f"train_rotations must be >= 0 (0: all), got {self.train_rotations}")
         if any(k < 1 for k in self.keep_at):
             raise ValueError(f"keep_at must hold iterations >= 1, got {list(self.keep_at)}")
 

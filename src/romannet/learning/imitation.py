@@ -19,6 +19,8 @@ Samples are drawn uniformly over all those of the first N demonstrations. Each i
    conditioning on the previous action); the same cross-entropy against the oracle's place.
    push: PushNet scores every pixel and rotation of the push's observation; the same cross-entropy against the
    oracle's push;
+   With ``train_rotations`` K (``ImitationConfig``), each network scores only the labelled rotation and K - 1
+   others drawn at random, and each cross-entropy runs over those K rotations' logits (a sampled softmax);
 3. one Adam step on the mean over the samples of the sum of the kind's losses.
 
 Choices the paper leaves open, made here:
@@ -278,6 +280,9 @@ class ImitationTrainer(IterativeRun):
                                 f"asked for: record more with `romannet demos --episodes {config.demos}`")
         demos.check_files(config.demos)
         self.demos, self.imitation, self.run_dir = demos, config, run_dir
+        if config.train_rotations > demos.rotations:
+            raise RomannetError(f"imitation.train_rotations = {config.train_rotations} exceeds the "
+                                f"{demos.rotations} rotations of {demos.folder}'s actions")
         self.kind, self.steps = kind, learnable_steps(demos, config.demos, kind)
         torch.manual_seed(config.seed)
         self.model = self.build_networks(model)
@@ -310,11 +315,36 @@ class ImitationTrainer(IterativeRun):
         """Each network's cross-entropy on one sample, with gradients: {"pick", "place"} or {"push"}."""
         color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
         if self.kind == "push":
-            return {"push": pixel_cross_entropy(push_maps(self.model, color, height)[0], *sample.actions[0])}
+            return {"push": self.scored_loss("push", color, height, None, sample.actions[0])[0]}
         pick_label, place_label = labels(sample, self.demos.rotations, self.imitation.rotate_pick)
-        picks = pick_maps(self.model, color, height, self.imitation.rotate_pick)[0]
-        places = place_maps(self.model, color, height, pick_q_input(picks[pick_label[0]])[None])[0]
-        return {"pick": pixel_cross_entropy(picks, *pick_label), "place": pixel_cross_entropy(places, *place_label)}
+        if self.imitation.rotate_pick:
+            pick_loss, pick_map = self.scored_loss("pick", color, height, None, pick_label)
+        else:
+            pick_map = pick_maps(self.model, color, height, rotate_pick=False)[0, 0]
+            pick_loss = pixel_cross_entropy(pick_map[None], *pick_label)
+        place_loss, _ = self.scored_loss("place", color, height, pick_q_input(pick_map)[None], place_label)
+        return {"pick": pick_loss, "place": place_loss}
+
+    def scored_loss(self, primitive: str, color: Tensor, height: Tensor, prev_q: Tensor | None,
+                    label: tuple[int, int, int]) -> tuple[Tensor, Tensor]:
+        """The cross-entropy of ``primitive``'s logits against ``label`` (rotation, row, column), over the rotations
+        ``scored_rotations`` chooses, and the (H, W) logits at the labelled rotation."""
+        rotation, row, col = label
+        scored = self.scored_rotations(rotation)
+        if scored is None:
+            logits = self.model(color, height, prev_q, (primitive,))[primitive][0]
+        else:  # the labelled rotation comes first
+            logits, rotation = self.model.forward_rotations(color, height, prev_q, primitive, scored)[0], 0
+        return pixel_cross_entropy(logits, rotation, row, col), logits[rotation]
+
+    def scored_rotations(self, rotation: int) -> list[int] | None:
+        """The rotations a step scores for a label at ``rotation`` (``ImitationConfig.train_rotations``): None for
+        all of them, else the label's and K - 1 others drawn uniformly without replacement."""
+        count, rotations = self.imitation.train_rotations, self.demos.rotations
+        if count in (0, rotations):
+            return None
+        others = np.delete(np.arange(rotations), rotation)
+        return [rotation, *(int(r) for r in self.rng.choice(others, size=count - 1, replace=False))]
 
     def step(self) -> dict[str, Any]:
         """One Adam step on ``batch_size`` samples; returns the iteration's log row (``<network>_loss`` each, and

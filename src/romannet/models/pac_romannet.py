@@ -387,14 +387,31 @@ class PACRoManNet(nn.Module):
         Same inputs as ``forward``; ``rotation`` is the index r in [0, R). Returns (B, H, W) float, equal to
         ``forward(...)[primitive][:, rotation]`` (in eval mode, up to float round-off).
         """
+        return self.forward_rotations(color, height, prev_q, primitive, (rotation,))[:, 0]
+
+    def forward_rotations(
+        self,
+        color: Tensor,
+        height: Tensor,
+        prev_q: Tensor | None,
+        primitive: str,
+        rotations: Sequence[int],
+    ) -> Tensor:
+        """Q maps of some rotations of one network, batched, with gradients (a learner that scores a subset of
+        the rotations pays for those only).
+
+        Same inputs as ``forward``; ``rotations`` are K indices in [0, R). Returns (B, K, H, W) float, whose
+        [:, k] equals ``forward(...)[primitive][:, rotations[k]]`` (in eval mode, up to float round-off).
+        """
         self._check_primitive(primitive)
-        if not 0 <= int(rotation) < self.rotations:
-            raise ValueError(f"rotation must be in [0, {self.rotations}), got {rotation}")
+        indices = [int(r) for r in rotations]
+        if not indices or not all(0 <= r < self.rotations for r in indices):
+            raise ValueError(f"rotations must be indices in [0, {self.rotations}), got {list(rotations)}")
         raw = self._raw_stack(color, height, prev_q)
         b, _, h, w = raw.shape
-        angles = self.angles_of(primitive)[int(rotation) : int(rotation) + 1]
+        angles = self.angles_of(primitive)[indices]
         x, offsets = self._canonical_inputs(raw, angles)
-        return self._run(primitive, x, angles, offsets, (h, w), b)[:, 0]
+        return self._run(primitive, x, angles, offsets, (h, w), b)
 
 
 # --------------------------------------------------------------------------------------------------------

@@ -3,11 +3,12 @@
     python -m benchmarks.timings.demo_step [--task place-red-in-green] [--episodes 2] [--steps 20]
 
 Records ``--episodes`` oracle demonstrations of ``--task`` at the ravens-cpu preset (``romannet demos``) into a
-temporary folder, then times ``--steps`` training steps (after 2 warm-up steps) of PAC-RoManNet's learner
-(PickNet and PlaceNet) and of the Transporter learner (``--learner transporter``) on them, each from a fresh run
-folder, the same settings otherwise. Writes benchmarks/results/demo-step.json: per learner the median and mean seconds
-per step, and the Transporter's over PAC-RoManNet's. A faster PAC-RoManNet step is measured against this record's
-figures, rerun side by side on the same machine. ``--tiny`` (a narrow network on a coarse map, 2 steps) checks the
+temporary folder, then times ``--steps`` training steps (after 2 warm-up steps) of each learner on them, each from a
+fresh run folder, the same settings otherwise: PAC-RoManNet's (PickNet and PlaceNet) as the preset sets it,
+PAC-RoManNet's scoring every rotation in each step (``imitation.train_rotations = 0``, the step before that option),
+and the Transporter learner (``--learner transporter``). Writes benchmarks/results/demo-step.json: per learner the
+median and mean seconds per step, the every-rotation step's over the preset's (how many times faster the preset's
+step is) and the Transporter's over the preset's. ``--tiny`` (a narrow network on a coarse map, 2 steps) checks the
 script in the test suite; ``--out`` writes the record elsewhere.
 """
 
@@ -31,7 +32,10 @@ from romannet.tasks import TASKS
 
 PRESET = "ravens-cpu"
 WARMUP = 2
-LEARNERS = ("pac-romannet", "transporter")
+#: Each learner timed: its ``imitation.learner`` and the overrides that make it.
+LEARNERS = {"pac-romannet": ("pac-romannet", []),
+            "pac-romannet-every-rotation": ("pac-romannet", ["imitation.train_rotations=0"]),
+            "transporter": ("transporter", [])}
 TINY = ["model.channels=4", "transporter.channels=4", "transporter.crop_px=9", "sim.heightmap.resolution=0.025"]
 
 
@@ -53,20 +57,23 @@ def measure(task: str, episodes: int, steps: int, overrides: list[str], work: Pa
     subprocess.run(["romannet", "demos", "--task", task, "--episodes", str(episodes), "--preset", PRESET,
                     "--out", str(data), *(item for o in overrides for item in ("--set", o))],
                    check=True, capture_output=True, text=True)
-    config = load_config(PRESET, [f"task.name='{task}'", *overrides])
     demos = DemoFolder.open(data)
     kind = task_kind(TASKS[task].primitives)
     results: dict[str, Any] = {}
-    for learner in LEARNERS:
+    for name, (learner, settings) in LEARNERS.items():
+        config = load_config(PRESET, [f"task.name='{task}'", *overrides, *settings])
         imitation = replace(config.imitation, data=str(data), learner=learner, demos=episodes)
-        out = work / f"run-{learner}"
+        out = work / f"run-{name}"
         if learner == "transporter":
             trainer = TransporterTrainer(demos, config.transporter, imitation, out, kind, "cpu")
         else:
             trainer = ImitationTrainer(demos, config.model, imitation, out, kind, "cpu")
         seconds = step_seconds(trainer, steps)
-        results[learner] = {"steps": steps, "median_s": statistics.median(seconds), "mean_s": statistics.fmean(seconds)}
-    results["transporter_over_pac_romannet"] = results["transporter"]["median_s"] / results["pac-romannet"]["median_s"]
+        results[name] = {"steps": steps, "median_s": statistics.median(seconds), "mean_s": statistics.fmean(seconds),
+                         "train_rotations": imitation.train_rotations}
+    preset = results["pac-romannet"]["median_s"]
+    results["every_rotation_over_pac_romannet"] = results["pac-romannet-every-rotation"]["median_s"] / preset
+    results["transporter_over_pac_romannet"] = results["transporter"]["median_s"] / preset
     return results
 
 

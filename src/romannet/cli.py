@@ -40,7 +40,7 @@ TASK_NAMES = ("clutter-removal", "challenging-arrangements", "block-stacking", "
 TASK_FLAG_TASKS = {"objects": "clutter-removal", "goal_height": "block-stacking", "cases": "challenging-arrangements"}
 #: The least value of each count flag (argparse dest), of whichever commands have it; checked before anything else.
 FLAG_MINIMA = {"iterations": 1, "seed": 0, "runs": 1, "seed_step": 1, "episodes": 1, "workers": 1, "demos": 1,
-               "actors": 1, "publish_every": 1, "eval_every": 1, "eval_runs": 1}
+               "actors": 1, "publish_every": 1, "eval_every": 1, "eval_runs": 1, "checkpoint": 0}
 #: What marks each kind of output folder (besides its config.json); a command refuses a folder of another kind.
 FOLDER_KINDS = {"a training run": ("log.jsonl", "checkpoints", "tensorboard"),
                 "an evaluation": ("trials.jsonl", "metrics.json"), "demonstrations": ("index.json",),
@@ -117,6 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_task_options(evaluate)
     evaluate.add_argument("--policy", required=True,
                           help="random, oracle, pretrained:NAME, or a training run's folder (greedy)")
+    evaluate.add_argument("--checkpoint", type=int, metavar="N",
+                          help="with a training run's folder as --policy: the weights of its checkpoint of iteration "
+                          "N, one the run kept (its latest ones, or imitation.keep_at's); its trials are named "
+                          "RUN-itN (default: the latest checkpoint, its trials named RUN)")
     evaluate.add_argument("--runs", type=int, default=30, help="trials per case (default 30, as the paper)")
     evaluate.add_argument("--case", help="only this case of the arrangement file (default: every case)")
     evaluate.add_argument("--seed", type=int, default=0,
@@ -356,11 +360,18 @@ def _start_run(config: RunConfig, out: Path, args: argparse.Namespace, device: t
     _save_config(config, out / "config.json", args, history=args.resume, device=device)
 
 
-def _run_training(trainer, iterations: int, out: Path, evaluation=None, hparams=None) -> None:
+def _run_training(trainer, iterations: int, out: Path, evaluation=None, hparams=None,
+                  time_limit_s: float | None = None) -> None:
     from romannet.learning.runs import train_with_progress
 
-    train_with_progress(trainer, iterations, out, evaluation, hparams)
-    state = "stopped (Ctrl-C); resume with --resume" if trainer.interrupted else "finished"
+    train_with_progress(trainer, iterations, out, evaluation, hparams, time_limit_s)
+    if trainer.interrupted:
+        state = "stopped (Ctrl-C); resume with --resume"
+    elif trainer.timed_out:
+        state = (f"stopped at the time limit ({time_limit_s / 60:g} min of training, "
+                 f"{trainer.training_s / 60:.1f} spent)")
+    else:
+        state = "finished"
     print(f"{state} at iteration {trainer.iteration} of {iterations}; run in {out}")
 
 
@@ -445,6 +456,10 @@ def _add_demo_commands(commands) -> None:
                              "transporter (the Transporter Networks baseline: an attention FCN picks, a transport "
                              "places; its settings transporter.*) (default pac-romannet)")
     train_demos.add_argument("--out", type=Path, help="run folder (default runs/TASK-demosN-seedS)")
+    train_demos.add_argument("--minutes", type=float,
+                             help="a time limit: stop after the iteration at which the run's training time, summed "
+                             "over the parts it was resumed in, passes M minutes, with a checkpoint there that "
+                             "records the stop (a --resume may raise or drop the limit; default: none)")
     _add_folder_options(train_demos, "continue the run in --out from its checkpoint", "a run")
     _add_device_option(train_demos)
     _add_config_options(train_demos)
@@ -494,6 +509,8 @@ def _train_demos(args: argparse.Namespace) -> None:
     from romannet.tasks import TASKS
     from romannet.typed_config import as_dict
 
+    if args.minutes is not None and not args.minutes > 0:
+        raise RomannetError(f"--minutes must be > 0, got {args.minutes:g}")
     config = _training_config(args)
     device = _device(args)
     data = Path(config.imitation.data or Path("demos") / f"{config.task.name}-train")
@@ -512,7 +529,8 @@ def _train_demos(args: argparse.Namespace) -> None:
         if args.resume:
             trainer.resume()  # refuses a checkpoint of another model before anything is written
         _start_run(config, out, args, device)
-        _run_training(trainer, imitation.iterations, out)
+        _run_training(trainer, imitation.iterations, out,
+                      time_limit_s=None if args.minutes is None else 60 * args.minutes)
 
 
 def _show(args: argparse.Namespace) -> None:
@@ -616,20 +634,20 @@ def _policy_base(policy: str) -> str | None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
+    from romannet.evaluation.factory import check_checkpoint, make_policy, policy_label
     from romannet.evaluation.harness import evaluate, trial_plan
     from romannet.evaluation.metrics import format_table, summarise
     from romannet.evaluation.records import EVALUATION_FILES, TRIALS_NAME, evaluation_cases, finished_trials
     from romannet.files import locked_folder, present, remove_entries, write_text_atomically
     from romannet.progress import ProgressBar
 
+    check_checkpoint(args.policy, args.checkpoint)
     parallel = _parallel(args)
     config = _resolve_config(args, _policy_base(args.policy))
     device = _device(args)
-    from romannet.evaluation.factory import make_policy, policy_label
-
     env = _make_env(config, args.gui)
-    policy = make_policy(args.policy, env, config, device)
-    policy_name = policy_label(args.policy)
+    policy = make_policy(args.policy, env, config, device, args.checkpoint)
+    policy_name = policy_label(args.policy, args.checkpoint)
     cases = evaluation_cases(args.task, env.task, args.case)
     out = args.out or Path("out") / "evaluate" / f"{args.task}-{policy_name}"
     with locked_folder(out, args.command_line):
@@ -655,7 +673,8 @@ def _evaluate(args: argparse.Namespace) -> None:
 
                 new = evaluate_parallel(config, args.policy, todo, args.workers, args.ray_address, trials_path,
                                         on_trial=lambda _: bar.update(), split=args.split, device=args.device,
-                                        on_workers=partial(_record_workers, config, out / "config.json"))
+                                        on_workers=partial(_record_workers, config, out / "config.json"),
+                                        checkpoint=args.checkpoint)
             else:
                 new = evaluate(env, policy, policy_name, todo, trials_path, on_trial=lambda _: bar.update(),
                                split=args.split)
@@ -663,6 +682,8 @@ def _evaluate(args: argparse.Namespace) -> None:
         by_seed = {**kept, **{record.seed: record for record in new}}
         records = [by_seed[seed] for _, _, seed in plan]
         summary = summarise(records, env.task.name, policy_name, partial_credit=env.task.partial_credit)
+        if Path(args.policy).is_dir():  # which weights of the run: the iteration of the checkpoint evaluated
+            summary = {"checkpoint": policy.iteration, **summary}
         with _writing(out / "metrics.json"):
             write_text_atomically(out / "metrics.json", json.dumps(summary, indent=2) + "\n")
     if args.json:

@@ -8,6 +8,7 @@ from romannet.cli import main
 from romannet.config import load_config
 from romannet.evaluation.factory import make_env, make_policy
 from romannet.evaluation.policies import GreedyPolicy
+from romannet.learning.checkpoint import load_checkpoint
 from romannet.typed_config import override
 
 TINY = ["--set", "model.channels=4", "--set", "env.rotations=4"]
@@ -17,7 +18,7 @@ TINY = ["--set", "model.channels=4", "--set", "env.rotations=4"]
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "run"
     assert main(["train", "--task", "block-stacking", "--goal-height", "2", "--iterations", "2", "--preset", "cpu",
-                 "--out", str(out), *TINY]) == 0
+                 "--out", str(out), *TINY, "--set", "learning.checkpoint_every=1"]) == 0  # checkpoints 1 and 2 kept
     return out
 
 
@@ -91,4 +92,15 @@ def test_evaluate_with_fixed_weights_from_the_command_line(run, tmp_path, capsys
     assert policy.learning.learn_while_evaluating is False
     _episode(policy, env, seed=3)
     assert _parameters_equal_trained(policy)
+    env.close()
+
+
+def test_the_greedy_policy_of_a_kept_checkpoint_has_its_weights(run):
+    config = load_config(str(run / "config.json"))
+    env = make_env(config.task, config.sim, config.env)
+    for iteration in (None, 1):
+        policy = make_policy(str(run), env, config, checkpoint=iteration)
+        expected = load_checkpoint(run, iteration=iteration)
+        assert policy.iteration == expected.iteration == (iteration or 2)
+        assert all(torch.equal(value, expected.model[name]) for name, value in policy.weights.items())
     env.close()

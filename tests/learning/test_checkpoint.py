@@ -22,6 +22,7 @@ from romannet.learning.checkpoint import (
     MANIFEST,
     Checkpoint,
     checkpoint_iteration,
+    checkpoint_iterations,
     has_checkpoint,
     load_checkpoint,
     save_checkpoint,
@@ -582,3 +583,25 @@ def test_checkpoint_iteration_reads_how_far_a_run_got(tmp_path: Path) -> None:
     assert checkpoint_iteration(tmp_path) == 1234
     (tmp_path / "checkpoints" / "latest").write_text("garbage\n")
     assert checkpoint_iteration(tmp_path) == 0
+
+
+def test_a_kept_checkpoint_loads_by_its_iteration_and_an_absent_one_is_refused_naming_those_kept(
+        tmp_path: Path) -> None:
+    assert checkpoint_iterations(tmp_path) == []
+    for iteration in range(1, 7):
+        save_checkpoint(tmp_path, _small_checkpoint(iteration), keep=2, keep_at=(2, 4))
+    assert checkpoint_iterations(tmp_path) == [2, 4, 5, 6]
+    loaded = load_checkpoint(tmp_path, iteration=4)
+    assert (loaded.iteration, loaded.state) == (4, {"tag": 4})
+    assert load_checkpoint(tmp_path).iteration == 6, "without an iteration: the latest"
+    (_ckpt_dir(tmp_path, 5) / "model.safetensors").write_bytes(b"cut")  # no longer complete
+    assert checkpoint_iterations(tmp_path) == [2, 4, 6]
+    for absent in (3, 5):
+        with pytest.raises(RomannetError) as refused:
+            load_checkpoint(tmp_path, iteration=absent)
+        message = str(refused.value)
+        assert "\n" not in message
+        assert message.endswith(f"no complete checkpoint of iteration {absent}: its complete ones are of "
+                                "iterations 2, 4, 6")
+    with pytest.raises(RomannetError, match="of iteration 1: it has none$"):
+        load_checkpoint(tmp_path / "empty", iteration=1)

@@ -8,6 +8,7 @@ import torch
 from romannet.config import RunConfig
 from romannet.errors import RomannetError
 from romannet.evaluation.policies import DemonstrationPolicy
+from romannet.learning.checkpoint import load_checkpoint
 from romannet.learning.config import ImitationConfig, ModelConfig, TransporterConfig
 from romannet.learning.demos import DemoFolder, record_demos
 from romannet.learning.imitation import (
@@ -23,7 +24,7 @@ from romannet.learning.imitation import (
     pixel_cross_entropy,
     task_kind,
 )
-from romannet.learning.runs import LOG_NAME
+from romannet.learning.runs import LOG_NAME, run_time
 from romannet.learning.transporter import TransporterTrainer
 from romannet.models.pac_romannet import rotate_maps, rotation_angles
 from romannet.sim.actions import PixelAction
@@ -46,10 +47,11 @@ def kind_of(synthetic):
     return task_kind(make_env().task.primitives)
 
 
-def trained_run(synthetic, folder, iterations=2):
-    """A ``train-demos`` run folder (config.json and checkpoint) learned from 1 synthetic demonstration."""
+def trained_run(synthetic, folder, iterations=2, keep_at=()):
+    """A ``train-demos`` run folder (config.json and checkpoints: the latest, and those of ``keep_at``) learned
+    from 1 synthetic demonstration."""
     demos = make_demos(synthetic, folder / "d", 1)
-    config = ImitationConfig(demos=1, iterations=iterations)
+    config = ImitationConfig(demos=1, iterations=iterations, keep_at=keep_at)
     ImitationTrainer(demos, MODEL, config, folder / "run", kind_of(synthetic)).run(iterations)
     saved = {"learner": "demonstrations", "model": as_dict(MODEL), "imitation": as_dict(config)}
     (folder / "run" / "config.json").write_text(json.dumps(saved))
@@ -355,6 +357,41 @@ def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, 
         assert policy.imitation.rotate_pick, "what the run learned stays the run's"
         policy.reset(0)
         assert policy.act(observation, info).cell == pick
+
+
+def test_an_evaluation_takes_the_weights_of_the_kept_checkpoint_it_names(synthetic, tmp_path):
+    from romannet.evaluation.factory import make_policy
+
+    run, env = trained_run(synthetic, tmp_path, iterations=3, keep_at=(1,)), synthetic[0]()
+    kept, latest = load_checkpoint(run, iteration=1), load_checkpoint(run)
+    for checkpoint, expected in ((1, kept), (None, latest)):
+        policy = make_policy(str(run), env, checkpoint=checkpoint)
+        assert policy.iteration == expected.iteration
+        assert all(torch.equal(value, expected.model[name]) for name, value in policy.weights.items())
+    assert not all(torch.equal(value, latest.model[name]) for name, value in kept.model.items()), "two Adam steps on"
+    with pytest.raises(RomannetError, match=r"no complete checkpoint of iteration 2: its complete ones are of "
+                                            r"iterations 1, 3$"):
+        make_policy(str(run), env, checkpoint=2)
+    with pytest.raises(RomannetError, match=r"^--checkpoint needs a training run's folder as --policy, not 'oracle'$"):
+        make_policy("oracle", env, checkpoint=1)
+
+
+def test_a_time_limit_stops_the_run_with_a_checkpoint_that_keeps_its_time_for_the_resume(synthetic, tmp_path):
+    demos = make_demos(synthetic, tmp_path / "d", 1)
+    config = ImitationConfig(demos=1, iterations=5)
+    first = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place")
+    first.run(5, time_limit_s=1e-6)  # any iteration takes longer
+    assert (first.iteration, first.timed_out) == (1, True)
+    spent, stopped = run_time(tmp_path / "run")
+    assert stopped and spent == first.training_s > 0
+    again = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place")
+    again.resume()
+    assert again.training_s == spent
+    again.run(5, time_limit_s=1e-6)
+    assert (again.iteration, again.timed_out) == (1, True), "its time was spent: it stops at once"
+    again.run(5)
+    assert (again.iteration, again.timed_out, run_time(tmp_path / "run")[1]) == (5, False, False)
+    assert run_time(tmp_path / "run")[0] > spent, "the parts' times add up"
 
 
 @pytest.mark.parametrize(("env", "precision", "learner"), [

@@ -1,5 +1,6 @@
 import json
 import time
+from types import SimpleNamespace
 
 import pytest
 
@@ -30,6 +31,43 @@ def test_each_log_row_reaches_the_file_as_its_iteration_ends(tmp_path):
     run.run(3, lambda row: seen.append(len((tmp_path / LOG_NAME).read_text().splitlines())))
     assert seen == [1, 2, 3], "a crash loses no row of an iteration that ended"
     assert run.saves == [2, 3]
+
+
+class Timed(Counter):
+    """A Counter whose iterations take 10 s each on ``clock`` (a one-item list of seconds); a save records the
+    iteration and the run's time."""
+
+    def __init__(self, run_dir, clock):
+        super().__init__(run_dir)
+        self.clock = clock
+
+    def step(self):
+        self.clock[0] += 10.0
+        return super().step()
+
+    def save(self):
+        self.saves.append((self.iteration, self.time_state()))
+
+
+def test_a_time_limit_stops_after_the_iteration_that_reaches_it_and_a_resume_counts_the_time_before(
+        tmp_path, monkeypatch):
+    from romannet.learning import runs
+
+    clock = [0.0]
+    monkeypatch.setattr(runs, "time", SimpleNamespace(monotonic=lambda: clock[0]))
+    run = Timed(tmp_path, clock)
+    run.run(10, time_limit_s=25.0)
+    assert run.iteration == 3 and run.timed_out, "30 s after the third iteration: the first past 25 s"
+    assert run.saves == [(2, {"training_s": 20.0, "timed_out": False}), (3, {"training_s": 30.0, "timed_out": True})]
+    resumed = Timed(tmp_path, clock)
+    resumed.iteration = 3
+    resumed.restore_time(run.saves[-1][1])
+    resumed.run(10, time_limit_s=25.0)
+    assert resumed.iteration == 3 and resumed.saves == [(3, {"training_s": 30.0, "timed_out": True})]
+    resumed.run(10, time_limit_s=45.0)
+    assert resumed.iteration == 5 and resumed.saves[-1] == (5, {"training_s": 50.0, "timed_out": True})
+    resumed.run(10)
+    assert resumed.iteration == 10 and not resumed.timed_out
 
 
 def test_resuming_drops_the_rows_past_the_checkpoint_and_a_row_cut_off_mid_write(tmp_path):

@@ -1,6 +1,8 @@
 import json
 
 from romannet.cli import main
+from romannet.learning.checkpoint import checkpoint_iteration, checkpoint_iterations
+from romannet.learning.runs import run_time
 
 TASK = ["--task", "block-stacking", "--goal-height", "2", "--set", "env.rotations=4"]
 TINY = ["--set", "model.channels=4", "--set", "imitation.checkpoint_every=2"]
@@ -96,3 +98,40 @@ def test_train_demos_with_the_transporter_learner_and_evaluate_it(tmp_path, caps
                  "--seed", "1", "--out", str(tmp_path / "ev"), "--json"]) == 0
     trials = [json.loads(line) for line in (tmp_path / "ev" / "trials.jsonl").read_text().splitlines()]
     assert trials[0]["actions"][0]["primitive"] == "pick" and trials[0]["actions"][0]["rotation"] == 0
+
+
+def test_a_time_limit_stops_a_run_which_resumes_and_each_kept_checkpoint_evaluates_apart(tmp_path, capsys):
+    data, out = tmp_path / "demos", tmp_path / "run"
+    assert main(["demos", *TASK, "--episodes", "1", "--out", str(data)]) == 0
+    train = ["train-demos", *TASK, *TINY, "--demos", "1", "--data", str(data), "--iterations", "4", "--out", str(out),
+             "--set", "imitation.keep_at=[1]"]
+    capsys.readouterr()
+    assert main([*train, "--minutes", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "romannet: error: --minutes must be > 0, got 0"
+    assert main([*train, "--minutes", "1e-9"]) == 0  # any iteration takes longer
+    assert "stopped at the time limit (1e-09 min of training" in capsys.readouterr().out
+    assert checkpoint_iteration(out) == 1 and run_time(out)[1]
+    assert main(["train-demos", *TASK, "--out", str(out), "--resume"]) == 0  # no limit now
+    assert checkpoint_iterations(out) == [1, 2, 4] and not run_time(out)[1]
+    capsys.readouterr()
+    evaluate = ["evaluate", "--task", "block-stacking", "--goal-height", "2", "--runs", "1", "--seed", "1", "--json"]
+    assert main([*evaluate, "--policy", str(out), "--checkpoint", "1", "--out", str(tmp_path / "ev")]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert (metrics["checkpoint"], metrics["policy"]) == (1, "run-it1")
+    trials = [json.loads(line) for line in (tmp_path / "ev" / "trials.jsonl").read_text().splitlines()]
+    assert trials[0]["policy"] == "run-it1"
+    refusals = [
+        ([str(out), "--checkpoint", "2", "--out", str(tmp_path / "ev"), "--resume"],
+         "holds a trial of policy 'run-it1', seed 1, not of this evaluation"),  # never two checkpoints' trials
+        ([str(out), "--checkpoint", "3", "--out", str(tmp_path / "ev3")],
+         "has no complete checkpoint of iteration 3: its complete ones are of iterations 1, 2, 4"),
+        (["oracle", "--checkpoint", "1", "--out", str(tmp_path / "ev-oracle")],
+         "--checkpoint needs a training run's folder as --policy, not 'oracle'"),
+    ]
+    for policy, message in refusals:
+        assert main([*evaluate, "--policy", *policy]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+    assert main([*evaluate, "--policy", str(out), "--out", str(tmp_path / "ev-latest")]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert (metrics["checkpoint"], metrics["policy"]) == (4, "run"), "the latest, named as before"

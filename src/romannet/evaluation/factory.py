@@ -10,6 +10,7 @@ from romannet.config import RunConfig
 from romannet.envs.config import EnvConfig
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy, make_scripted_policy
+from romannet.errors import RomannetError
 from romannet.evaluation.policies import load_run_policy
 from romannet.evaluation.pretrained import PRETRAINED, load_pretrained, pretrained_dir
 from romannet.sim.config import WorkbenchConfig
@@ -24,18 +25,27 @@ def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> Manipula
 
 
 def make_policy(name: str, env: ManipulationEnv, config: RunConfig | None = None,
-                device: str | torch.device = "auto") -> Policy:
+                device: str | torch.device = "auto", checkpoint: int | None = None) -> Policy:
     """``random``, ``oracle``, ``pretrained:NAME`` (shipped with the package), or the greedy policy of a training
     run's folder (of the kind its config.json says), a learned one's networks on ``device``. ``config``: the
     evaluation's configuration (the run's own with the command line's overrides), whose ``learning`` a
     trial-and-error policy evaluates with (e.g. ``learning.learn_while_evaluating``) and whose ``imitation``
-    decision rule a demonstration-trained one decides by (e.g. ``imitation.decision``); None: the run's own."""
+    decision rule a demonstration-trained one decides by (e.g. ``imitation.decision``); None: the run's own.
+    ``checkpoint``: a run folder's weights of that training iteration, one of its kept checkpoints (None: its
+    latest); the policy's ``iteration`` says which it has."""
+    check_checkpoint(name, checkpoint)
     learning, imitation = (None, None) if config is None else (config.learning, config.imitation)
     if name.startswith(PRETRAINED):
         return load_pretrained(name, env, learning, device)
     if Path(name).is_dir():
-        return load_run_policy(Path(name), env, learning, imitation, device)
+        return load_run_policy(Path(name), env, learning, imitation, device, checkpoint)
     return make_scripted_policy(name, env)
+
+
+def check_checkpoint(name: str, checkpoint: int | None) -> None:
+    """Refuse, in one line, a ``checkpoint`` asked of a policy that is not a training run's folder."""
+    if checkpoint is not None and not Path(name).is_dir():
+        raise RomannetError(f"--checkpoint needs a training run's folder as --policy, not {name!r}")
 
 
 def policy_config_path(name: str) -> str | None:
@@ -46,8 +56,12 @@ def policy_config_path(name: str) -> str | None:
     return str(Path(name) / "config.json") if Path(name).is_dir() else None
 
 
-def policy_label(name: str) -> str:
-    """How records and tables name a policy: a run folder by its name, ``pretrained:NAME`` as pretrained-NAME."""
+def policy_label(name: str, checkpoint: int | None = None) -> str:
+    """How records and tables name a policy: a run folder by its name (RUN-itN for its ``checkpoint`` of iteration
+    N, so that the trials of two checkpoints are never taken for one policy's), ``pretrained:NAME`` as
+    pretrained-NAME."""
     if name.startswith(PRETRAINED):
         return name.replace(":", "-")
-    return Path(name).name if Path(name).is_dir() else name
+    if not Path(name).is_dir():
+        return name
+    return Path(name).name if checkpoint is None else f"{Path(name).name}-it{checkpoint}"

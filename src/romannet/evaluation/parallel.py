@@ -23,7 +23,7 @@ from romannet.evaluation.records import TrialRecord, write_trials
 class _Worker:
     """One simulator and one policy in a Ray worker process."""
 
-    def __init__(self, config: RunConfig, policy: str, device: str) -> None:
+    def __init__(self, config: RunConfig, policy: str, device: str, checkpoint: int | None) -> None:
         import torch
 
         from romannet.evaluation.factory import make_env, make_policy, policy_label
@@ -31,8 +31,8 @@ class _Worker:
         torch.set_num_threads(1)  # one core per worker
         self.device = resolve_device(device)
         self.env = make_env(config.task, config.sim, config.env)
-        self.policy = make_policy(policy, self.env, config, self.device)
-        self.label = policy_label(policy)
+        self.policy = make_policy(policy, self.env, config, self.device, checkpoint)
+        self.label = policy_label(policy, checkpoint)
 
     def device_name(self) -> str:
         """The device this worker's networks run on, as records name it."""
@@ -55,10 +55,12 @@ def evaluate_parallel(
     split: str = "train",
     device: str = "auto",
     on_workers: Callable[[list[str]], None] | None = None,
+    checkpoint: int | None = None,
 ) -> list[TrialRecord]:
     """Run ``plan`` of ``policy`` on the task's ``split`` on ``workers`` Ray workers, each building its environment
-    and policy from ``config`` (as ``make_env`` and ``make_policy`` do) and asking for ``device`` (see the
-    module's docstring); ``on_workers`` hears the device each worker uses once they have started. Records are
+    and policy from ``config`` (as ``make_env`` and ``make_policy`` do, a run folder's weights from its checkpoint
+    of iteration ``checkpoint``, None: the latest) and asking for ``device`` (see the module's docstring);
+    ``on_workers`` hears the device each worker uses once they have started. Records are
     appended to ``trials_path`` in plan order, each as soon as it and those before it have ended. An empty plan
     (a resumed evaluation with every trial kept) starts no workers."""
     plan = list(plan)
@@ -67,7 +69,7 @@ def evaluate_parallel(
     with ray_session(workers, ray_address) as ray:
         asked, gpus = worker_device(device, ray.cluster_resources().get("GPU", 0), workers)
         actor = ray.remote(num_cpus=1, num_gpus=gpus)(_Worker)
-        actors = [actor.remote(config, policy, asked) for _ in range(workers)]
+        actors = [actor.remote(config, policy, asked, checkpoint) for _ in range(workers)]
         if on_workers is not None:
             on_workers(ray.get([worker.device_name.remote() for worker in actors]))
         records = []

@@ -58,6 +58,8 @@ class GreedyPolicy:
     """
 
     explored = False
+    #: The training iteration of the run's checkpoint the weights come from (None: weights from elsewhere).
+    iteration: int | None = None
 
     def __init__(self, env: ManipulationEnv, model: ModelConfig, weights: dict[str, torch.Tensor],
                  learning: LearningConfig | None = None, device: str | torch.device = "auto") -> None:
@@ -71,13 +73,16 @@ class GreedyPolicy:
 
     @classmethod
     def from_run(cls, run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None,
-                 saved: dict[str, Any] | None = None, device: str | torch.device = "auto") -> GreedyPolicy:
-        """The latest checkpoint of a training run's folder (its config.json, or ``saved`` when already read,
-        says the model, and the learning settings unless ``learning`` is given), on ``device``."""
+                 saved: dict[str, Any] | None = None, device: str | torch.device = "auto",
+                 iteration: int | None = None) -> GreedyPolicy:
+        """The latest checkpoint of a training run's folder, or its kept one of ``iteration`` (its config.json, or
+        ``saved`` when already read, says the model, and the learning settings unless ``learning`` is given), on
+        ``device``."""
         saved = read_run_config(run_dir) if saved is None else saved
         policy = cls(env, _section(saved, "model", ModelConfig), {},
                      learning or _section(saved, "learning", LearningConfig), device)
-        policy.weights = load_checkpoint(run_dir, expected_model=policy.model.state_dict()).model
+        checkpoint = load_checkpoint(run_dir, expected_model=policy.model.state_dict(), iteration=iteration)
+        policy.weights, policy.iteration = checkpoint.model, checkpoint.iteration
         return policy
 
     @property
@@ -114,6 +119,8 @@ class DemonstrationPolicy:
     explored = False
     #: The run's configuration section that says its networks, and its type.
     model_section: tuple[str, type[Any]] = ("model", ModelConfig)
+    #: The training iteration of the run's checkpoint the weights come from (None: weights from elsewhere).
+    iteration: int | None = None
 
     def __init__(self, model: Any, imitation: ImitationConfig, kind: Kind, rotations: int,
                  weights: dict[str, torch.Tensor], device: str | torch.device = "auto") -> None:
@@ -129,18 +136,20 @@ class DemonstrationPolicy:
 
     @classmethod
     def from_run(cls, run_dir: Path, env: gym.Env, imitation: ImitationConfig | None = None,
-                 saved: dict[str, Any] | None = None, device: str | torch.device = "auto") -> DemonstrationPolicy:
-        """The latest checkpoint of a ``train-demos`` run's folder (its config.json, or ``saved`` when already
-        read), on ``device``; R from the environment's actions, the kind from its task's primitives, which must be
-        the kind the run learned. ``imitation``: the settings it decides with, of which only ``decision`` and
-        ``decision_norm`` are taken (the rest is what the run learned); None: the run's own."""
+                 saved: dict[str, Any] | None = None, device: str | torch.device = "auto",
+                 iteration: int | None = None) -> DemonstrationPolicy:
+        """The latest checkpoint of a ``train-demos`` run's folder, or its kept one of ``iteration`` (its
+        config.json, or ``saved`` when already read), on ``device``; R from the environment's actions, the kind
+        from its task's primitives, which must be the kind the run learned. ``imitation``: the settings it decides
+        with, of which only ``decision`` and ``decision_norm`` are taken (the rest is what the run learned); None:
+        the run's own."""
         saved = read_run_config(run_dir) if saved is None else saved
         learned_settings = _section(saved, "imitation", ImitationConfig)
         imitation = learned_settings if imitation is None else replace(
             learned_settings, decision=imitation.decision, decision_norm=imitation.decision_norm)
         primitives = env.unwrapped.task.primitives
         kind = task_kind(primitives)
-        checkpoint = load_checkpoint(run_dir)
+        checkpoint = load_checkpoint(run_dir, iteration=iteration)
         learned = learned_kind(checkpoint)
         if learned != kind:  # checked before the weights, whose differences would not name the kinds
             raise RomannetError(f"{run_dir} learned the {learned} kind from its demonstrations, but this task's "
@@ -151,6 +160,7 @@ class DemonstrationPolicy:
         problem = model_difference(checkpoint.model, policy.model.state_dict())
         if problem is not None:
             raise RomannetError(f"the checkpoint in {run_dir} was saved for a different model: {problem}")
+        policy.iteration = checkpoint.iteration
         return policy
 
     def reset(self, seed: int) -> None:
@@ -222,16 +232,18 @@ class TransporterPolicy(DemonstrationPolicy):
 
 
 def load_run_policy(run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None,
-                    imitation: ImitationConfig | None = None, device: str | torch.device = "auto") -> Policy:
+                    imitation: ImitationConfig | None = None, device: str | torch.device = "auto",
+                    iteration: int | None = None) -> Policy:
     """The greedy policy of a training run's folder, of the kind its config.json says (read here, once), on
-    ``device``: ``learning`` replaces a trial-and-error run's learning settings, ``imitation`` a
-    demonstration-trained run's decision rule (None: the run's own)."""
+    ``device``, with the weights of its latest checkpoint or of its kept one of ``iteration``: ``learning``
+    replaces a trial-and-error run's learning settings, ``imitation`` a demonstration-trained run's decision rule
+    (None: the run's own)."""
     saved = read_run_config(run_dir)
     if saved.get("learner", "trial-and-error") == "demonstrations":
         transporter = saved.get("imitation", {}).get("learner") == "transporter"
         return (TransporterPolicy if transporter else DemonstrationPolicy).from_run(run_dir, env, imitation, saved,
-                                                                                   device)
-    return GreedyPolicy.from_run(run_dir, env, learning, saved, device)
+                                                                                   device, iteration)
+    return GreedyPolicy.from_run(run_dir, env, learning, saved, device, iteration)
 
 
 def read_run_config(run_dir: Path) -> dict[str, Any]:

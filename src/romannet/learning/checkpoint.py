@@ -30,6 +30,9 @@ deletes the temporary leftovers of a crash, then keeps the `keep` newest checkpo
 iterations up to the one just saved. Checkpoints of higher iterations than the one saved belong to a timeline
 that was abandoned (a crash after they were written, and a resume from an earlier one): they are deleted too.
 
+A resume loads the latest checkpoint; an evaluation may load any complete one that is kept
+(``load_checkpoint(run_dir, iteration=N)``; ``checkpoint_iterations`` lists them), such as a learning curve's.
+
 One process saves into a run directory at a time.
 """
 
@@ -197,24 +200,29 @@ def save_checkpoint(run_dir: Path, checkpoint: Checkpoint, keep: int = 2, keep_a
                             f"({kept})") from None
 
 
-def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | None = None) -> Checkpoint:
-    """Load and verify the checkpoint `run_dir/checkpoints/latest` names (tensors on the CPU).
+def checkpoint_iterations(run_dir: Path) -> list[int]:
+    """The iterations of the complete checkpoints in `run_dir/checkpoints/` (the latest ones and those kept by
+    `keep_at`), ascending, without loading them; [] when there is none."""
+    root = Path(run_dir) / CHECKPOINTS
+    if not root.is_dir():
+        return []
+    found = (_FINAL_NAME.fullmatch(entry.name) for entry in root.iterdir())
+    return sorted(int(match.group(1)) for match in found
+                  if match is not None and _looks_complete(root / match.group(0)))
+
+
+def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | None = None,
+                    iteration: int | None = None) -> Checkpoint:
+    """Load and verify a checkpoint of `run_dir` (tensors on the CPU): the one `checkpoints/latest` names, or with
+    `iteration` the complete checkpoint of that training iteration (one `checkpoint_iterations` lists).
 
     expected_model: a state_dict of the model to resume (e.g. `module.state_dict()`); when given, a checkpoint
     whose model entries differ in names, shapes or dtypes is refused.
-    Raises RomannetError, with one line naming the problem and the path, for a missing or corrupt checkpoint.
+    Raises RomannetError, with one line naming the problem and the path, for a missing or corrupt checkpoint, and
+    for an `iteration` the run has no complete checkpoint of (naming those it has).
     """
     root = Path(run_dir) / CHECKPOINTS
-    latest = root / LATEST
-    if not latest.is_file():
-        raise RomannetError(f"no checkpoint in {run_dir}: {latest} is missing")
-    name = _read_latest_name(root)
-    match = _ANY_NAME.fullmatch(name or "")
-    if match is None:
-        raise RomannetError(f"{latest} is corrupt: it names {name!r}, not a checkpoint directory")
-    directory = root / _resolve_latest(root, name)
-    if not directory.is_dir():
-        raise RomannetError(f"checkpoint {directory} is missing (named by {latest})")
+    directory = _latest_directory(root) if iteration is None else _kept_directory(root, iteration)
 
     def fail(problem: str) -> RomannetError:
         return RomannetError(f"checkpoint {directory}: {problem}")
@@ -222,9 +230,9 @@ def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | Non
     manifest = _load_manifest(directory, fail)
     if manifest.get("format") != FORMAT:
         raise fail(f"{MANIFEST} has format {manifest.get('format')!r}, expected {FORMAT!r}")
-    iteration = manifest.get("iteration")
-    if type(iteration) is not int or iteration != int(match.group(1)):
-        raise fail(f"{MANIFEST} gives iteration {iteration!r}, which does not match the directory name")
+    saved = manifest.get("iteration")
+    if type(saved) is not int or saved != int(_ANY_NAME.fullmatch(directory.name).group(1)):
+        raise fail(f"{MANIFEST} gives iteration {saved!r}, which does not match the directory name")
     files = manifest.get("files")
     if not isinstance(files, dict):
         raise fail(f"{MANIFEST} is malformed: it has no 'files' table")
@@ -250,8 +258,32 @@ def load_checkpoint(run_dir: Path, expected_model: dict[str, torch.Tensor] | Non
         problem = model_difference(model, expected_model)
         if problem is not None:
             raise fail(f"was saved for a different model: {problem}")
-    return Checkpoint(iteration=iteration, model=model, optimizer=optimizer, arrays=arrays, state=state, torch_rng=rng,
+    return Checkpoint(iteration=saved, model=model, optimizer=optimizer, arrays=arrays, state=state, torch_rng=rng,
                       cuda_rng=cuda_rng)
+
+
+def _latest_directory(root: Path) -> Path:
+    """The checkpoint directory `root/latest` names, checked to exist."""
+    latest = root / LATEST
+    if not latest.is_file():
+        raise RomannetError(f"no checkpoint in {root.parent}: {latest} is missing")
+    name = _read_latest_name(root)
+    if _ANY_NAME.fullmatch(name or "") is None:
+        raise RomannetError(f"{latest} is corrupt: it names {name!r}, not a checkpoint directory")
+    directory = root / _resolve_latest(root, name)
+    if not directory.is_dir():
+        raise RomannetError(f"checkpoint {directory} is missing (named by {latest})")
+    return directory
+
+
+def _kept_directory(root: Path, iteration: int) -> Path:
+    """The directory of the complete checkpoint of `iteration` in `root`, or a one-line refusal naming those there
+    are."""
+    kept = checkpoint_iterations(root.parent)
+    if iteration not in kept:
+        have = f"its complete ones are of iterations {', '.join(map(str, kept))}" if kept else "it has none"
+        raise RomannetError(f"{root.parent} has no complete checkpoint of iteration {iteration}: {have}")
+    return root / f"{_DIR_PREFIX}{iteration:08d}"
 
 
 # --- writing -----------------------------------------------------------------------------------------------

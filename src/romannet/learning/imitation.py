@@ -70,7 +70,8 @@ The networks run on a device of the command's (``romannet.devices``); the demons
 each sample's maps move to it when they are learned from. Checkpoints hold the weights, Adam's state (and the grad
 scaler's of float16 networks), the random generators and the kind, so a resumed run continues exactly as an
 uninterrupted one on the CPU (the samples are drawn from a generator whose state is checkpointed), and evaluating a
-run on a task of the other kind is refused.
+run on a task of the other kind is refused. They also hold the run's training time, so that a time limit
+(``train-demos --minutes``, ``romannet.learning.runs``) counts the resumed parts together.
 """
 
 from __future__ import annotations
@@ -347,7 +348,8 @@ class ImitationTrainer(IterativeRun):
 
     def save(self) -> Path:
         """Write a checkpoint of everything needed to continue exactly."""
-        state = {"iteration": self.iteration, "rng": self.rng.bit_generator.state, "kind": self.kind}
+        state = {"iteration": self.iteration, "rng": self.rng.bit_generator.state, "kind": self.kind,
+                 **self.time_state()}
         scaler_state(self.scaler, state)
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
                                 optimizer=self.optimizer.state_dict(), arrays={}, state=state,
@@ -362,6 +364,7 @@ class ImitationTrainer(IterativeRun):
         restore_scaler(self.scaler, checkpoint.state)
         self.rng.bit_generator.state = checkpoint.state["rng"]
         self.iteration = int(checkpoint.state["iteration"])
+        self.restore_time(checkpoint.state)
         torch.set_rng_state(checkpoint.torch_rng)
         restore_cuda_rng_state(self.device, checkpoint.cuda_rng)
         truncate_log(self.run_dir / LOG_NAME, self.iteration)

@@ -1,15 +1,21 @@
-"""What every training run shares: iterate, log each iteration as a JSONL row, checkpoint, stop on Ctrl-C; and the
-files that make a folder a run folder.
+"""What every training run shares: iterate, log each iteration as a JSONL row, checkpoint, stop on Ctrl-C or at a
+time limit; and the files that make a folder a run folder.
 
 The log is written a row at a time, each row flushed as it ends, so a crash (kill -9, a power cut) loses at most
 the iterations since the last checkpoint, which ``--resume`` runs again exactly; their rows, and a last row cut
 off mid-write, are dropped from the log when it resumes.
+
+A time limit (``train-demos --minutes``) caps a run's training time, its wall seconds summed over the parts it
+was resumed in, as far as its latest checkpoint: the run stops after the iteration at which that time passes the
+limit and checkpoints there, and the checkpoint says so (``time_state``; ``run_time`` reads it back). The seconds
+of a part after its last checkpoint are not counted: a resume runs those iterations again.
 """
 
 from __future__ import annotations
 
 import json
 import signal
+import time
 from collections.abc import Callable
 from contextlib import suppress
 from pathlib import Path
@@ -17,6 +23,7 @@ from typing import Any
 
 from romannet.errors import RomannetError
 from romannet.files import os_problem, whole_lines, write_text_atomically
+from romannet.learning.checkpoint import load_checkpoint
 
 LOG_NAME = "log.jsonl"
 #: The rows of the periodic evaluations (``romannet train --eval-every``), one per evaluation with its iteration.
@@ -34,6 +41,11 @@ class IterativeRun:
 
     run_dir: Path
     iteration: int = 0
+    #: Wall seconds of training (the iterations, their log rows and checkpoints) up to ``iteration``, summed over
+    #: the parts the run was resumed in; a subclass keeps it in its checkpoints (``time_state``, ``restore_time``).
+    training_s: float = 0.0
+    #: Whether the last ``run`` stopped at its time limit, before its iterations.
+    timed_out: bool = False
 
     @property
     def checkpoint_every(self) -> int:
@@ -65,8 +77,19 @@ class IterativeRun:
         """The progress bar's text after one iteration."""
         raise NotImplementedError
 
-    def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
-        """Train until ``iterations`` in total, checkpointing every ``checkpoint_every`` and on Ctrl-C."""
+    def time_state(self) -> dict[str, Any]:
+        """What a checkpoint's state keeps of the run's time: ``training_s`` and ``timed_out``."""
+        return {"training_s": self.training_s, "timed_out": self.timed_out}
+
+    def restore_time(self, state: dict[str, Any]) -> None:
+        """The training time from a checkpoint's state (0 s for one saved before runs kept it)."""
+        self.training_s = float(state.get("training_s", 0.0))
+
+    def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None,
+            time_limit_s: float | None = None) -> None:
+        """Train until ``iterations`` in total, checkpointing every ``checkpoint_every`` and on Ctrl-C; with
+        ``time_limit_s`` (seconds of ``training_s``), stop after the iteration that reaches it, checkpointed with
+        ``timed_out`` set."""
         self.prepare()
         previous_handler = signal.signal(signal.SIGINT, self._request_stop)
         path = self.run_dir / LOG_NAME
@@ -76,8 +99,13 @@ class IterativeRun:
         except OSError as exc:
             signal.signal(signal.SIGINT, previous_handler)
             raise RomannetError(f"cannot write the training log {path}: {os_problem(exc)}") from None
+        started, before = time.monotonic(), self.training_s
+        self.timed_out = False
         try:
             while self.iteration < iterations and not self._stop_requested:
+                if time_limit_s is not None and self.training_s >= time_limit_s:
+                    self.timed_out = True
+                    break
                 row = self.step()
                 try:
                     log.write(json.dumps(row) + "\n")
@@ -86,6 +114,7 @@ class IterativeRun:
                                         "checkpoint is kept: --resume continues from it)") from None
                 if on_iteration is not None:
                     on_iteration(row)
+                self.training_s = before + time.monotonic() - started
                 if self.iteration % self.checkpoint_every == 0 or self.iteration in self.keep_at:
                     self.save()
             self.save()
@@ -103,6 +132,13 @@ class IterativeRun:
         if self._stop_requested:  # a second Ctrl-C stops at once
             raise KeyboardInterrupt
         self._stop_requested = True
+
+
+def run_time(run_dir: Path) -> tuple[float, bool]:
+    """A run's training seconds up to its latest checkpoint, and whether it stopped there at its time limit (0.0
+    and False for a run whose checkpoints keep no time: a trial-and-error run, or one saved before they did)."""
+    state = load_checkpoint(run_dir).state
+    return float(state.get("training_s", 0.0)), bool(state.get("timed_out", False))
 
 
 def truncate_log(path: Path, iterations: int) -> None:
@@ -125,14 +161,16 @@ def truncate_log(path: Path, iterations: int) -> None:
 
 def train_with_progress(trainer: IterativeRun, iterations: int, out: Path,
                         evaluation: tuple[int, Callable[[], dict[str, float]]] | None = None,
-                        hparams: dict[str, bool | int | float | str] | None = None) -> None:
+                        hparams: dict[str, bool | int | float | str] | None = None,
+                        time_limit_s: float | None = None) -> None:
     """``trainer.run`` to ``iterations`` with a progress bar (it/s, ETA, the trainer's ``summary`` of each row) and
     TensorBoard scalars (its ``scalars`` of each row, and per trial, where rows mark a trial's end) in
     ``out/tensorboard``.
 
     ``evaluation`` (every N, evaluate): after every N-th iteration, ``evaluate()``'s metrics go to evaluations.jsonl
     (with the iteration) and to TensorBoard as ``eval/...``; the caller builds it (the evaluation layer sits above
-    this one). ``hparams``: the run's settings, for TensorBoard's hyperparameter view.
+    this one). ``hparams``: the run's settings, for TensorBoard's hyperparameter view. ``time_limit_s``: the run's
+    time limit in seconds of training (``IterativeRun.run``), None for none.
     """
     from torch.utils.tensorboard import SummaryWriter
 
@@ -163,7 +201,7 @@ def train_with_progress(trainer: IterativeRun, iterations: int, out: Path,
             bar.update(step + 1, trainer.summary(row))
 
         try:
-            trainer.run(iterations, on_iteration)
+            trainer.run(iterations, on_iteration, time_limit_s)
         finally:
             writer.close()
 

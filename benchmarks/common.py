@@ -13,7 +13,7 @@ from typing import Any
 
 from romannet.files import whole_lines
 from romannet.learning.checkpoint import checkpoint_iteration
-from romannet.learning.runs import LOG_NAME
+from romannet.learning.runs import LOG_NAME, run_time
 from romannet.provenance import machine
 
 RESULTS = Path(__file__).parent / "results"
@@ -50,12 +50,14 @@ def read_log(run_dir: Path) -> list[dict[str, Any]]:
 
 
 def timed_training(command: list[str], run_dir: Path, iterations: int) -> float:
-    """Run a training ``command`` (``romannet train`` / ``train-demos``, ``--out run_dir``) to ``iterations``,
-    resuming a stopped run; returns its wall seconds summed over all the parts run so far.
+    """Run a training ``command`` (``romannet train`` / ``train-demos``, ``--out run_dir``) to ``iterations``, or
+    to its time limit (``train-demos --minutes``), resuming a stopped run; returns its wall seconds summed over all
+    the parts run so far.
 
     The seconds are kept in ``run_dir/wall_time.json``, rewritten every minute, so a part that is killed between
-    checkpoints still counts (to the minute). Raises ``subprocess.CalledProcessError`` if the command fails and
-    ``RuntimeError`` if it stops before ``iterations``.
+    checkpoints still counts (to the minute). A run that stopped at its time limit is resumed too, and stops at
+    once unless the command's limit is higher now. Raises ``subprocess.CalledProcessError`` if the command fails
+    and ``RuntimeError`` if it stops before ``iterations`` otherwise than at its time limit.
     """
     clock = run_dir / "wall_time.json"
     spent = json.loads(clock.read_text())["training_s"] if clock.exists() else 0.0
@@ -75,7 +77,7 @@ def timed_training(command: list[str], run_dir: Path, iterations: int) -> float:
         clock.write_text(json.dumps({"training_s": spent}))
         if process.returncode != 0:
             raise subprocess.CalledProcessError(process.returncode, [*command, *resume])
-    if checkpoint_iteration(run_dir) < iterations:
+    if checkpoint_iteration(run_dir) < iterations and not run_time(run_dir)[1]:
         raise RuntimeError(f"{run_dir}: training stopped before {iterations} iterations; run again to resume")
     return spent
 

@@ -2,18 +2,18 @@
 
     python -m benchmarks.diagnostics.table5_actions [--edge 5]
 
-For every recorded cell (its evaluation's out/table5/T-demosN/trials.jsonl, written by `python -m
-benchmarks.experiments.table5 run`): how its 100 test episodes ended (goal reached, the 10-failure cutoff, the step
-cap); its picks, how many succeeded, the failed ones within ``--edge`` cells of the map's edge, and the success of
-each episode's first, second and third pick; its places, how many raised the episode's total reward and how many lay
-within ``--edge`` cells of the edge; the actions that repeat the episode's previous one exactly (primitive, rotation
-and cell), and the episodes whose last 5 actions are one; its pushes, and how many started within ``--edge`` cells
-of the edge. The map's shape comes from the evaluation's saved configuration. Beside them, the training's final
-loss: the mean over its last 100 iterations (runs/table5/T-demosN/log.jsonl), in all and per network; and how many
-distinct cells its places chose, and how many places fell on the three commonest. Writes
-benchmarks/results/table5-actions.json, the source of the action counts quoted in the findings (docs/findings.md). A
-cell whose evaluation folder is not on this machine (a run made elsewhere) keeps the counts that file already holds
-for it; one with neither is an error.
+For every recorded cell (the trials.jsonl of its last checkpoint's evaluation, out/table5/L/T-demosN-itI, written by
+`python -m benchmarks.experiments.table5 run`): how its 100 test episodes ended (goal reached, the 10-failure
+cutoff, the step cap); its picks, how many succeeded, the failed ones within ``--edge`` cells of the map's edge, and
+the success of each episode's first, second and third pick; its places, how many raised the episode's total reward
+and how many lay within ``--edge`` cells of the edge; the actions that repeat the episode's previous one exactly
+(primitive, rotation and cell), and the episodes whose last 5 actions are one; its pushes, and how many started
+within ``--edge`` cells of the edge. The map's shape comes from the evaluation's saved configuration. Beside them,
+the training's final loss: the mean over its last 100 iterations (runs/table5/L/T-demosN/log.jsonl), in all and per
+network; and how many distinct cells its places chose, and how many places fell on the three commonest. Writes
+benchmarks/results/table5-actions.json, the source of the action counts quoted in the findings (docs/findings.md),
+each cell under L/T-demosN. A cell whose evaluation folder is not on this machine (a run made elsewhere) keeps the
+counts that file already holds for it; one with neither is an error.
 """
 
 from __future__ import annotations
@@ -26,12 +26,10 @@ from typing import Any
 
 from benchmarks.common import RESULTS, read_log, write
 from benchmarks.diagnostics.pick_diagnostic import edge_distance
+from benchmarks.experiments import table5
 from romannet.config import load_config
 from romannet.evaluation.records import ActionRecord, TrialRecord, read_trials
 from romannet.sim.heightmap import MapGrid
-
-OUT = Path("out/table5")
-RUNS = Path("runs/table5")
 
 
 def cell_actions(trials: list[TrialRecord], shape: tuple[int, int], edge: int) -> dict[str, Any]:
@@ -87,24 +85,24 @@ def main() -> None:
     recorded = RESULTS / "table5-actions.json"
     kept = json.loads(recorded.read_text())["results"]["cells"] if recorded.exists() else {}
     cells = {}
-    for record in sorted(RESULTS.glob("table5-*-*.json")):  # the recorded cells: their evaluations are over
-        if record.stem == "table5-actions" or record.stem.startswith("table5-budget-"):
-            continue
+    records = (table5.record_path(learner, task, n) for learner in table5.LEARNERS for task in table5.TASKS
+               for n in table5.DEMOS)
+    for record in (path for path in records if path.exists()):  # the recorded cells: their evaluations are over
         cell = json.loads(record.read_text())["results"]
-        folder = OUT / f"{cell['task']}-demos{cell['demos']}"
+        name, folder = f"{cell['learner']}/{cell['task']}-demos{cell['demos']}", Path(cell["evaluation_dir"])
         if not (folder / "trials.jsonl").exists():
-            if folder.name not in kept:
+            if name not in kept:
                 raise SystemExit(f"{record.name}: its evaluation {folder}/trials.jsonl is missing and "
                                  f"{recorded.name} holds no counts for it")
-            cells[folder.name] = kept[folder.name]
+            cells[name] = kept[name]
             continue
         sim = load_config(str(folder / "config.json")).sim
         shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
-        losses = final_losses(read_log(RUNS / folder.name))
-        cells[folder.name] = {"map_shape": list(shape), "final_training_loss": losses.pop("loss"),
-                              "final_network_losses": losses,
-                              **cell_actions(read_trials(folder / "trials.jsonl"), shape, args.edge)}
-        print(folder.name, json.dumps(cells[folder.name]))
+        losses = final_losses(read_log(Path(cell["run_dir"])))
+        cells[name] = {"map_shape": list(shape), "final_training_loss": losses.pop("loss"),
+                       "final_network_losses": losses,
+                       **cell_actions(read_trials(folder / "trials.jsonl"), shape, args.edge)}
+        print(name, json.dumps(cells[name]))
     write("table5-actions", {"edge_cells": args.edge, "cells": cells})
 
 

@@ -1,21 +1,35 @@
-"""The paper's Table V: PAC-RoManNet learned from 1, 10, 100 (and 1000) demonstrations on the Ravens-10 tasks.
+"""The paper's Table V: PAC-RoManNet and the Transporter Networks baseline learned from 1, 10, 100 (and 1000)
+demonstrations on the Ravens-10 tasks, each cell with its learning curve.
 
     python -m benchmarks.experiments.table5 list
-    python -m benchmarks.experiments.table5 run [--tasks T ...] [--demos 1 10 100] [--iterations K]
+    python -m benchmarks.experiments.table5 run [--learner pac-romannet|transporter] [--tasks T ...] [--demos 1 10]
+                                                [--iterations K] [--minutes M] [--curve-episodes E]
                                                 [--set KEY=VALUE ...] [--demo-workers W] [--eval-workers W]
 
 For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
 seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes; with
-``--demo-workers W`` > 1 the oracle's episodes run in W Ray workers, `--workers W`), then per cell
-`romannet train-demos --task T --demos N --iterations K --seed 0 --out runs/table5/T-demosN` (resumed when
-interrupted) and `romannet evaluate --task T --policy runs/table5/T-demosN --runs 100 --seed 1 --seed-step 2`
-(the first 100 odd seeds, test variants: the Ravens test split; with ``--eval-workers W`` > 1 in W Ray workers,
-the same trials as in one process; resumed when interrupted, so a cell withdrawn after a change to the code needs
-its out/table5/T-demosN folder deleted too). Each cell writes
-benchmarks/results/table5-T-N.json with its commands, model and imitation settings, wall times (training: summed
-over resumed parts; evaluation: of its last part, with ``evaluation_resumed`` true when an earlier part's trials
-were kept), machine and test reward; `python -m benchmarks.reporting.results_tables tables` puts them in
-docs/results.md beside the paper's PAC-RoManNet and Transporter rows. Ravens-CPU preset throughout.
+``--demo-workers W`` > 1 the oracle's episodes run in W Ray workers, `--workers W`). Then per cell, learner L,
+task T, N demonstrations: `romannet train-demos --task T --learner L --demos N --iterations K --minutes M --seed 0
+--set imitation.keep_at=[...] --out runs/table5/L/T-demosN` (resumed when interrupted), which trains for K
+iterations (default 10,000) or M minutes (default 60, the training time summed over resumed parts), whichever
+comes first, and keeps the checkpoints of the learning curve's points, 1,000, 2,000, 5,000 and 10,000 iterations
+up to K, and K. Every curve checkpoint the run kept is then evaluated on the test seeds, `romannet evaluate --task
+T --policy runs/table5/L/T-demosN --checkpoint I --runs E --seed 1 --seed-step 2 --split test --out
+out/table5/L/T-demosN-itI --json --resume` (Ravens' test split: odd seeds, test variants): the last one, where the
+run stopped, on the first 100 odd seeds, the earlier ones on the first ``--curve-episodes`` (default 20), to bound
+the cost. The table reports the last checkpoint: none is chosen by its test reward, or by anything else. With
+``--eval-workers W`` > 1 the episodes run in W Ray workers (the same trials as in one process). Evaluations
+resume when interrupted, so a cell withdrawn after a change to the code needs its out/table5/L/T-demosN-it*
+folders deleted too.
+
+Each cell writes benchmarks/results/table5-L-T-N.json with its commands, its budget (the iterations asked for
+and reached, the minutes' cap, the training minutes spent and whether the cap stopped it), the learner's network
+and imitation settings, wall times (training: summed over resumed parts; evaluation: of the last part of each
+checkpoint's, with ``evaluation_resumed`` true when an earlier part's trials were kept), machine, the last
+checkpoint's test reward and the curve, [{iteration, episodes, mean_reward}]; `python -m
+benchmarks.reporting.results_tables tables` puts them in docs/results.md beside the paper's PAC-RoManNet and
+Transporter rows, and the curves in docs/table5-curves.png. Ravens-CPU preset throughout. The 500-iteration
+PAC-RoManNet cells made before the curves are in benchmarks/results/earlier/ (see its README).
 """
 
 from __future__ import annotations
@@ -25,20 +39,64 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from benchmarks.common import RESULTS, timed_training, write
 from romannet.files import whole_lines
+from romannet.learning.checkpoint import checkpoint_iteration
+from romannet.learning.runs import run_time
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
 DEMOS = (1, 10, 100, 1000)
-ITERATIONS = 500  # the table's stated budget
-TEST_EPISODES = 100
+#: Each learner (``train-demos --learner``) and the configuration section of its networks.
+LEARNERS = {"pac-romannet": "model", "transporter": "transporter"}
+#: The learning curve's points (training iterations), as far as a cell's budget goes.
+CURVE = (1000, 2000, 5000, 10000)
+ITERATIONS = 10000  # a cell's budget: iterations, and minutes of training, whichever runs out first
+MINUTES = 60.0
+TEST_EPISODES = 100  # the last checkpoint's, the table's figure
+CURVE_EPISODES = 20  # each earlier checkpoint's
+RUNS, OUT = Path("runs/table5"), Path("out/table5")
 
 
-def record_path(task: str, demos: int) -> Path:
-    return RESULTS / f"table5-{task}-{demos}.json"
+@dataclass(frozen=True)
+class Budget:
+    """A cell's training budget (``iterations``, or ``minutes`` of training, whichever runs out first) and the test
+    episodes of each earlier checkpoint of its curve."""
+
+    iterations: int
+    minutes: float
+    curve_episodes: int
+
+
+def record_path(learner: str, task: str, demos: int) -> Path:
+    """A cell's record in benchmarks/results/."""
+    return RESULTS / f"table5-{learner}-{task}-{demos}.json"
+
+
+def run_dir(learner: str, task: str, demos: int) -> Path:
+    """A cell's training run."""
+    return RUNS / learner / f"{task}-demos{demos}"
+
+
+def evaluation_dir(learner: str, task: str, demos: int, iteration: int) -> Path:
+    """The evaluation of a cell's checkpoint of ``iteration``."""
+    return OUT / learner / f"{task}-demos{demos}-it{iteration}"
+
+
+def curve_checkpoints(iterations: int) -> list[int]:
+    """The iterations whose checkpoints a run of ``iterations`` keeps (``imitation.keep_at``): the curve's points
+    up to ``iterations``, and ``iterations``."""
+    return sorted({point for point in CURVE if point <= iterations} | {iterations})
+
+
+def evaluated_checkpoints(kept: list[int], reached: int) -> list[int]:
+    """The checkpoints of a run that stopped at iteration ``reached`` that its curve evaluates: those of ``kept``
+    before it, then the one it stopped at (a time limit may stop it between two points)."""
+    return [point for point in kept if point < reached] + [reached]
 
 
 def kept_trials(trials: Path) -> int:
@@ -50,6 +108,7 @@ def kept_trials(trials: Path) -> int:
 
 
 def _timed(command: list[str], capture: bool = False) -> tuple[float, str]:
+    """Run ``command``: its wall seconds, and its stdout when ``capture``."""
     started = time.monotonic()
     done = subprocess.run(command, check=True, capture_output=capture, text=True)
     return time.monotonic() - started, done.stdout if capture else ""
@@ -59,71 +118,114 @@ def _workers(count: int) -> list[str]:
     return ["--workers", str(count)] if count > 1 else []
 
 
-def run_cell(task: str, demos: int, iterations: int, settings: list[str], demo_workers: int = 1,
+def evaluate_checkpoint(task: str, run: Path, iteration: int, episodes: int, out: Path,
+                        workers: int) -> dict[str, Any]:
+    """Evaluate the run's checkpoint of ``iteration`` on the first ``episodes`` odd seeds of the test split into
+    ``out`` (resumed): {"command", "metrics" (evaluate's --json), "wall_s" (of this part), "resumed" (whether an
+    earlier part's trials were kept)}."""
+    command = ["romannet", "evaluate", "--task", task, "--policy", str(run), "--checkpoint", str(iteration),
+               "--runs", str(episodes), "--seed", "1", "--seed-step", "2", "--split", "test", "--out", str(out),
+               "--json", "--resume", *_workers(workers)]
+    resumed = kept_trials(out / "trials.jsonl") > 0
+    wall_s, printed = _timed(command, capture=True)
+    return {"command": command, "metrics": json.loads(printed), "wall_s": wall_s, "resumed": resumed}
+
+
+def run_cell(learner: str, task: str, demos: int, budget: Budget, settings: list[str], demo_workers: int = 1,
              eval_workers: int = 1) -> None:
-    if record_path(task, demos).exists():
-        print(f"{task} / {demos} demos: done")
+    """Train, evaluate and record one cell (``settings``: --set assignments for its training), unless recorded."""
+    record = record_path(learner, task, demos)
+    if record.exists():
+        print(f"{learner} / {task} / {demos} demos: done")
         return
     data = Path("demos") / f"{task}-train"
     demos_command = ["romannet", "demos", "--task", task, "--episodes", str(demos), "--out", str(data),
                      *_workers(demo_workers)]
     demos_s, _ = _timed(demos_command)  # grows a folder that holds fewer episodes; returns at once otherwise
-    run_dir = Path("runs/table5") / f"{task}-demos{demos}"
-    train_command = ["romannet", "train-demos", "--task", task, "--demos", str(demos), "--data", str(data),
-                     "--iterations", str(iterations), "--seed", "0", "--out", str(run_dir),
-                     *(part for setting in settings for part in ("--set", setting))]
-    train_s = timed_training(train_command, run_dir, iterations)
-    out = Path("out/table5") / f"{task}-demos{demos}"
-    evaluate_command = ["romannet", "evaluate", "--task", task, "--policy", str(run_dir), "--runs",
-                        str(TEST_EPISODES), "--seed", "1", "--seed-step", "2", "--split", "test",
-                        "--out", str(out), "--json", "--resume", *_workers(eval_workers)]
-    resumed = kept_trials(out / "trials.jsonl") > 0
-    evaluate_s, printed = _timed(evaluate_command, capture=True)
-    metrics = json.loads(printed)
-    run_config = json.loads((run_dir / "config.json").read_text())
-    write(f"table5-{task}-{demos}", {
-        "task": task, "demos": demos, "iterations": iterations, "demos_command": " ".join(demos_command),
-        "train_command": " ".join(train_command), "evaluate_command": " ".join(evaluate_command),
+    run = run_dir(learner, task, demos)
+    kept = curve_checkpoints(budget.iterations)
+    train_command = ["romannet", "train-demos", "--task", task, "--learner", learner, "--demos", str(demos),
+                     "--data", str(data), "--iterations", str(budget.iterations), "--minutes", f"{budget.minutes:g}",
+                     "--seed", "0", "--out", str(run),
+                     *(part for setting in settings for part in ("--set", setting)),
+                     "--set", f"imitation.keep_at=[{','.join(map(str, kept))}]"]  # after --set: the curve's own
+    train_s = timed_training(train_command, run, budget.iterations)
+    reached = checkpoint_iteration(run)
+    training_s, timed_out = run_time(run)
+    evaluations = [evaluate_checkpoint(task, run, point, TEST_EPISODES if point == reached else budget.curve_episodes,
+                                       evaluation_dir(learner, task, demos, point), eval_workers)
+                   for point in evaluated_checkpoints(kept, reached)]
+    last = evaluations[-1]["metrics"]
+    run_config = json.loads((run / "config.json").read_text())
+    write(record.stem, {
+        "learner": learner, "task": task, "demos": demos,
+        "budget": {"iterations": budget.iterations, "minutes": budget.minutes, "iterations_reached": reached,
+                   "training_minutes": round(training_s / 60, 1), "stopped_by_time": timed_out},
+        "demos_command": " ".join(demos_command), "train_command": " ".join(train_command),
+        "evaluate_commands": [" ".join(e["command"]) for e in evaluations],
+        "run_dir": str(run), "evaluation_dir": str(evaluation_dir(learner, task, demos, reached)),
         "demos_wall_time_s": round(demos_s, 1), "training_wall_time_s": round(train_s, 1),
-        "evaluation_wall_time_s": round(evaluate_s, 1), "evaluation_resumed": resumed, "test_episodes": TEST_EPISODES,
-        **{section: run_config[section] for section in ("model", "imitation")},
-        "mean_reward": metrics["mean_reward"], "success_rate": metrics["success_rate"]})
-    print(f"{task} / {demos} demos: mean test reward {metrics['mean_reward']:.3f}", flush=True)
+        "evaluation_wall_time_s": round(sum(e["wall_s"] for e in evaluations), 1),
+        "evaluation_resumed": any(e["resumed"] for e in evaluations),
+        "test_episodes": TEST_EPISODES, "curve_episodes": budget.curve_episodes,
+        **{section: run_config[section] for section in (LEARNERS[learner], "imitation")},
+        "mean_reward": last["mean_reward"], "success_rate": last["success_rate"],
+        "curve": [{"iteration": e["metrics"]["checkpoint"], "episodes": e["metrics"]["runs"],
+                   "mean_reward": e["metrics"]["mean_reward"]} for e in evaluations]}, record.parent)
+    stop = f"stopped by the {budget.minutes:g}-minute cap" if timed_out else "its iterations done"
+    print(f"{learner} / {task} / {demos} demos: {reached} iterations ({stop}), mean test reward "
+          f"{last['mean_reward']:.3f}", flush=True)
 
 
-def main() -> None:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("list", help="the cells and which are recorded")
     run = commands.add_parser("run", help="record, train and evaluate the cells not yet recorded")
+    run.add_argument("--learner", choices=list(LEARNERS), default="pac-romannet",
+                     help="the networks that learn (train-demos --learner; default pac-romannet)")
     run.add_argument("--tasks", nargs="*", choices=TASKS, default=list(TASKS))
-    run.add_argument("--demos", nargs="*", type=int, choices=DEMOS, default=[1, 10, 100])
-    run.add_argument("--iterations", type=int, default=ITERATIONS)
+    run.add_argument("--demos", nargs="*", type=int, choices=DEMOS, default=[1, 10])
+    run.add_argument("--iterations", type=int, default=ITERATIONS,
+                     help=f"a cell's training iterations, at most (default {ITERATIONS})")
+    run.add_argument("--minutes", type=float, default=MINUTES,
+                     help=f"a cell's minutes of training, at most (default {MINUTES:g})")
+    run.add_argument("--curve-episodes", type=int, default=CURVE_EPISODES,
+                     help=f"test episodes of each curve checkpoint before the last (default {CURVE_EPISODES}; the "
+                     f"last has {TEST_EPISODES})")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="a configuration override for every cell's training, e.g. model.precision=bfloat16")
     run.add_argument("--demo-workers", type=int, default=1,
                      help="Ray workers that generate the demonstrations (default 1: no Ray)")
     run.add_argument("--eval-workers", type=int, default=1,
                      help="Ray workers that run the test episodes (default 1: no Ray)")
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = _parser().parse_args()
     if args.command == "list":
-        for task in TASKS:
-            print(task, " ".join(f"{n}:{'done' if record_path(task, n).exists() else '-'}" for n in DEMOS))
+        for learner in LEARNERS:
+            for task in TASKS:
+                print(learner, task, " ".join(f"{n}:{'done' if record_path(learner, task, n).exists() else '-'}"
+                                              for n in DEMOS))
         return
-    if args.iterations < 1:
-        sys.exit("--iterations must be >= 1")
-    for option, count in (("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers)):
+    if not args.minutes > 0:
+        sys.exit(f"--minutes must be > 0, got {args.minutes:g}")
+    for option, count in (("--iterations", args.iterations), ("--curve-episodes", args.curve_episodes),
+                          ("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers)):
         if count < 1:
             sys.exit(f"{option} must be >= 1, got {count}")
+    budget = Budget(args.iterations, args.minutes, args.curve_episodes)
     failed = []
     for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks
         for task in args.tasks:
             try:
-                run_cell(task, demos, args.iterations, args.set, args.demo_workers, args.eval_workers)
+                run_cell(args.learner, task, demos, budget, args.set, args.demo_workers, args.eval_workers)
             except subprocess.CalledProcessError as error:  # the other cells go on; the failure is reported
-                print(f"{task} / {demos} demos: failed: {' '.join(error.cmd)} exited with {error.returncode}",
-                      flush=True)
-                failed.append(f"{task}/{demos}")
+                print(f"{args.learner} / {task} / {demos} demos: failed: {' '.join(error.cmd)} exited with "
+                      f"{error.returncode}", flush=True)
+                failed.append(f"{args.learner}/{task}/{demos}")
     if failed:
         sys.exit(f"cells that failed: {', '.join(failed)}")
 

@@ -111,3 +111,47 @@ def test_a_cell_keeps_its_curve_evaluates_each_point_and_records_its_budget(fake
     faked.clear()
     table5.run_cell("transporter", "block-insertion", 10, budget, [])
     assert faked == [] and "done" in capsys.readouterr().out, "a recorded cell is not run again"
+
+
+def _cell(learner, task, demos, reached, stopped, folder):
+    """A synthetic record of a cell with a 10,000-iteration, 60-minute budget that reached ``reached``."""
+    from benchmarks.common import write
+
+    curve = [{"iteration": i, "episodes": 20, "mean_reward": i / 20000} for i in (1000, 2000) if i < reached]
+    curve.append({"iteration": reached, "episodes": 100, "mean_reward": reached / 20000})
+    write(f"table5-{learner}-{task}-{demos}", {
+        "learner": learner, "task": task, "demos": demos, "curve": curve, "mean_reward": curve[-1]["mean_reward"],
+        "budget": {"iterations": 10000, "minutes": 60.0, "iterations_reached": reached, "training_minutes": 60.0,
+                   "stopped_by_time": stopped},
+        "train_command": f"romannet train-demos --task {task} --learner {learner}",
+        "evaluate_commands": ["romannet evaluate --checkpoint 1000", f"romannet evaluate --checkpoint {reached}"]},
+        folder)
+
+
+def test_table_five_has_a_row_per_learner_with_each_cells_budget_and_draws_the_curves(tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    from benchmarks.reporting import results_tables
+
+    monkeypatch.setattr(table5, "RESULTS", tmp_path)
+    monkeypatch.setattr(results_tables, "DOCS", tmp_path / "docs")
+    (tmp_path / "table5-block-insertion-1.json").write_text("{}")  # an earlier 500-iteration record's name: not read
+    assert "No cell recorded yet." in results_tables._table_five()
+    assert not (tmp_path / "docs").exists(), "no plot without records"
+    _cell("pac-romannet", "block-insertion", 1, 10000, False, tmp_path)
+    _cell("transporter", "block-insertion", 1, 2500, True, tmp_path)
+    _cell("transporter", "block-insertion", 10, 800, True, tmp_path)
+    lines = results_tables._table_five()
+    rows = [line for line in lines if line.startswith("| block-insertion |")]
+    assert rows[2:] == ["| block-insertion | **romannet PAC-RoManNet, ravens-cpu** | 50.0 (10000 it.) | - | - | - |",
+                        "| block-insertion | **romannet Transporter, ravens-cpu** | 12.5 (2500 it., 60-min cap) | "
+                        "4.0 (800 it., 60-min cap) | - | - |"]
+    assert rows[:2] == ["| block-insertion | PAC-RoManNet (paper) | 100 | 100 | 100 | 100 |",
+                        "| block-insertion | Transporter (paper) | 100 | 100 | 100 | 100 |"]
+    assert sum(line.startswith("| align-box-corner |") for line in lines) == 4, "both learners' rows on every task"
+    assert "![Table V learning curves](table5-curves.png)" in lines
+    assert (tmp_path / "docs" / "table5-curves.png").stat().st_size > 0
+    provenance = [line for line in lines if line.startswith("- Transporter, block-insertion, 1 demos")]
+    assert len(provenance) == 1 and "2500 iterations in 60 min, stopped by the 60-minute cap" in provenance[0]
+    assert "`romannet evaluate --checkpoint 2500`" in provenance[0], "the last checkpoint's evaluation"
+    missing = next(line for line in lines if line.startswith("Not yet recorded at 1 and 10"))
+    assert "PAC-RoManNet block-insertion/10" in missing and "Transporter block-insertion/10" not in missing

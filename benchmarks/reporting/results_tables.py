@@ -3,8 +3,8 @@
     python -m benchmarks.reporting.results_tables tables
 
 Tables I-III and the Fig. 4 ablation come from the paper-*.json records of ``benchmarks.experiments.paper_results``
-(whose experiment definitions this module reads), Table V from the table5-*.json records of
-``benchmarks.experiments.table5``, the compute table from compute.json (``benchmarks.timings.compute``). The
+(whose experiment definitions this module reads), Table V and its learning curves from the table5-LEARNER-T-N.json
+records of ``benchmarks.experiments.table5``, the compute table from compute.json (``benchmarks.timings.compute``). The
 paper's own figures (its Tables I-III, simulation, GPU, about 2,000 training iterations at 224 x 224) stand beside
 ours for reference. The hand-written findings, docs/findings.md, are linked from the generated page, not pasted in.
 """
@@ -23,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from benchmarks.common import RESULTS
+from benchmarks.experiments import table5
 from benchmarks.experiments.paper_results import (
     ABLATION_GOAL,
     ABLATIONS,
@@ -316,44 +317,107 @@ def group_window(groups: dict[str, list[dict]]) -> int:
     return next(r["results"]["curve_window"] for group in groups.values() for r in group)
 
 
+#: Our Table V rows, a learner each (``table5 run --learner``).
+TABLE_V_LEARNERS = {"pac-romannet": "PAC-RoManNet", "transporter": "Transporter"}
+#: How each demonstrations count's curve is drawn in docs/table5-curves.png (the learner gives the colour).
+CURVE_STYLES = {1: "o-", 10: "s--", 100: "^:", 1000: "d-."}
+
+
+def _table_five_records() -> dict[tuple[str, str, int], dict]:
+    """(learner, task, demonstrations) -> record, of the Table V cells recorded so far (table5-LEARNER-T-N.json)."""
+    paths = {(learner, task, n): table5.record_path(learner, task, n)
+             for learner in TABLE_V_LEARNERS for task in PAPER_TABLE_V for n in table5.DEMOS}
+    return {cell: json.loads(path.read_text()) for cell, path in paths.items() if path.exists()}
+
+
+def _table_five_cell(results: dict) -> str:
+    """A cell of ours: the last checkpoint's mean test reward (%) and the budget it had, the iterations it reached
+    and, when the time cap stopped it, the cap."""
+    budget = results["budget"]
+    cap = f", {budget['minutes']:g}-min cap" if budget["stopped_by_time"] else ""
+    return f"{100 * results['mean_reward']:.1f} ({budget['iterations_reached']} it.{cap})"
+
+
+def _table_five_provenance(cell: tuple[str, str, int], record: dict) -> str:
+    learner, task, n = cell
+    r, budget = record["results"], record["results"]["budget"]
+    stop = f", stopped by the {budget['minutes']:g}-minute cap" if budget["stopped_by_time"] else ""
+    return (f"- {TABLE_V_LEARNERS[learner]}, {task}, {n} demos (budget {budget['iterations']} iterations or "
+            f"{budget['minutes']:g} min; {budget['iterations_reached']} iterations in {budget['training_minutes']:g} "
+            f"min{stop}; {record['date']}): `{r['train_command']}`; the last checkpoint: "
+            f"`{r['evaluate_commands'][-1]}`")
+
+
+def _table_five_plot(records: dict[tuple[str, str, int], dict]) -> Path:
+    """docs/table5-curves.png: per task a panel of the mean test reward over training iterations, a line per
+    learner (colour) and demonstrations count (marker and line style)."""
+    tasks = list(PAPER_TABLE_V)
+    columns = 5
+    figure, axes = plt.subplots(-(-len(tasks) // columns), columns, figsize=(3 * columns, 5.5), sharey=True,
+                                squeeze=False)
+    colours = dict(zip(TABLE_V_LEARNERS, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+    for axis, task in zip(axes.flat, tasks, strict=False):
+        for (learner, cell_task, n), record in records.items():
+            if cell_task == task:
+                curve = record["results"]["curve"]
+                axis.plot([p["iteration"] for p in curve], [p["mean_reward"] for p in curve], CURVE_STYLES[n],
+                          color=colours[learner], markersize=4, label=f"{TABLE_V_LEARNERS[learner]}, {n} demos")
+        axis.set_title(task, fontsize=9)
+        axis.set_xscale("log")
+        axis.minorticks_off()  # the curve's points as the ticks: log scale's own labels overlap
+        axis.set_xticks(table5.CURVE, [f"{point // 1000}k" for point in table5.CURVE])
+        axis.set_ylim(0, 1)
+        axis.grid(alpha=0.3)
+    for axis in axes[-1]:
+        axis.set_xlabel("training iteration")
+    for row in axes:
+        row[0].set_ylabel("mean test reward")
+    handles = {label: handle for axis in axes.flat for handle, label in zip(*axis.get_legend_handles_labels(),
+                                                                            strict=True)}
+    figure.legend(handles.values(), handles.keys(), loc="lower center", ncol=min(len(handles), 4), fontsize=8)
+    figure.tight_layout(rect=(0, 0.08, 1, 1))
+    DOCS.mkdir(exist_ok=True)
+    path = DOCS / "table5-curves.png"
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
 def _table_five() -> list[str]:
-    """Table V: test reward of the demonstration-trained policies (``benchmarks.experiments.table5``) beside the
-    paper's."""
-    demos = (1, 10, 100, 1000)
+    """Table V: test reward of the demonstration-trained policies (``benchmarks.experiments.table5``), a row per
+    learner, beside the paper's; their learning curves in docs/table5-curves.png."""
+    records = _table_five_records()
+    learners = [learner for learner in TABLE_V_LEARNERS if any(cell[0] == learner for cell in records)]
     lines = ["## Table V: Ravens-10 from demonstrations (mean test reward %, 100 test episodes on odd seeds)", "",
              "The paper's rows are its task success (mean %) for PAC-RoManNet and Transporter; ours the mean test "
              "reward (the episodes' partial-credit totals) of `romannet train-demos` policies at the ravens-cpu "
-             "preset (`python -m benchmarks.experiments.table5 run`).", "",
+             "preset, a row per learner (`python -m benchmarks.experiments.table5 run --learner ...`). Each cell "
+             "trained within a budget of iterations or minutes of training, whichever ran out first, and gives "
+             "the iterations it reached (it., and the cap when the minutes ran out). A cell's figure is its last "
+             "checkpoint's: no checkpoint was chosen, by the test seeds or by training seeds. The 500-iteration "
+             f"PAC-RoManNet cells made before these are in `benchmarks/results/{EARLIER.name}/` (see its README).", "",
              "| task | row | 1 | 10 | 100 | 1000 |", "|---|---|---|---|---|---|"]
-    commands, missing, missing_1000 = [], [], []
     for task, (ours_paper, transporter) in PAPER_TABLE_V.items():
         lines.append(f"| {task} | PAC-RoManNet (paper) | " + " | ".join(str(v) for v in ours_paper) + " |")
         lines.append(f"| {task} | Transporter (paper) | " + " | ".join(str(v) for v in transporter) + " |")
-        cells = []
-        for n in demos:
-            path = RESULTS / f"table5-{task}-{n}.json"
-            if path.exists():
-                record = json.loads(path.read_text())
-                cells.append(f"{100 * record['results']['mean_reward']:.1f}")
-                commands.append(f"- {task}, {n} demos ({record['results']['iterations']} iterations, "
-                                f"{record['date']}): `{record['results']['train_command']}`; "
-                                f"`{record['results']['evaluate_command']}`")
-            else:
-                cells.append("-")
-                if n < 1000:
-                    missing.append(f"{task}/{n}")
-                else:
-                    missing_1000.append(task)
-        lines.append(f"| {task} | **romannet, ravens-cpu** | " + " | ".join(cells) + " |")
-    if not commands:
-        lines += ["", "No cell recorded yet."]
-    if missing:
-        lines += ["", f"Not yet recorded at 1, 10 and 100 demonstrations ({len(missing)} cells, task/demos): "
-                  + ", ".join(missing) + "."]
-    if missing_1000:
-        lines += ["", f"Not yet recorded at 1000 demonstrations ({len(missing_1000)} of {len(PAPER_TABLE_V)} "
-                  "cells): " + ", ".join(missing_1000) + "."]
-    return [*lines, "", *commands, ""]
+        for learner in learners:
+            cells = [records.get((learner, task, n)) for n in table5.DEMOS]
+            lines.append(f"| {task} | **romannet {TABLE_V_LEARNERS[learner]}, ravens-cpu** | "
+                         + " | ".join("-" if r is None else _table_five_cell(r["results"]) for r in cells) + " |")
+    if not records:
+        return [*lines, "", "No cell recorded yet.", ""]
+    first = [f"{TABLE_V_LEARNERS[learner]} {task}/{n}" for learner in TABLE_V_LEARNERS for task in PAPER_TABLE_V
+             for n in (1, 10) if (learner, task, n) not in records]
+    if first:
+        lines += ["", f"Not yet recorded at 1 and 10 demonstrations ({len(first)} cells, learner task/demos): "
+                  + ", ".join(first) + "."]
+    plot = _table_five_plot(records)
+    lines += ["", f"![Table V learning curves]({plot.name})", "",
+              "The learning curves: each cell's mean test reward at its kept checkpoints (1,000, 2,000, 5,000 and "
+              "10,000 iterations, as far as its budget went, and the one it stopped at), the last one on the 100 "
+              "test episodes of the table, the earlier ones on the first few of them (the record's "
+              "`curve_episodes`)."]
+    return [*lines, "", *(_table_five_provenance(cell, record) for cell, record in records.items()), ""]
 
 
 def _compute() -> list[str]:

@@ -238,8 +238,10 @@ class ActorLearner(Trainer):
         self.actor_trials: dict[int, int] = {}
         self.fleet: ActorFleet | None = None
 
-    def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
-        """Train until ``iterations`` in total on the actors' experience (checkpoints, Ctrl-C as the Trainer)."""
+    def run(self, iterations: int, on_iteration: Callable[[dict[str, Any]], None] | None = None,
+            time_limit_s: float | None = None) -> None:
+        """Train until ``iterations`` in total on the actors' experience (checkpoints, Ctrl-C and ``time_limit_s``
+        as ``IterativeRun.run``)."""
         count = self.learning.actors
         with ray_session(count, self.ray_address, flag="--actors") as ray:
             device, gpus = worker_device(self.asked_device, ray.cluster_resources().get("GPU", 0), count)
@@ -253,7 +255,7 @@ class ActorLearner(Trainer):
             if self.on_actors is not None:
                 self.on_actors(self.fleet.devices())
             try:
-                super().run(iterations, on_iteration)
+                super().run(iterations, on_iteration, time_limit_s)
             finally:
                 self.actor_trials = self.fleet.next_trials
                 self.fleet.stop()

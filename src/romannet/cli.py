@@ -456,7 +456,7 @@ def _add_demo_commands(commands) -> None:
                              "transporter (the Transporter Networks baseline: an attention FCN picks, a transport "
                              "places; its settings transporter.*) (default pac-romannet)")
     train_demos.add_argument("--out", type=Path, help="run folder (default runs/TASK-demosN-seedS)")
-    train_demos.add_argument("--minutes", type=float,
+    train_demos.add_argument("--minutes", type=float, metavar="M",
                              help="a time limit: stop after the iteration at which the run's training time, summed "
                              "over the parts it was resumed in, passes M minutes, with a checkpoint there that "
                              "records the stop (a --resume may raise or drop the limit; default: none)")

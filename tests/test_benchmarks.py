@@ -102,5 +102,6 @@ def test_the_demo_step_benchmark_times_both_learners_at_a_tiny_size(tmp_path):
     results = json.loads(demo_step.main(["--tiny", "--out", str(tmp_path)]).read_text())["results"]
     for learner in demo_step.LEARNERS:
         assert results[learner]["steps"] == 2 and results[learner]["median_s"] > 0
+        assert set(results[learner]["phases_s"]) == {"sample", "forward", "backward", "optimizer"}
     assert results["transporter_over_pac_romannet"] > 0 and results["every_rotation_over_pac_romannet"] > 0
     assert results["pac-romannet-every-rotation"]["train_rotations"] == 0

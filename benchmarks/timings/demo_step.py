@@ -7,7 +7,8 @@ temporary folder, then times ``--steps`` training steps (after 2 warm-up steps) 
 fresh run folder, the same settings otherwise: PAC-RoManNet's (PickNet and PlaceNet) as the preset sets it,
 PAC-RoManNet's scoring every rotation in each step (``imitation.train_rotations = 0``, the step before that option),
 and the Transporter learner (``--learner transporter``). Writes benchmarks/results/demo-step.json: per learner the
-median and mean seconds per step, the every-rotation step's over the preset's (how many times faster the preset's
+median and mean seconds per step and the median seconds of each phase of a step (drawing a sample, forward,
+backward, optimiser), the every-rotation step's over the preset's (how many times faster the preset's
 step is) and the Transporter's over the preset's. ``--tiny`` (a narrow network on a coarse map, 2 steps) checks the
 script in the test suite; ``--out`` writes the record elsewhere.
 """
@@ -51,6 +52,29 @@ def step_seconds(trainer: Any, steps: int) -> list[float]:
     return seconds
 
 
+def phase_seconds(trainer: Any, samples: int) -> dict[str, float]:
+    """Where a batch-1 step's time goes: the median wall seconds, over ``samples`` samples, of drawing and
+    augmenting one (``sample``), of its networks' forward pass and losses (``forward``), of their backward pass
+    (``backward``) and of the optimiser's step (``optimizer``). The trainer's own step does the same work in one."""
+    phases: dict[str, list[float]] = {"sample": [], "forward": [], "backward": [], "optimizer": []}
+    trainer.model.train()
+    for _ in range(samples):
+        trainer.optimizer.zero_grad()
+        started = time.perf_counter()
+        _, sample = trainer.sample()
+        drawn = time.perf_counter()
+        losses = trainer.losses(sample)
+        forward = time.perf_counter()
+        sum(losses.values()).backward()
+        backward = time.perf_counter()
+        trainer.optimizer.step()
+        for name, (begin, end) in {"sample": (started, drawn), "forward": (drawn, forward),
+                                   "backward": (forward, backward),
+                                   "optimizer": (backward, time.perf_counter())}.items():
+            phases[name].append(end - begin)
+    return {name: statistics.median(values) for name, values in phases.items()}
+
+
 def measure(task: str, episodes: int, steps: int, overrides: list[str], work: Path) -> dict[str, Any]:
     """Record the demonstrations into ``work`` and time each learner on them."""
     data = work / "demos"
@@ -70,7 +94,7 @@ def measure(task: str, episodes: int, steps: int, overrides: list[str], work: Pa
             trainer = ImitationTrainer(demos, config.model, imitation, out, kind, "cpu")
         seconds = step_seconds(trainer, steps)
         results[name] = {"steps": steps, "median_s": statistics.median(seconds), "mean_s": statistics.fmean(seconds),
-                         "train_rotations": imitation.train_rotations}
+                         "train_rotations": imitation.train_rotations, "phases_s": phase_seconds(trainer, steps)}
     preset = results["pac-romannet"]["median_s"]
     results["every_rotation_over_pac_romannet"] = results["pac-romannet-every-rotation"]["median_s"] / preset
     results["transporter_over_pac_romannet"] = results["transporter"]["median_s"] / preset

@@ -105,3 +105,55 @@ def test_the_demo_step_benchmark_times_both_learners_at_a_tiny_size(tmp_path):
         assert set(results[learner]["phases_s"]) == {"sample", "forward", "backward", "optimizer"}
     assert results["transporter_over_pac_romannet"] > 0 and results["every_rotation_over_pac_romannet"] > 0
     assert results["pac-romannet-every-rotation"]["train_rotations"] == 0
+
+
+def _pick_class(height, theta):
+    """The class of a pick at cell (32, 32) of a 64 x 64 map of 7 mm cells (the CPU preset's)."""
+    from benchmarks.diagnostics.pick_failures import pick_class, pick_heights
+    from romannet.sim.heightmap import MapGrid
+
+    grid = MapGrid(0.007)
+    return pick_class(pick_heights(height, grid, *grid.cell_center(32, 32), theta))
+
+
+def test_pick_failures_classify_a_pick_by_the_map_under_the_open_gripper():
+    import math
+
+    import numpy as np
+
+    empty = np.zeros((64, 64), np.float32)
+    assert _pick_class(empty, 0.0) == "off_object"
+    cube = empty.copy()
+    cube[29:36, 29:36] = 0.05  # a 0.05 m cube, 7 cells, under the gripper's centre
+    assert _pick_class(cube, 0.0) == _pick_class(cube, math.pi / 2) == "clear"
+    # a neighbour 7 to 9 cells (0.049 m to 0.063 m) off along the columns (x): under the finger that opens along x
+    # at yaw 0, beside the gripper at a quarter turn; and along the rows (y): the other way round
+    beside_x, beside_y = cube.copy(), cube.copy()
+    beside_x[31:34, 39:42] = 0.05
+    beside_y[39:42, 31:34] = 0.05
+    assert (_pick_class(beside_x, 0.0), _pick_class(beside_x, math.pi / 2)) == ("blocked", "clear")
+    assert (_pick_class(beside_y, 0.0), _pick_class(beside_y, math.pi / 2)) == ("clear", "blocked")
+    # over a 0.10 m long block the fingertips close 0.07 m up, above the 0.05 m neighbour
+    tall = beside_x.copy()
+    tall[29:36, 29:36] = 0.10
+    assert _pick_class(tall, 0.0) == "clear"
+
+
+@pytest.mark.parametrize(("policy", "seed"), [("oracle", 0), ("random", 1)])
+def test_pick_failures_replay_an_evaluation_as_recorded(tmp_path, monkeypatch, policy, seed):
+    from benchmarks.diagnostics import pick_failures
+    from romannet.cli import main
+    from romannet.evaluation.records import read_trials
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "--task", "clutter-removal", "--objects", "3", "--policy", policy, "--runs", "1",
+                 "--seed", str(seed), "--out", "ev", "--json"]) == 0
+    actions = read_trials(tmp_path / "ev" / "trials.jsonl")[0].actions
+    record = json.loads(pick_failures.main(["clutter3", "ev"], tmp_path).read_text())["results"]
+    counts = record["folders"]["ev"]
+    assert counts["replay"] == {"actions_recorded": len(actions), "actions_replayed": len(actions),
+                                "actions_agreeing": len(actions), "agreement": 1.0, "trials_diverged": []}
+    picks = [a for a in actions if a.action.primitive == "pick"]
+    classes = counts["classes"].values()
+    assert counts["picks"] == sum(c["picks"] for c in classes) == len(picks) and counts["not_executed"] == 0
+    assert sum(c["failed"] for c in classes) == sum(not a.success for a in picks)

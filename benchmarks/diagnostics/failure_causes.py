@@ -25,8 +25,8 @@ from typing import Any
 
 from benchmarks.common import write
 from benchmarks.diagnostics.pick_diagnostic import edge_distance
-from romannet.config import load_config
-from romannet.evaluation.records import TrialRecord, read_trials
+from romannet.config import RunConfig, load_config
+from romannet.evaluation.records import TRIALS_NAME, TrialRecord, read_trials
 from romannet.sim import PRIMITIVES
 from romannet.sim.heightmap import MapGrid
 
@@ -81,14 +81,19 @@ def failure_causes(trials: list[TrialRecord], shape: tuple[int, int], edge: int,
     return counts
 
 
-def folder_causes(folder: Path, edge: int, radius: int) -> dict[str, Any]:
-    """The counts of one evaluation folder (its ``trials.jsonl`` and ``config.json``)."""
-    for name in ("trials.jsonl", "config.json"):
+def read_evaluation(folder: Path) -> tuple[RunConfig, list[TrialRecord]]:
+    """The saved configuration and the trial records of an evaluation folder (``romannet evaluate --out``)."""
+    for name in (TRIALS_NAME, "config.json"):
         if not (folder / name).exists():
             raise SystemExit(f"{folder}: no {name}; give the --out folder of a `romannet evaluate`")
-    sim = load_config(str(folder / "config.json")).sim
-    shape = MapGrid(sim.heightmap.resolution, sim.workspace).shape
-    return {"map_shape": list(shape), **failure_causes(read_trials(folder / "trials.jsonl"), shape, edge, radius)}
+    return load_config(str(folder / "config.json")), read_trials(folder / TRIALS_NAME)
+
+
+def folder_causes(folder: Path, edge: int, radius: int) -> dict[str, Any]:
+    """The counts of one evaluation folder (its ``trials.jsonl`` and ``config.json``)."""
+    config, trials = read_evaluation(folder)
+    shape = MapGrid(config.sim.heightmap.resolution, config.sim.workspace).shape
+    return {"map_shape": list(shape), **failure_causes(trials, shape, edge, radius)}
 
 
 def main() -> None:

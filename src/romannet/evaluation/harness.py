@@ -10,7 +10,7 @@ import random
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -25,6 +25,14 @@ if TYPE_CHECKING:
     from romannet.config import RunConfig
 
 
+def reset_trial(
+    env: ManipulationEnv, case: str | None, seed: int, split: str = "train"
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Reset ``env`` to the start of the trial of ``case`` (see ``evaluation_cases``) and ``seed`` on the task's
+    ``split``, as every trial starts: its recorded actions, replayed from here, meet the states its policy met."""
+    return env.reset(seed=seed, options={"case": case, "mode": split})
+
+
 def run_trial(
     env: ManipulationEnv, policy: Policy, case: str | None, run: int, seed: int, policy_name: str,
     split: str = "train",
@@ -32,7 +40,7 @@ def run_trial(
     """One trial from reset to its end (goal, cutoff or step cap); ``split`` "test" draws the task's test
     variant (assembling-kits: the shapes unseen in training)."""
     start = time.perf_counter()
-    observation, info = env.reset(seed=seed, options={"case": case, "mode": split})
+    observation, info = reset_trial(env, case, seed, split)
     policy.reset(seed)
     actions: list[ActionRecord] = []
     terminated = truncated = False

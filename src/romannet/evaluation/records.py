@@ -317,6 +317,12 @@ def evaluation_cases(task_name: str, task: Task, case: str | None) -> list[str |
     return [find_case(task.cases, case).name] if case else [c.name for c in task.cases]
 
 
+def planned_case(record: TrialRecord) -> str | None:
+    """The case ``evaluation_cases`` gave the trial of ``record``: an arrangement's name for challenging-arrangements,
+    None for the other tasks (whose recorded case, "clutter-10", names the one scene they draw)."""
+    return record.case if record.task == ARRANGEMENTS_TASK else None
+
+
 def finished_trials(out: Path, config: Any, policy: str, seeds: set[int]) -> dict[int, TrialRecord]:
     """The finished trial records in ``out`` that ``evaluate --resume`` keeps, by seed: the evaluation there must
     have had this configuration (``config``, a configuration dataclass) and policy and the plan's seeds. The

@@ -45,14 +45,13 @@ from romannet.sim.heightmap import MapGrid, change_threshold_cells, changed_cell
 from romannet.sim.workbench import (
     APPROACH_MARGIN,
     FOOTPRINT_RADIUS,
-    PICK_DEPTH,
-    PICK_FLOOR,
     PLACE_CLEARANCE,
     PUSH_HEIGHT,
     PUSH_LENGTH,
     Observation,
     Outcome,
     check_pose,
+    grasp_height,
 )
 
 
@@ -153,8 +152,8 @@ class RobotBench:
 
     def _pick(self, arm: Arm, action: WorldAction, before: np.ndarray) -> Outcome:
         above = self._above(action, before)
-        grasp_height = max(surface_height(before, self.grid, action.x, action.y) - PICK_DEPTH, PICK_FLOOR)
-        grasp = above.moved(z=self.robot.table_z + grasp_height)
+        surface = surface_height(before, self.grid, action.x, action.y)
+        grasp = above.moved(z=self.robot.table_z + grasp_height(surface))
         plan = [self._free(above), self._guarded(grasp), self._free(above), self._home()]
         self._check(plan)
         arm.release()

@@ -62,6 +62,12 @@ APPROACH_MARGIN = 0.02  # m above everything under the gripper where a primitive
 FOOTPRINT_RADIUS = 0.07  # m, covers the palm (0.105 m long) at any yaw
 
 
+def grasp_height(surface: float) -> float:
+    """The fingertips' height (m) a pick closes at over a surface ``surface`` m high: PICK_DEPTH below it, no lower
+    than PICK_FLOOR."""
+    return max(surface - PICK_DEPTH, PICK_FLOOR)
+
+
 @dataclass(frozen=True)
 class Observation:
     """What the robot sees: colour map (H, W, 3) uint8, height map (H, W) float32 metres, and the frame of the
@@ -227,7 +233,7 @@ class Workbench:
         if self.gripper.held is not None:
             raise RomannetError("pick: the gripper already holds a block")
         before = self.observe().height
-        grasp_z = max(self.surface_height(x, y) - PICK_DEPTH, PICK_FLOOR)
+        grasp_z = grasp_height(self.surface_height(x, y))
         gripper = self.gripper
         gripper.prepare_pick()
         start_z = self.clearance_height(x, y) + APPROACH_MARGIN

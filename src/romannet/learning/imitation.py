@@ -384,7 +384,7 @@ class ImitationTrainer(IterativeRun):
         checkpoint = Checkpoint(iteration=self.iteration, model=self.model.state_dict(),
                                 optimizer=self.optimizer.state_dict(), arrays={}, state=state,
                                 torch_rng=torch.get_rng_state(), cuda_rng=cuda_rng_state(self.device))
-        return save_checkpoint(self.run_dir, checkpoint, keep_at=self.imitation.keep_at)
+        return save_checkpoint(self.run_dir, checkpoint, keep_at=self.keep_at)
 
     def resume(self) -> None:
         """Continue from the latest checkpoint in ``run_dir``."""

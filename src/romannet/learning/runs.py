@@ -46,6 +46,7 @@ class IterativeRun:
     training_s: float = 0.0
     #: Whether the last ``run`` stopped at its time limit, before its iterations.
     timed_out: bool = False
+    _stop_requested: bool = False
 
     @property
     def checkpoint_every(self) -> int:
@@ -56,7 +57,6 @@ class IterativeRun:
     def keep_at(self) -> tuple[int, ...]:
         """Iterations whose checkpoints are saved when reached and kept (none by default)."""
         return ()
-    _stop_requested: bool = False
 
     def step(self) -> dict[str, Any]:
         """One iteration; returns its log row."""

@@ -110,6 +110,7 @@ def test_an_override_names_the_unknown_part_of_its_key(assignment, unknown):
         ("env.rotations=0", "config env: rotations must be >= 1"),
         ("task.objects=0", "config task: objects must be >= 1"),
         ("task.goal_height=9", "config task: goal_height must be in [2, 5], got 9"),
+        ("task.train_drop_region=0", "config task: train_drop_region must be in [0.1, 1.0], got 0"),
         ("sim.camera.width=0", "config sim.camera: width must be >= 1"),
         ("sim.camera.far=0.05", "config sim.camera: far must be > 0.1"),
         ("sim.camera.depth_noise_std=-0.001", "config sim.camera: depth_noise_std must be >= 0.0"),

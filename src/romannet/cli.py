@@ -268,12 +268,12 @@ def _train(args: argparse.Namespace) -> None:
         raise RomannetError("--eval-runs needs --eval-every N")
     out = args.out or Path("runs") / f"{config.task.name}-{learning.method}-seed{learning.seed}"
     with _run_folder(out, args):
-        env = _make_env(config, args.gui)
+        env = _make_env(config, args.gui, training=True)
         if distributed:
             from romannet.evaluation.factory import make_env
             from romannet.learning.actors import ActorLearner
 
-            trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env), config.model,
+            trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env, True), config.model,
                                    learning, out, args.ray_address, args.device,
                                    on_actors=partial(_record_workers, config, out / "config.json"))
         else:
@@ -615,12 +615,12 @@ def _resolve_config(args: argparse.Namespace, base: str | None = None,
     return load_config(base or args.preset or default_preset(args.task), [*_task_values(args), *args.overrides, *then])
 
 
-def _make_env(config: RunConfig, gui: bool = False):
-    """The command's environment; ``gui`` (--gui) opens PyBullet's viewer on it alone, leaving the saved
-    configuration (and so every later command from it) headless."""
+def _make_env(config: RunConfig, gui: bool = False, training: bool = False):
+    """The command's environment (``training``: a training run's, see ``make_env``); ``gui`` (--gui) opens
+    PyBullet's viewer on it alone, leaving the saved configuration (and so every later command from it) headless."""
     from romannet.evaluation.factory import make_env
 
-    return make_env(config.task, _with_gui(config.sim, gui), config.env)
+    return make_env(config.task, _with_gui(config.sim, gui), config.env, training)
 
 
 def _with_gui(sim, gui: bool):

@@ -3,6 +3,7 @@ import json
 import pytest
 
 from romannet.cli import main
+from romannet.tasks import make_task
 
 TINY = ["--set", "model.channels=4", "--set", "env.rotations=4", "--set", "learning.checkpoint_every=2"]
 
@@ -13,7 +14,8 @@ def test_train_resume_evaluate_and_show_a_run(tmp_path, capsys):
     assert main(args) == 0
     config = json.loads((out / "config.json").read_text())
     assert config["model"]["channels"] == 4 and config["learning"]["method"] == "pac-romannet"
-    assert config["task"] == {"name": "block-stacking", "objects": 10, "goal_height": 2, "cases": ""}
+    assert config["task"] == {"name": "block-stacking", "objects": 10, "goal_height": 2, "cases": "",
+                              "train_drop_region": 1.0}
     assert len((out / "log.jsonl").read_text().splitlines()) == 3
     assert (out / "checkpoints" / "latest").exists() and any((out / "tensorboard").iterdir())
     assert main(args) == 2
@@ -27,6 +29,24 @@ def test_train_resume_evaluate_and_show_a_run(tmp_path, capsys):
     assert metrics["policy"] == "run" and metrics["runs"] == 1
     assert main(["show", "--task", "block-stacking", "--goal-height", "2", "--policy", str(out),
                  "--out", str(tmp_path / "e.gif")]) == 0
+
+
+def test_the_training_drop_region_shapes_the_training_scenes_and_not_the_evaluations(tmp_path, monkeypatch):
+    import romannet.evaluation.factory as factory
+
+    built = []
+
+    def recording_make_task(name, **options):
+        built.append(options)
+        return make_task(name, **options)
+
+    monkeypatch.setattr(factory, "make_task", recording_make_task)
+    out = tmp_path / "run"
+    clutter = ["--task", "clutter-removal", "--objects", "3"]
+    assert main(["train", *clutter, "--iterations", "1", "--out", str(out), *TINY,
+                 "--set", "task.train_drop_region=0.4"]) == 0
+    assert main(["evaluate", *clutter, "--policy", str(out), "--runs", "1", "--out", str(tmp_path / "ev")]) == 0
+    assert built == [{"objects": 3, "drop_region": 0.4}, {"objects": 3}]
 
 
 @pytest.mark.parametrize(

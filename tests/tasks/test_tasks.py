@@ -1,11 +1,13 @@
 import math
 
+import numpy as np
 import pytest
 
 from romannet.errors import RomannetError
 from romannet.sim.workbench import Workbench
 from romannet.tasks import make_task
 from romannet.tasks.base import CONSECUTIVE_FAILURES_CUTOFF, WorldAction
+from romannet.tasks.config import TaskConfig
 
 
 @pytest.fixture
@@ -42,6 +44,35 @@ def test_clutter_progress_counts_picked_blocks_and_picked_blocks_leave(bench):
     assert position is not None
     failed = task.judge(bench, bench.pick(0.2, 0.2, 0.0))
     assert not failed.sub_task_success and failed.progress == pytest.approx(1 / 3)
+
+
+def test_a_narrower_drop_region_lands_the_blocks_inside_a_random_square_of_the_full_region(bench):
+    full_low, full_high = (np.asarray(corner) for corner in bench.scene.drop_region)
+    task = make_task("clutter-removal", objects=6, drop_region=0.3)
+    squares = [task._drop_square(bench) for _ in range(50)]
+    sides = np.array([np.subtract(high, low) for low, high in squares])
+    assert np.allclose(sides[:, 0], sides[:, 1])  # squares, as the full region is one
+    fractions = sides[:, 0] / (full_high - full_low)[0]
+    assert fractions.min() >= 0.3 and fractions.max() <= 1.0 and fractions.std() > 0.1
+    assert all(np.all(np.asarray(low) >= full_low) and np.all(np.asarray(high) <= full_high) for low, high in squares)
+    assert make_task("clutter-removal")._drop_square(bench) is None  # the full region, no draw
+
+    draws = bench.rng.bit_generator.state
+    (low, high) = task._drop_square(bench)
+    bench.rng.bit_generator.state = draws
+    task.reset(bench)  # the same draw, then the drop over it
+    centres = np.array([bench.scene.pose(obj)[0][:2] for obj in bench.objects_in_workspace()])
+    block_reach = 0.05  # a block that lands on another slides off by at most about its size (m)
+    assert np.all(centres >= np.asarray(low) - block_reach) and np.all(centres <= np.asarray(high) + block_reach)
+    with pytest.raises(RomannetError, match="drop_region must be in"):
+        make_task("clutter-removal", drop_region=0.0)
+
+
+def test_the_training_drop_region_reaches_training_environments_only():
+    config = TaskConfig(name="clutter-removal", train_drop_region=0.5)
+    assert config.options() == {"objects": 10}
+    assert config.options(training=True) == {"objects": 10, "drop_region": 0.5}
+    assert TaskConfig(name="block-stacking", train_drop_region=0.5).options(training=True) == {"goal_height": 4}
 
 
 def test_stacking_x_and_p_with_progress_reversal(bench):

@@ -18,9 +18,10 @@ from romannet.tasks import make_task
 from romannet.tasks.config import TaskConfig
 
 
-def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig) -> ManipulationEnv:
-    """The task's environment on a workbench of ``sim``, with the pixel action grid of ``env``."""
-    return ManipulationEnv(make_task(task.name, **task.options()), sim=sim, rotations=env.rotations,
+def make_env(task: TaskConfig, sim: WorkbenchConfig, env: EnvConfig, training: bool = False) -> ManipulationEnv:
+    """The task's environment on a workbench of ``sim``, with the pixel action grid of ``env``; ``training``: a
+    training run's, with the task's training-only options (``TaskConfig.train_drop_region``)."""
+    return ManipulationEnv(make_task(task.name, **task.options(training)), sim=sim, rotations=env.rotations,
                            pick_span=env.pick_span)
 
 

@@ -163,14 +163,20 @@ class Scene:
             self.objects.append(obj)
         return obj
 
+    @property
+    def drop_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Where random drops land by default: (low (x, y), high (x, y)) of the workspace shrunk by 0.1 m a side
+        (metres)."""
+        return self.workspace.inner(_DROP_MARGIN)
+
     def drop_random(
         self, count: int, rng: np.random.Generator, shapes: tuple[str, ...] = SHAPE_NAMES,
         region: tuple[tuple[float, float], tuple[float, float]] | None = None,
     ) -> list[SceneObject]:
         """Drop ``count`` blocks of random shape (from ``shapes``), colour and orientation from 0.15 m at random
-        x, y inside ``region`` ((low x, y), (high x, y) in metres; default: the workspace shrunk by 0.1 m a side),
-        one after the other, and let them settle."""
-        low, high = self.workspace.inner(_DROP_MARGIN) if region is None else region
+        x, y inside ``region`` ((low x, y), (high x, y) in metres; default: ``drop_region``), one after the
+        other, and let them settle."""
+        low, high = self.drop_region if region is None else region
         dropped = []
         for _ in range(count):
             shape = shapes[int(rng.integers(len(shapes)))]

@@ -30,16 +30,31 @@ class ClutterRemoval(Task):
     name = "clutter-removal"
     primitives = ("push", "pick")
 
-    def __init__(self, objects: int = 10) -> None:
+    def __init__(self, objects: int = 10, drop_region: float = 1.0) -> None:
+        """``drop_region``: the drop square's side is drawn per trial between this fraction and all of the
+        workbench's full drop region's side (1: always the full region, as the paper)."""
         if objects < 1:
             raise ValueError(f"clutter removal needs at least 1 object, got {objects}")
+        if not 0.0 < drop_region <= 1.0:
+            raise ValueError(f"drop_region must be in (0, 1], got {drop_region}")
         self.objects = objects
+        self.drop_region = drop_region
         self._initial = 0
         self._picked = 0
 
     def reset(self, bench: Workbench, case: str | None = None) -> str:
-        bench.drop_random(self.objects)
+        bench.drop_random(self.objects, region=self._drop_square(bench))
         return self._start(bench, f"clutter-{self.objects}")
+
+    def _drop_square(self, bench: Workbench) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """A square of random side (``drop_region`` to 1 times the full region's) at a random place inside the
+        full drop region; None (the full region, and no random draw) when ``drop_region`` is 1."""
+        if self.drop_region == 1.0:
+            return None
+        low, high = (np.asarray(corner) for corner in bench.scene.drop_region)
+        side = (high - low) * bench.rng.uniform(self.drop_region, 1.0)
+        start = bench.rng.uniform(low, high - side)
+        return (float(start[0]), float(start[1])), (float(start[0] + side[0]), float(start[1] + side[1]))
 
     def _start(self, bench: Workbench, case: str) -> str:
         self._discard_outside(bench)

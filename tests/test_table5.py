@@ -49,6 +49,16 @@ def test_the_curve_keeps_its_points_within_the_budget_and_evaluates_those_before
     assert table5.evaluated_checkpoints([1000, 2000], 700) == [700]
 
 
+def test_the_diagnostics_read_a_cells_last_evaluated_checkpoint(tmp_path, monkeypatch):
+    monkeypatch.setattr(table5, "OUT", tmp_path)
+    with pytest.raises(SystemExit, match="no evaluation of the cell transporter block-insertion 10"):
+        table5.last_evaluation_dir("transporter", "block-insertion", 10)
+    for iteration in (1000, 2000, 2456):
+        table5.evaluation_dir("transporter", "block-insertion", 10, iteration).mkdir(parents=True)
+    table5.evaluation_dir("transporter", "block-insertion", 100, 5000).mkdir(parents=True)  # another cell
+    assert table5.last_evaluation_dir("transporter", "block-insertion", 10).name == "block-insertion-demos10-it2456"
+
+
 def _value(command, flag):
     return command[command.index(flag) + 1]
 

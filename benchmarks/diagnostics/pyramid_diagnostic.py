@@ -1,25 +1,26 @@
 """What a stack-block-pyramid cell's first pick and place do, on its evaluation's test episodes.
 
-    python -m benchmarks.diagnostics.pyramid_diagnostic --demos 1 [--episodes 20]
+    python -m benchmarks.diagnostics.pyramid_diagnostic --demos 1 [--learner pac-romannet] [--episodes 20]
 
-For the first ``--episodes`` trials of a Table V cell (out/table5/stack-block-pyramid-demosN/trials.jsonl): the
+For the first ``--episodes`` trials of a Table V cell's evaluation (its last checkpoint's,
+out/table5/LEARNER/stack-block-pyramid-demosN-itI/trials.jsonl): the
 trial's scene is reset from its seed (test split, as the evaluation reset it) and its first pick and place are
 replayed (and checked to reach the evaluation's total). Reported per trial: the row of the pyramid the picked block
 belongs to (bottom, middle, top; the bottom row is to be built first), and where the place left it: its distance (m)
 to the nearest place of the bottom row and of its own row, and its yaw error at that bottom place (degrees, modulo
 the cube's quarter turn), against the 0.01 m and 15 degrees a place must meet. Writes
-benchmarks/results/pyramid-diagnostic-N.json.
+benchmarks/results/pyramid-diagnostic-LEARNER-N.json.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 import numpy as np
 
 from benchmarks.common import write
+from benchmarks.experiments import table5
 from romannet.config import load_config
 from romannet.evaluation.factory import make_env
 from romannet.evaluation.records import read_trials
@@ -37,9 +38,10 @@ def nearest(pose: Target, targets: list[Target]) -> tuple[float, Target]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--demos", type=int, required=True, help="the cell: demonstrations it learned from")
+    parser.add_argument("--learner", choices=table5.LEARNERS, default="pac-romannet")
     parser.add_argument("--episodes", type=int, default=20, help="the first this many test trials")
     args = parser.parse_args()
-    out = Path("out/table5") / f"stack-block-pyramid-demos{args.demos}"
+    out = table5.last_evaluation_dir(args.learner, "stack-block-pyramid", args.demos)
     config = load_config(str(out / "config.json"))
     env = make_env(config.task, config.sim, config.env)
     trials = []
@@ -75,7 +77,8 @@ def main() -> None:
         "within_15_deg": sum(t["yaw_error_deg"] <= 15 for t in trials),
     }
     print(summary)
-    write(f"pyramid-diagnostic-{args.demos}", {"demos": args.demos, **summary, "trials": trials})
+    write(f"pyramid-diagnostic-{args.learner}-{args.demos}",
+          {"learner": args.learner, "demos": args.demos, **summary, "trials": trials})
 
 
 if __name__ == "__main__":

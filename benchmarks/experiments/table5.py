@@ -87,6 +87,16 @@ def evaluation_dir(learner: str, task: str, demos: int, iteration: int) -> Path:
     return OUT / learner / f"{task}-demos{demos}-it{iteration}"
 
 
+def last_evaluation_dir(learner: str, task: str, demos: int) -> Path:
+    """The evaluation of a cell's last evaluated checkpoint (the table's figure); exits naming the folder when the
+    cell has none."""
+    found = {int(folder.name.rsplit("-it", 1)[1]): folder for folder in (OUT / learner).glob(f"{task}-demos{demos}-it*")
+             if folder.name.rsplit("-it", 1)[1].isdigit()}
+    if not found:
+        raise SystemExit(f"no evaluation of the cell {learner} {task} {demos} in {OUT / learner}")
+    return found[max(found)]
+
+
 def curve_checkpoints(iterations: int) -> list[int]:
     """The iterations whose checkpoints a run of ``iterations`` keeps (``imitation.keep_at``): the curve's points
     up to ``iterations``, and ``iterations``."""

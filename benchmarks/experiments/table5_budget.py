@@ -1,15 +1,17 @@
 """A Table V cell trained longer: its run continued to more iterations, each length evaluated on training seeds.
 
-    python -m benchmarks.experiments.table5_budget --task towers-of-hanoi --demos 10 --iterations 1000 2000
+    python -m benchmarks.experiments.table5_budget --task towers-of-hanoi --demos 10 --iterations 20000 40000 \
+        [--learner pac-romannet]
 
-The cell's run (runs/table5/T-demosN, 500 iterations) is copied to runs/budget/T-demosN-it500; each longer length
-copies the one before it and continues it (`romannet train-demos --task T --out runs/budget/T-demosN-itK --resume
---iterations K`; Adam's step size is constant, so this is the run a larger budget would have made). Every length is
-evaluated on 30 training seeds (`romannet evaluate --task T --policy runs/budget/T-demosN-itK --runs 30 --seed 2
---seed-step 2 --split train --out out/budget/T-demosN-itK --resume`), never on the test seeds the table reports.
-Recorded per length: the mean reward, the picks and those that held an object, and the loss over the last 100
-iterations (in all and per network); for the longest, each demonstration's mean loss per network over its last 500
-iterations (an unevenly fitted demonstration would show there). Writes benchmarks/results/table5-budget-T-N.json.
+The cell's run (runs/table5/LEARNER/T-demosN, stopped at its budget, I iterations) is copied to
+runs/budget/LEARNER/T-demosN-itI; each longer length copies the one before it and continues it (`romannet
+train-demos --task T --out runs/budget/LEARNER/T-demosN-itK --resume --iterations K`, no time limit; Adam's step size
+is constant, so this is the run a larger budget would have made). Every length is evaluated on 30 training seeds
+(`romannet evaluate --task T --policy runs/budget/LEARNER/T-demosN-itK --runs 30 --seed 2 --seed-step 2 --split
+train --out out/budget/LEARNER/T-demosN-itK --resume`), never on the test seeds the table reports. Recorded per
+length: the mean reward, the picks and those that held an object, and the loss over the last 100 iterations (in
+all and per network); for the longest, each demonstration's mean loss per network over its last 500 iterations (an
+unevenly fitted demonstration would show there). Writes benchmarks/results/table5-budget-LEARNER-T-N.json.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from benchmarks.common import read_log, write
 from benchmarks.diagnostics.table5_actions import final_losses
+from benchmarks.experiments import table5
 from romannet.evaluation.records import read_trials
 
 RUNS, OUT = Path("runs/budget"), Path("out/budget")
@@ -47,21 +50,27 @@ def main() -> None:
     parser.add_argument("--task", required=True)
     parser.add_argument("--demos", type=int, required=True)
     parser.add_argument("--iterations", type=int, nargs="+", required=True, help="longer lengths, ascending")
+    parser.add_argument("--learner", choices=table5.LEARNERS, default="pac-romannet")
     args = parser.parse_args()
-    previous = Path("runs/table5") / f"{args.task}-demos{args.demos}"  # the cell's own run, 500 iterations
+    previous = table5.run_dir(args.learner, args.task, args.demos)  # the cell's own run, stopped at its budget
+    if not (previous / "log.jsonl").exists():
+        raise SystemExit(f"no training run of the cell in {previous}")
+    reached = len(read_log(previous))
+    if args.iterations != sorted(args.iterations) or args.iterations[0] <= reached:
+        raise SystemExit(f"--iterations must ascend from above the cell's {reached}")
     results = []
-    for length in [500, *args.iterations]:
+    for length in [reached, *args.iterations]:
         name = f"{args.task}-demos{args.demos}-it{length}"
-        run = RUNS / name
+        run, out = RUNS / args.learner / name, OUT / args.learner / name
         if not run.exists():
             shutil.copytree(previous, run)
-        if length > 500:
+        if length > reached:
             subprocess.run(["romannet", "train-demos", "--task", args.task, "--out", str(run), "--resume",
                             "--iterations", str(length)], check=True)
         subprocess.run(["romannet", "evaluate", "--task", args.task, "--policy", str(run), *TRAIN_SEEDS,
-                        "--out", str(OUT / name), "--json", "--resume"], check=True, stdout=subprocess.DEVNULL)
-        metrics = json.loads((OUT / name / "metrics.json").read_text())
-        picks = [a for t in read_trials(OUT / name / "trials.jsonl") for a in t.actions if a.action.primitive == "pick"]
+                        "--out", str(out), "--json", "--resume"], check=True, stdout=subprocess.DEVNULL)
+        metrics = json.loads((out / "metrics.json").read_text())
+        picks = [a for t in read_trials(out / "trials.jsonl") for a in t.actions if a.action.primitive == "pick"]
         log = read_log(run)
         losses = final_losses(log)
         results.append({"iterations": length, "mean_reward": metrics["mean_reward"],
@@ -70,9 +79,10 @@ def main() -> None:
                         "final_network_losses": losses})
         print(json.dumps(results[-1]), flush=True)
         previous = run
-    write(f"table5-budget-{args.task}-{args.demos}", {
-        "task": args.task, "demos": args.demos, "evaluation": "30 training seeds (2, 4, ..., 60)",
-        "lengths": results, "per_demonstration_losses_at_longest": per_demonstration_losses(log)})
+    write(f"table5-budget-{args.learner}-{args.task}-{args.demos}", {
+        "learner": args.learner, "task": args.task, "demos": args.demos,
+        "evaluation": "30 training seeds (2, 4, ..., 60)", "lengths": results,
+        "per_demonstration_losses_at_longest": per_demonstration_losses(log)})
 
 
 if __name__ == "__main__":

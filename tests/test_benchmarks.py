@@ -157,3 +157,11 @@ def test_pick_failures_replay_an_evaluation_as_recorded(tmp_path, monkeypatch, p
     classes = counts["classes"].values()
     assert counts["picks"] == sum(c["picks"] for c in classes) == len(picks) and counts["not_executed"] == 0
     assert sum(c["failed"] for c in classes) == sum(not a.success for a in picks)
+    targets = counts["clear_targets"]
+    assert targets["succeeded"]["picks"] + targets["failed"]["picks"] == counts["classes"]["clear"]["picks"]
+    assert sum(shape["picks"] for shape in targets["by_shape"].values()) + targets["succeeded"]["at_the_table"] + \
+        targets["failed"]["at_the_table"] == counts["classes"]["clear"]["picks"]
+    if policy == "oracle":  # its grasps close across a block's narrow side, at its middle (snapped to the grid)
+        lifted = targets["succeeded"]
+        assert lifted["picks"] > 0 and lifted["at_the_table"] == lifted["too_wide"] == 0
+        assert lifted["median_abs_offset_m"] < 0.007 and lifted["median_width_m"] < 0.078

@@ -22,6 +22,13 @@ axis and 0.02 m wide across it. A map cell belongs to a region when its centre l
   jaws: a plank grasped along its length); either stops the finger;
 - ``clear``: neither.
 
+Beside the map, the simulator's state says which block a pick aimed at: the block a ray straight down through the
+pick's point hits first (none: the table), its shape, its width along the closing axis (the spread of its
+footprint's hull points projected on that axis) and the pick point's offset from the middle of that spread. For the
+``clear`` picks, split by the recorded success: the picks ``too_wide`` (a block wider than the 0.085 m opening
+along the closing axis: the fingers land on it) and the median width and |offset| (m); and the picks and failed
+picks per shape.
+
 For each class: the picks and the failed picks (their recorded success). Beside them, ``centre_at_table``: the picks
 whose own cell stands no higher than 0.005 m, whatever their class (a ``clear`` or ``blocked`` one of them misses
 the block it is beside by less than the jaws' reach: the map's coarseness, or a grasp meant to close on a block's
@@ -46,6 +53,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+import pybullet
 
 from benchmarks.common import RESULTS, write
 from benchmarks.diagnostics.failure_causes import read_evaluation
@@ -55,12 +63,33 @@ from romannet.evaluation.harness import reset_trial
 from romannet.evaluation.records import ActionRecord, TrialRecord, planned_case
 from romannet.sim.grippers import ParallelJawGripper
 from romannet.sim.heightmap import MapGrid, surface_height
-from romannet.sim.workbench import PICK_DEPTH, PICK_FLOOR, grasp_height
+from romannet.sim.workbench import PICK_DEPTH, PICK_FLOOR, Workbench, grasp_height
+from romannet.tasks.base import footprint
 
 CLASSES = ("off_object", "blocked", "clear")
 #: m from the pick's centre to a finger's inner face, along the closing axis, the jaws open.
 INNER_FACE = ParallelJawGripper.max_opening / 2
 FINGER_THICKNESS, FINGER_WIDTH = ParallelJawGripper.finger_size[:2]
+RAY_TOP = 1.0  # m: where the ray down to a pick's target starts, above any block
+
+
+class Target(NamedTuple):
+    """The block a pick aimed at (the first one straight down through its point): its shape's name, its width
+    along the closing axis and the pick's offset from the middle of that width (m)."""
+
+    shape: str
+    width: float
+    offset: float
+
+
+class ClassifiedPick(NamedTuple):
+    """A pick's class, whether its cell stands at the table, its recorded success and its target (None: the ray
+    down hit the table)."""
+
+    name: str
+    centre_at_table: bool
+    success: bool
+    target: Target | None
 
 
 class PickHeights(NamedTuple):
@@ -113,13 +142,24 @@ def pick_class(heights: PickHeights) -> str:
     return "clear"
 
 
+def pick_target(bench: Workbench, x: float, y: float, theta: float) -> Target | None:
+    """The block straight below (x, y) m, seen along the closing axis at yaw ``theta`` rad (None: the table)."""
+    hit = pybullet.rayTest((x, y, RAY_TOP), (x, y, 0.0), physicsClientId=bench.scene.client)[0][0]
+    block = next((obj for obj in bench.objects_in_workspace() if obj.body == hit), None)
+    if block is None:
+        return None
+    along = footprint(bench, block) @ np.array([math.cos(theta), math.sin(theta)])
+    pick = x * math.cos(theta) + y * math.sin(theta)
+    return Target(block.shape.name, float(along.max() - along.min()), float(pick - (along.max() + along.min()) / 2))
+
+
 @dataclass
 class TrialReplay:
     """One trial replayed: its classified picks (class, centre at the table, recorded success), the actions
     replayed and those agreeing with the record, the index of the first that did not (None: none), and the picks
     the state did not allow."""
 
-    picks: list[tuple[str, bool, bool]] = field(default_factory=list)
+    picks: list[ClassifiedPick] = field(default_factory=list)
     replayed: int = 0
     agreeing: int = 0
     diverged_at: int | None = None
@@ -144,7 +184,8 @@ def classify_before(env: ManipulationEnv, observation: dict[str, Any], recorded:
         return
     x, y, theta = env.action_grid.pose(action)  # the pose the step executes (the env's pick span included)
     heights = pick_heights(observation["height"], env.bench.grid, x, y, theta)
-    replay.picks.append((pick_class(heights), heights.centre <= PICK_FLOOR, recorded.success))
+    replay.picks.append(ClassifiedPick(pick_class(heights), heights.centre <= PICK_FLOOR, recorded.success,
+                                       pick_target(env.bench, x, y, theta)))
 
 
 def replay_trial(env: ManipulationEnv, record: TrialRecord) -> TrialReplay:
@@ -168,12 +209,32 @@ def tally(replays: list[TrialReplay]) -> dict[str, Any]:
     """The pick counts of the module docstring over ``replays``."""
     picks = [pick for replay in replays for pick in replay.picks]
 
-    def count(chosen: list[tuple[str, bool, bool]]) -> dict[str, int]:
-        return {"picks": len(chosen), "failed": sum(not success for *_, success in chosen)}
+    def count(chosen: list[ClassifiedPick]) -> dict[str, int]:
+        return {"picks": len(chosen), "failed": sum(not pick.success for pick in chosen)}
 
-    return {"picks": len(picks), "classes": {name: count([p for p in picks if p[0] == name]) for name in CLASSES},
-            "centre_at_table": count([p for p in picks if p[1]]),
+    return {"picks": len(picks), "classes": {name: count([p for p in picks if p.name == name]) for name in CLASSES},
+            "centre_at_table": count([p for p in picks if p.centre_at_table]),
+            "clear_targets": clear_targets([p for p in picks if p.name == "clear"]),
             "not_executed": sum(replay.not_executed for replay in replays)}
+
+
+def clear_targets(picks: list[ClassifiedPick]) -> dict[str, Any]:
+    """What the ``clear`` picks aimed at (the module docstring), split by their recorded success."""
+    def summary(chosen: list[ClassifiedPick]) -> dict[str, Any]:
+        aimed = [p.target for p in chosen if p.target is not None]
+        return {"picks": len(chosen), "at_the_table": len(chosen) - len(aimed),
+                "too_wide": sum(t.width > ParallelJawGripper.max_opening for t in aimed),
+                "median_width_m": round(float(np.median([t.width for t in aimed])), 4) if aimed else None,
+                "median_abs_offset_m": round(float(np.median([abs(t.offset) for t in aimed])), 4) if aimed else None}
+
+    by_shape: dict[str, list[ClassifiedPick]] = {}
+    for pick in picks:
+        if pick.target is not None:
+            by_shape.setdefault(pick.target.shape, []).append(pick)
+    return {"succeeded": summary([p for p in picks if p.success]),
+            "failed": summary([p for p in picks if not p.success]),
+            "by_shape": {shape: {"picks": len(chosen), "failed": sum(not p.success for p in chosen)}
+                         for shape, chosen in sorted(by_shape.items())}}
 
 
 def fidelity(records: list[TrialRecord], replays: list[TrialReplay]) -> dict[str, Any]:

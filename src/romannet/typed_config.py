@@ -252,3 +252,17 @@ def _coerce(hint: Any, value: Any, key: str) -> Any:
 
 def _name(hint: Any) -> str:
     return getattr(hint, "__name__", str(hint))
+
+
+def first_difference(a: Any, b: Any, fallback: Any = None, key: str = "") -> tuple[str, Any, Any] | None:
+    """The first dotted key at which two JSON values differ, with both values, or None; a key missing from ``a``
+    takes its value in ``fallback`` (the same layout)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        fallback = fallback if isinstance(fallback, dict) else {}
+        for name in sorted(set(a) | set(b)):
+            was = a[name] if name in a else fallback.get(name)
+            found = first_difference(was, b.get(name), fallback.get(name), f"{key}.{name}" if key else name)
+            if found is not None:
+                return found
+        return None
+    return None if a == b else (key, a, b)

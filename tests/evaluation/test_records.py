@@ -198,7 +198,7 @@ def test_resume_compares_the_configuration_not_the_provenance_beside_it(tmp_path
     (tmp_path / "config.json").write_text(json.dumps(saved))
     kept = finished_trials(tmp_path, config, record.policy, {record.seed})
     assert list(kept) == [record.seed]
-    with pytest.raises(RomannetError, match="another configuration"):
+    with pytest.raises(RomannetError, match=r"another configuration \(model.channels=4 there, 8 here\)"):
         finished_trials(tmp_path, override(config, "model.channels=8"), record.policy, {record.seed})
 
 
@@ -212,7 +212,7 @@ def test_resume_reads_keys_a_saved_configuration_lacks_at_their_defaults(tmp_pat
     (tmp_path / "config.json").write_text(json.dumps(saved))
     assert list(finished_trials(tmp_path, config, record.policy, {record.seed})) == [record.seed]
     changed = override(config, "transporter.crop_px=17")
-    with pytest.raises(RomannetError, match="another configuration"):
+    with pytest.raises(RomannetError, match=r"\(transporter.crop_px=\d+ there, 17 here\)"):
         finished_trials(tmp_path, changed, record.policy, {record.seed})
     (tmp_path / "config.json").write_text(json.dumps({**saved, "model": {"no_such_key": 1}}))
     with pytest.raises(RomannetError, match="another configuration"):

@@ -168,12 +168,12 @@ def test_the_rotations_are_read_from_the_action_space_and_other_action_spaces_ar
 
 
 def test_a_key_added_since_the_recording_counts_as_recorded_with_its_default(tmp_path):
-    from romannet.learning.demos import _first_difference
+    from romannet.typed_config import first_difference
 
     recorded = {"env": {"rotations": 8}}
     defaults = {"env": {"rotations": 18, "pick_span": "full"}}
-    assert _first_difference(recorded, {"env": {"rotations": 8, "pick_span": "full"}}, defaults) is None
-    assert _first_difference(recorded, {"env": {"rotations": 8, "pick_span": "half"}}, defaults) == (
+    assert first_difference(recorded, {"env": {"rotations": 8, "pick_span": "full"}}, defaults) is None
+    assert first_difference(recorded, {"env": {"rotations": 8, "pick_span": "half"}}, defaults) == (
         "env.pick_span", "full", "half")
-    assert _first_difference(recorded, {"env": {"rotations": 4, "pick_span": "full"}}, defaults) == (
+    assert first_difference(recorded, {"env": {"rotations": 4, "pick_span": "full"}}, defaults) == (
         "env.rotations", 8, 4)

@@ -23,7 +23,7 @@ from romannet.errors import RomannetError
 from romannet.files import whole_lines, write_text_atomically
 from romannet.sim import PRIMITIVES
 from romannet.sim.actions import PixelAction
-from romannet.typed_config import as_dict, build, without_provenance
+from romannet.typed_config import as_dict, build, first_difference, without_provenance
 
 if TYPE_CHECKING:
     from romannet.tasks.base import Task
@@ -332,8 +332,12 @@ def finished_trials(out: Path, config: Any, policy: str, seeds: set[int]) -> dic
     trials_path, saved = out / TRIALS_NAME, out / "config.json"
     if not trials_path.exists():
         return {}
-    if not saved.exists() or _saved_config(saved, type(config)) != as_dict(config):
-        raise RomannetError(f"--resume: {out} holds an evaluation of another configuration; evaluate into "
+    earlier = _saved_config(saved, type(config)) if saved.exists() else None
+    difference = None if earlier is None else first_difference(earlier, as_dict(config))
+    if earlier is None or difference is not None:
+        which = "" if difference is None else (f" ({difference[0]}={json.dumps(difference[1])} there, "
+                                               f"{json.dumps(difference[2])} here)")
+        raise RomannetError(f"--resume: {out} holds an evaluation of another configuration{which}; evaluate into "
                             "another --out, or without --resume")
     text = trials_path.read_text(encoding="utf-8")
     finished = whole_lines(text)

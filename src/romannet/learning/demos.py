@@ -58,6 +58,7 @@ from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
 from romannet.files import file_sha256, one_line, replace_atomically
 from romannet.sim import PRIMITIVES
+from romannet.typed_config import first_difference
 
 FORMAT = "romannet-demos/2"
 INDEX = "index.json"
@@ -213,7 +214,7 @@ class DemoFolder:
         (a configuration of default values, as a dict): a key the recording lacks, added to romannet since, counts
         as recorded with its default, which is how the recording ran."""
         recorded, wanted = self.index["config"], episode_config(config)
-        difference = _first_difference(recorded, wanted, episode_config(defaults or {}))
+        difference = first_difference(recorded, wanted, episode_config(defaults or {}))
         if difference is not None:
             key, was, now = difference
             raise RomannetError(f"the demonstrations in {self.folder} were recorded with {key}={json.dumps(was)}, "
@@ -322,17 +323,3 @@ def _add_until(demos: DemoFolder, candidates: Iterable[Episode], episodes: int,
         if rejected_in_a_row >= MAX_REJECTED_IN_A_ROW:
             raise RomannetError(f"the oracle's last {rejected_in_a_row} episodes (up to seed {episode.seed}) all "
                                 f"ended with a total of at most {KEEP_ABOVE}: is the task's oracle solving it?")
-
-
-def _first_difference(a: Any, b: Any, fallback: Any = None, key: str = "") -> tuple[str, Any, Any] | None:
-    """The first dotted key at which two JSON values differ, with both values, or None; a key missing from ``a``
-    takes its value in ``fallback`` (the same layout)."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        fallback = fallback if isinstance(fallback, dict) else {}
-        for name in sorted(set(a) | set(b)):
-            was = a[name] if name in a else fallback.get(name)
-            found = _first_difference(was, b.get(name), fallback.get(name), f"{key}.{name}" if key else name)
-            if found is not None:
-                return found
-        return None
-    return None if a == b else (key, a, b)

@@ -90,8 +90,9 @@ def evaluation_dir(learner: str, task: str, demos: int, iteration: int) -> Path:
 def last_evaluation_dir(learner: str, task: str, demos: int) -> Path:
     """The evaluation of a cell's last evaluated checkpoint (the table's figure); exits naming the folder when the
     cell has none."""
-    found = {int(folder.name.rsplit("-it", 1)[1]): folder for folder in (OUT / learner).glob(f"{task}-demos{demos}-it*")
-             if folder.name.rsplit("-it", 1)[1].isdigit()}
+    prefix = f"{task}-demos{demos}-it"
+    iterations = {folder.name.removeprefix(prefix): folder for folder in (OUT / learner).glob(f"{prefix}*")}
+    found = {int(iteration): folder for iteration, folder in iterations.items() if iteration.isdigit()}
     if not found:
         raise SystemExit(f"no evaluation of the cell {learner} {task} {demos} in {OUT / learner}")
     return found[max(found)]

@@ -27,6 +27,7 @@ from benchmarks.common import read_log, write
 from benchmarks.diagnostics.table5_actions import final_losses
 from benchmarks.experiments import table5
 from romannet.evaluation.records import read_trials
+from romannet.learning.checkpoint import checkpoint_iteration
 
 RUNS, OUT = Path("runs/budget"), Path("out/budget")
 TRAIN_SEEDS = ["--runs", "30", "--seed", "2", "--seed-step", "2", "--split", "train"]
@@ -53,9 +54,9 @@ def main() -> None:
     parser.add_argument("--learner", choices=table5.LEARNERS, default="pac-romannet")
     args = parser.parse_args()
     previous = table5.run_dir(args.learner, args.task, args.demos)  # the cell's own run, stopped at its budget
-    if not (previous / "log.jsonl").exists():
-        raise SystemExit(f"no training run of the cell in {previous}")
-    reached = len(read_log(previous))
+    reached = checkpoint_iteration(previous)  # where the copies resume from
+    if reached == 0:
+        raise SystemExit(f"no checkpoint of the cell's training run in {previous}")
     if args.iterations != sorted(args.iterations) or args.iterations[0] <= reached:
         raise SystemExit(f"--iterations must ascend from above the cell's {reached}")
     results = []

@@ -273,8 +273,8 @@ def _train(args: argparse.Namespace) -> None:
             from romannet.evaluation.factory import make_env
             from romannet.learning.actors import ActorLearner
 
-            trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env, True), config.model,
-                                   learning, out, args.ray_address, args.device,
+            trainer = ActorLearner(env, partial(make_env, config.task, config.sim, config.env, training=True),
+                                   config.model, learning, out, args.ray_address, args.device,
                                    on_actors=partial(_record_workers, config, out / "config.json"))
         else:
             trainer = Trainer(env, config.model, learning, out, device)

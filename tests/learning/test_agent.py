@@ -145,6 +145,23 @@ def test_the_failure_memory_bars_a_failed_action_and_its_neighbours_until_a_succ
     assert agent.failed == []
 
 
+@pytest.mark.parametrize(("in_training", "training", "remembers"), [
+    (True, True, True), (False, True, False), (False, False, True)])
+def test_the_failure_memory_in_training_option_drops_it_from_training_trials_only(env, in_training, training,
+                                                                                   remembers):
+    learning = LearningConfig(failure_memory=True, failure_memory_in_training=in_training)
+    torch.manual_seed(0)
+    model = build_model(ModelConfig(channels=4, use_prev_q=False), env)  # the same scene, the same Q maps
+    agent = Agent(model, learning, lambda p, q: None, resolution=env.action_grid.grid.resolution, training=training)
+    observation, info = env.reset(seed=6)
+    first = agent.act(observation, info).action
+    agent.reward({**info, "sub_task_success": False})
+    assert agent.remembers_failures == remembers
+    unbarred = greedy_action(decide(agent.model, observation, agent.prev_q, info["allowed_primitives"]))
+    assert unbarred.action == first, "the failed action is the greedy one again"
+    assert (agent.act(observation, info).action == first) != remembers
+
+
 def test_forgetting_every_choice_of_a_primitive_leaves_its_maps_alone():
     q = {"pick": torch.zeros(1, 2, 2), "push": torch.zeros(1, 2, 2)}
     kept = forget_failures(q, [PixelAction("pick", 0, 0, 0)], radius_cells=3)

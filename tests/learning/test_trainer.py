@@ -8,6 +8,7 @@ import torch
 
 from romannet.config import load_config
 from romannet.envs import ManipulationEnv
+from romannet.evaluation.policies import GreedyPolicy
 from romannet.learning.config import LearningConfig, ModelConfig
 from romannet.learning.step import action_reward
 from romannet.learning.trainer import LOG_NAME, Trainer
@@ -129,6 +130,14 @@ def test_no_prev_q_builds_four_channel_networks(tmp_path):
     trainer = make_trainer(tmp_path, use_prev_q=False)
     assert trainer.model.in_channels == 4
     trainer.run(2)
+
+
+def test_failure_memory_in_training_false_leaves_it_to_the_evaluation(tmp_path):
+    trainer = make_trainer(tmp_path, failure_memory=True, failure_memory_in_training=False)
+    assert not trainer.agent.remembers_failures
+    policy = GreedyPolicy(trainer.env, SMALL_MODEL, trainer.model.state_dict(), trainer.learning)
+    assert policy.agent.remembers_failures, "the evaluation's greedy trials keep it"
+    assert make_trainer(tmp_path / "both", failure_memory=True).agent.remembers_failures
 
 
 def test_ctrl_c_saves_a_checkpoint_and_stops(tmp_path, check_ctrl_c):

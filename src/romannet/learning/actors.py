@@ -96,7 +96,7 @@ class ExperienceActor:
         self.exploration = make_exploration(learning)
         rng = np.random.default_rng([learning.seed, 2, index, first_trial])  # a replacement draws anew
         self.agent = Agent(self.model, learning, self.hand_on, self.exploration, rng,
-                           self.env.action_grid.grid.resolution)
+                           self.env.action_grid.grid.resolution, training=True)
         self.rollout = Rollout(self.env, self.agent, self.trial_seed)
         self.rollout.trial = first_trial
         self.iteration = 0  # the actor's own count of actions

@@ -159,9 +159,12 @@ class Agent:
 
     def __init__(self, model: PACRoManNet, learning: LearningConfig, learn: Learn,
                  exploration: Exploration | None = None, rng: np.random.Generator | None = None,
-                 resolution: float | None = None) -> None:
-        """``resolution``: the maps' metres a cell, which ``learning.action_mask = "objects"`` needs."""
-        if (learning.action_mask == "objects" or learning.failure_memory) and resolution is None:
+                 resolution: float | None = None, *, training: bool = False) -> None:
+        """``resolution``: the maps' metres a cell, which ``learning.action_mask = "objects"`` needs; ``training``:
+        the agent acts in training trials (where ``learning.failure_memory_in_training`` says whether it
+        remembers its failures), not in evaluations."""
+        self.remembers_failures = learning.failure_memory and (learning.failure_memory_in_training or not training)
+        if (learning.action_mask == "objects" or self.remembers_failures) and resolution is None:
             raise ValueError("the objects action mask and the failure memory need the maps' resolution")
         self.model, self.learning, self.learn = model, learning, learn
         self.exploration, self.rng, self.resolution = exploration, rng, resolution
@@ -189,7 +192,7 @@ class Agent:
             learning = self.learning
             choices = masked(q_maps, object_mask(observation["height"], self.resolution, learning.mask_height_m,
                                                  learning.mask_dilation_m))
-        if self.learning.failure_memory and self.failed:
+        if self.remembers_failures and self.failed:
             choices = forget_failures(choices, self.failed, int(self.learning.memory_radius_m / self.resolution))
         # the decision's one transfer to the host: the greedy action and, to explore, each network's top k
         ranking = rank_actions(choices, self.learning.top_k if self.explores else 0)

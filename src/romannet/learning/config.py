@@ -96,6 +96,9 @@ class LearningConfig:
     #: per action lowered a failed pick's Q too little, and the greedy choice repeated it until the cutoff).
     failure_memory: bool = False
     memory_radius_m: float = 0.02
+    #: With ``failure_memory``, whether training trials keep it too; False: only the greedy trials of evaluations
+    #: do, so a training trial retries near its failures and the replay holds more of them to learn from.
+    failure_memory_in_training: bool = True
     #: Stochastic rank-based prioritized replay: transitions kept, and replayed per iteration.
     replay_capacity: int = 2000
     replays_per_iteration: int = 1

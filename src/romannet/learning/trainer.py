@@ -70,7 +70,7 @@ class Trainer(IterativeRun):
         self.exploration = make_exploration(learning)
         self.rng = np.random.default_rng([learning.seed, 1])  # exploration's draws and replay's
         self.agent = Agent(self.model, learning, self.learn, self.exploration, self.rng,
-                           env.action_grid.grid.resolution)
+                           env.action_grid.grid.resolution, training=True)
         self.rollout = Rollout(env, self.agent, self.trial_seed)
         self.learning_step = LearningStep(self.model, learning, env.action_grid)
         self.replay = RankBasedReplay(learning.replay_capacity)

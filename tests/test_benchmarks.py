@@ -53,6 +53,19 @@ def test_failure_causes_count_exact_and_near_repeats_edge_failures_and_pushes():
     assert (counts["pushes_per_completed_trial"], counts["pushes_per_other_trial"]) == (1.0, 1.0)
 
 
+def test_a_probe_records_each_trials_pick_success_and_the_standard_error_of_their_mean():
+    from benchmarks.experiments.probes import figures, pick_success_spread
+
+    trials = [_trial([("pick", 0, 0, True), ("pick", 0, 1, False)]), _trial([("pick", 0, 0, True)]),
+              _trial([("push", 0, 0, True)])]  # no pick: left out, as the metric leaves it out
+    spread = pick_success_spread(trials)
+    assert spread["trial_pick_success"] == [0.5, 1.0]
+    assert spread["pick_success_standard_error"] == pytest.approx(0.25)  # stdev 0.3536 / sqrt(2)
+    assert pick_success_spread(trials[:1])["pick_success_standard_error"] is None
+    metrics = {"completion_rate": 1.0, "pick_success_rate": 0.75, "action_efficiency": 0.5, **spread}
+    assert figures(metrics) == "100.0 / 75.0 +- 25.0 / 50.0"
+
+
 def test_the_gpu_benchmark_writes_its_record_at_a_tiny_size_on_the_cpu(tmp_path):
     from benchmarks.timings import gpu
 

@@ -12,20 +12,26 @@ A probe trains ``romannet train --preset cpu`` into runs/probes/NAME (resuming a
 greedy policy on scenes of the training seeds' range (``--seed 1500000000``, never the evaluation seeds 0, 1, ...
 that the tables use): the task it trained on and, for clutter, clutter of 30. It writes
 benchmarks/results/probe-NAME.json: the commands, what was changed, the training log's learning curve, the last
-500 iterations' success rates and completed trials, and the metrics of each evaluation. Settings are chosen on
-these records; the tables' runs (``benchmarks.experiments.paper_results``) are the final measurement.
+500 iterations' success rates and completed trials, and the metrics of each evaluation (with each trial's pick
+success and the standard error of their mean, which ``list`` prints as +-). Settings are chosen on these records;
+the tables' runs (``benchmarks.experiments.paper_results``) are the final measurement. Ten trials (the default
+``--runs``) tell apart only large differences; ``--runs 30`` is the paper's count of trials a case.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import statistics
 import subprocess
 import sys
 from pathlib import Path
 
 from benchmarks.common import RESULTS, read_log, timed_training, write
 from benchmarks.diagnostics.learning_curve import curves
+from romannet.evaluation.metrics import trial_pick_success
+from romannet.evaluation.records import TRIALS_NAME, TrialRecord, read_trials
 
 RUN_ROOT = Path("runs/probes")
 EVAL_ROOT = Path("out/probes")
@@ -64,7 +70,25 @@ def evaluate(name: str, policy: str, label: str, flags: list[str], runs: int, se
     result = subprocess.run([*command, *resume], check=True, capture_output=True, text=True)
     metrics = json.loads(result.stdout)
     return {"command": " ".join(command), **{key: metrics[key] for key in (
-        "completion_rate", "pick_success_rate", "action_efficiency") if key in metrics}}
+        "completion_rate", "pick_success_rate", "action_efficiency") if key in metrics},
+        **pick_success_spread(read_trials(out / TRIALS_NAME))}
+
+
+def pick_success_spread(records: list[TrialRecord]) -> dict:
+    """Each trial's pick success and their mean's standard error: ten trials of one scene family spread widely
+    (clutter of 30 moved by 7 points between its first 10 trials and all 30, docs/findings.md), and a probe's
+    difference within a few standard errors tells its settings apart from nothing."""
+    rates = [rate for rate in map(trial_pick_success, records) if rate is not None]
+    error = statistics.stdev(rates) / math.sqrt(len(rates)) if len(rates) > 1 else None
+    return {"trial_pick_success": [round(rate, 4) for rate in rates], "pick_success_standard_error": error}
+
+
+def figures(metrics: dict) -> str:
+    """An evaluation's completion / pick success (+- its standard error where recorded) / action efficiency, %."""
+    error = metrics.get("pick_success_standard_error")
+    spread = f" +- {100 * error:.1f}" if error is not None else ""
+    return (f"{100 * metrics['completion_rate']:.1f} / {100 * metrics['pick_success_rate']:.1f}{spread} / "
+            f"{100 * metrics['action_efficiency']:.1f}")
 
 
 def run(args: argparse.Namespace) -> None:
@@ -108,9 +132,12 @@ def main() -> None:
     args = parser.parse_args()
     if args.command == "list":
         for path in sorted(RESULTS.glob("probe-*.json")):
-            results = json.loads(path.read_text())["results"]
+            record = json.loads(path.read_text())
+            if not record["command"].startswith(f"python -m {__spec__.name} "):
+                continue  # another module's probe (the demonstrations', probe-demos-*)
+            results = record["results"]
             print(f"{results['name']:30s} {' '.join(results['changed']) or '(preset)':60s} "
-                  f"{json.dumps(results['evaluations'])}")
+                  f"{'  '.join(f'{label}: {figures(metrics)}' for label, metrics in results['evaluations'].items())}")
         return
     try:
         run(args)

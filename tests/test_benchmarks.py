@@ -6,6 +6,7 @@ import json
 import pkgutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import benchmarks
@@ -51,6 +52,27 @@ def test_failure_causes_count_exact_and_near_repeats_edge_failures_and_pushes():
     assert counts["by_primitive"]["push"] == {"actions": 2, "failed": 1, "failed_repeat": 0,
                                               "failed_near_repeat": 0, "failed_at_edge": 1}
     assert (counts["pushes_per_completed_trial"], counts["pushes_per_other_trial"]) == (1.0, 1.0)
+
+
+def test_the_learners_clear_picks_are_the_pick_diagnostics_clear_class():
+    from benchmarks.diagnostics.pick_failures import pick_class, pick_heights
+    from romannet.learning.agent import clear_picks
+    from romannet.sim.heightmap import MapGrid
+
+    grid = MapGrid(0.007)
+    rng = np.random.default_rng(3)
+    height = np.zeros(grid.shape, np.float32)
+    for _ in range(25):  # a heap of boxes of 2-6 cells a side and 2-8 cm high
+        row, col, rows, cols = rng.integers(10, 50, 2).tolist() + rng.integers(2, 7, 2).tolist()
+        height[row:row + rows, col:col + cols] = np.maximum(height[row:row + rows, col:col + cols],
+                                                            rng.uniform(0.02, 0.08))
+    angles = np.arange(8) * np.pi / 8
+    clear = clear_picks(height, grid.resolution, angles)
+    for row, col, rotation in zip(*(rng.integers(5, 59, 300), rng.integers(5, 59, 300), rng.integers(0, 8, 300)),
+                                  strict=True):
+        x, y = grid.cell_center(row, col)
+        classified = pick_class(pick_heights(height, grid, x, y, angles[rotation]))
+        assert clear[rotation, row, col] == (classified == "clear"), (row, col, rotation, classified)
 
 
 def test_a_probe_records_each_trials_pick_success_and_the_standard_error_of_their_mean():

@@ -25,6 +25,12 @@ def test_overrides_are_typed_and_checked():
         load_config("cpu", ["sim.gripper"])
 
 
+def test_the_pick_clearance_is_refused_for_a_gripper_without_jaws():
+    assert load_config("cpu", ["learning.pick_clearance=true"]).learning.pick_clearance
+    with pytest.raises(RomannetError, match="parallel-jaw gripper, not sim.gripper = 'suction'"):
+        load_config("cpu", ["learning.pick_clearance=true", "sim.gripper='suction'"])
+
+
 def test_a_preset_file_with_an_unknown_key_is_refused(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_text("[sim.camera]\nwidht = 3\n")

@@ -65,6 +65,9 @@ def load_config(preset: str = "cpu", overrides: Iterable[str | tuple[str, Any]] 
     if task is not None and PRESET_SUITES.get(preset, task.suite) != task.suite:
         raise RomannetError(f"preset '{preset}' is not made for task '{task.name}' (use one of "
                             f"{', '.join(name for name, suite in PRESET_SUITES.items() if suite == task.suite)})")
+    if config.learning.pick_clearance and config.sim.gripper != "parallel-jaw":
+        raise RomannetError(f"learning.pick_clearance is for the parallel-jaw gripper, not sim.gripper = "
+                            f"{config.sim.gripper!r}")
     if config.task.name == "clutter-removal":
         check_clutter(config.task.objects, config.sim.workspace, "task.objects (--objects)")
     return config

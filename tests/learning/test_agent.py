@@ -8,6 +8,7 @@ from romannet.learning.agent import (
     Agent,
     Rollout,
     build_model,
+    clear_picks,
     decide,
     forget_failures,
     make_exploration,
@@ -105,6 +106,37 @@ def test_the_object_mask_keeps_the_cells_near_objects_and_everything_on_an_empty
     assert mask[10, 10] and mask[10, 12] and mask[8, 10] and not mask[10, 13] and not mask[12, 12]
     assert mask.sum() == 13, "a disk of radius 2 cells"
     assert object_mask(height, 0.01, 0.01, 0.0).sum() == 1
+
+
+def test_clear_picks_bar_the_yaws_whose_fingers_land_on_a_neighbour_and_the_bare_table():
+    resolution, half_turn = 0.007, np.arange(8) * np.pi / 8
+    height = np.zeros((64, 64), np.float32)
+    height[30:37, 30:37] = 0.05  # a 5 cm cube around cell (33, 33)
+    alone = clear_picks(height, resolution, half_turn)
+    assert alone[:, 33, 33].all(), "a lone cube: every yaw"
+    assert not alone[:, 10, 10].any(), "nothing between the jaws on the bare table"
+    height[30:37, 40:44] = 0.05  # a neighbour 3 cells (2.1 cm) along +x (columns)
+    beside = clear_picks(height, resolution, half_turn)
+    assert not beside[0, 33, 33], "jaws closing along x: the far finger lands on the neighbour"
+    assert beside[4, 33, 33], "along y: both fingers reach the table"
+    height[33, 33] = 0.09  # the pick cell stands above the neighbour by more than the fingers go down
+    assert clear_picks(height, resolution, half_turn)[0, 33, 33]
+
+
+def test_with_pick_clearance_no_blocked_pick_is_chosen_while_a_clear_one_exists(env):
+    learning = LearningConfig(pick_clearance=True, initial_epsilon=1.0, method="tpg", epsilon_floor=1.0)
+    torch.manual_seed(0)
+    agent = Agent(build_model(ModelConfig(channels=4), env), learning, lambda p, q: None,
+                  make_exploration(learning), np.random.default_rng(0), env.action_grid.grid.resolution)
+    observation, info = env.reset(seed=5)
+    clear = clear_picks(observation["height"], env.action_grid.grid.resolution, agent.model.angles_of("pick").numpy())
+    assert 0 < clear.sum() < clear.size
+    picks = [decision.action for decision in (agent.act(observation, info) for _ in range(40))
+             if decision.action.primitive == "pick"]
+    assert picks and all(clear[pick.rotation, pick.row, pick.col] for pick in picks)
+    unchanged = {"pick": torch.zeros(clear.shape)}
+    assert agent.clear_of_obstacles(unchanged, np.zeros(clear.shape[1:], np.float32)) is unchanged, (
+        "no clear pick (an empty table): the maps as they are")
 
 
 def test_with_the_object_mask_every_choice_and_the_bootstrap_keep_near_objects(env):

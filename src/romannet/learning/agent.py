@@ -23,6 +23,7 @@ log row of every action, the current trial's actions for an exact resume), for t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -38,6 +39,8 @@ from romannet.learning.exploration import DecayingEpsilonGreedy, LossAdjustedExp
 from romannet.learning.step import action_reward
 from romannet.models import PACRoManNet, Ranking, ScoredAction, rank_actions
 from romannet.sim.actions import PixelAction
+from romannet.sim.grippers import ParallelJawGripper
+from romannet.sim.workbench import PICK_DEPTH, PICK_FLOOR
 
 Exploration = LossAdjustedExploration | DecayingEpsilonGreedy
 
@@ -128,6 +131,31 @@ def object_mask(height: np.ndarray, resolution: float, min_height: float, dilati
     return ndimage.binary_dilation(occupied, structure=disk)
 
 
+def clear_picks(height: np.ndarray, resolution: float, angles: np.ndarray) -> np.ndarray:
+    """(R, H, W) bool: the parallel-jaw picks at each cell of ``height`` (H, W, metres; ``resolution`` metres a cell)
+    and each yaw of ``angles`` (R,) radians that have something to close on and no finger landing on anything first,
+    as the workbench's pick sees it (sim/workbench.py, sim/grippers.py): a cell above the fingertips' lowest height
+    (PICK_FLOOR) between the open jaws (within the opening's half along the closing axis, within half a finger's width
+    across it), and none under either finger (the finger's thickness beyond the opening) above the height the
+    fingertips close at (``grasp_height`` of the pick cell). A cell belongs to a region when its centre lies in it; off
+    the map is the table. The map cannot tell a neighbour under a finger from the picked block reaching under it
+    (a block wider than the opening grasped along its length): either stops the finger."""
+    inner, (thickness, width) = ParallelJawGripper.max_opening / 2, ParallelJawGripper.finger_size[:2]
+    reach = math.ceil((inner + thickness + width) / resolution)
+    offsets = np.arange(-reach, reach + 1) * resolution
+    dy, dx = offsets[:, None], offsets[None, :]  # rows run along +y, columns along +x
+    grasp = np.maximum(height - PICK_DEPTH, PICK_FLOOR)
+    clear = np.empty((len(angles), *height.shape), dtype=bool)
+    for r, theta in enumerate(angles):
+        along = np.abs(dx * math.cos(theta) + dy * math.sin(theta))
+        across = np.abs(-dx * math.sin(theta) + dy * math.cos(theta)) <= width / 2
+        between = ndimage.maximum_filter(height, footprint=across & (along < inner), mode="constant", cval=0.0)
+        fingers = ndimage.maximum_filter(height, footprint=across & (along >= inner) & (along < inner + thickness),
+                                         mode="constant", cval=0.0)
+        clear[r] = (between > PICK_FLOOR) & (fingers <= grasp)
+    return clear
+
+
 def masked(q_maps: dict[str, torch.Tensor], mask: np.ndarray) -> dict[str, torch.Tensor]:
     """The Q maps {primitive: (R, H, W)} with -inf outside ``mask`` (H, W), so that no choice falls there."""
     keep = to_device(mask, next(iter(q_maps.values())).device)
@@ -164,8 +192,10 @@ class Agent:
         the agent acts in training trials (where ``learning.failure_memory_in_training`` says whether it
         remembers its failures), not in evaluations."""
         self.remembers_failures = learning.failure_memory and (learning.failure_memory_in_training or not training)
-        if (learning.action_mask == "objects" or self.remembers_failures) and resolution is None:
-            raise ValueError("the objects action mask and the failure memory need the maps' resolution")
+        if (learning.action_mask == "objects" or learning.pick_clearance or self.remembers_failures) and (
+                resolution is None):
+            raise ValueError("the objects action mask, the pick clearance and the failure memory need the maps' "
+                             "resolution")
         self.model, self.learning, self.learn = model, learning, learn
         self.exploration, self.rng, self.resolution = exploration, rng, resolution
         self.pending: Pending | None = None
@@ -192,6 +222,8 @@ class Agent:
             learning = self.learning
             choices = masked(q_maps, object_mask(observation["height"], self.resolution, learning.mask_height_m,
                                                  learning.mask_dilation_m))
+        if self.learning.pick_clearance and "pick" in choices:
+            choices = self.clear_of_obstacles(choices, observation["height"])
         if self.remembers_failures and self.failed:
             choices = forget_failures(choices, self.failed, int(self.learning.memory_radius_m / self.resolution))
         # the decision's one transfer to the host: the greedy action and, to explore, each network's top k
@@ -205,6 +237,15 @@ class Agent:
         self.prev_q = q_maps[action.primitive][action.rotation].cpu().numpy().astype(np.float32)
         self.last_q = q_maps
         return Decision(action, choice.q, explored, epsilon, learned)
+
+    def clear_of_obstacles(self, choices: dict[str, torch.Tensor], height: np.ndarray) -> dict[str, torch.Tensor]:
+        """``choices`` with -inf at the picks that ``clear_picks`` finds blocked or empty on ``height`` (H, W,
+        metres), unless every pick is."""
+        clear = clear_picks(height, self.resolution, self.model.angles_of("pick").numpy())
+        if not clear.any():
+            return choices
+        picks = choices["pick"]
+        return {**choices, "pick": picks.masked_fill(~to_device(clear, picks.device), float("-inf"))}
 
     @property
     def explores(self) -> bool:

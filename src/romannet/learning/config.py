@@ -91,6 +91,11 @@ class LearningConfig:
     action_mask: Literal["all", "objects"] = "all"
     mask_height_m: float = 0.01
     mask_dilation_m: float = 0.02
+    #: Picks only where the open parallel jaws have something between them and no finger lands on anything first,
+    #: as the height map shows it (``agent.clear_picks``), unless no pick is so: beyond the paper, a dynamic
+    #: action space like the objects mask (grasps blocked by a neighbour were most of clutter of 30's failed picks,
+    #: docs/findings.md).
+    pick_clearance: bool = False
     #: Within a trial, an action that failed is not chosen again, nor any action of its primitive and rotation
     #: within ``memory_radius_m`` of its cell, until an action succeeds (beyond the paper: the one learning step
     #: per action lowered a failed pick's Q too little, and the greedy choice repeated it until the cutoff).

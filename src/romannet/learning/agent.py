@@ -11,8 +11,9 @@ Every action goes through these steps, in this order:
    network's Q maps (eq. 9; per network, so that exploring tries every primitive, which a single top k dominated
    by one network would not), else the greedy action; no exploration at all when there is none to draw from.
    With ``learning.action_mask = "objects"`` both choices (and step 2's greedy Q) keep to the cells near
-   objects (`object_mask`), and with ``learning.failure_memory`` away from the actions that failed since the last
-   success (`forget_failures`);
+   objects (`object_mask`), with ``learning.pick_clearance`` their picks to those whose fingers clear the
+   neighbours (`clear_picks`), and with ``learning.failure_memory`` away from the actions that failed since the
+   last success (`forget_failures`);
 4. act: the caller executes the chosen action in its environment;
 5. reward: from the outcome's X and P, the TPG task-progress reward R_tp = W(Phi) X P (eq. 3; 0 on progress
    reversal), or X for the baseline method.

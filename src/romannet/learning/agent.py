@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from scipy import ndimage
+from scipy import ndimage, signal
 
 from romannet.devices import to_device
 from romannet.envs.manipulation import ManipulationEnv
@@ -146,14 +146,20 @@ def clear_picks(height: np.ndarray, resolution: float, angles: np.ndarray) -> np
     offsets = np.arange(-reach, reach + 1) * resolution
     dy, dx = offsets[:, None], offsets[None, :]  # rows run along +y, columns along +x
     grasp = np.maximum(height - PICK_DEPTH, PICK_FLOOR)
+    standing = (height > PICK_FLOOR).astype(np.float32)
+    rows, cols = height.shape
+    padded = np.pad(height, reach)  # off the map: the table
     clear = np.empty((len(angles), *height.shape), dtype=bool)
     for r, theta in enumerate(angles):
         along = np.abs(dx * math.cos(theta) + dy * math.sin(theta))
         across = np.abs(-dx * math.sin(theta) + dy * math.cos(theta)) <= width / 2
-        between = ndimage.maximum_filter(height, footprint=across & (along < inner), mode="constant", cval=0.0)
-        fingers = ndimage.maximum_filter(height, footprint=across & (along >= inner) & (along < inner + thickness),
-                                         mode="constant", cval=0.0)
-        clear[r] = (between > PICK_FLOOR) & (fingers <= grasp)
+        # something to close on: a count of the cells above the floor, by FFT (the region spans hundreds of cells at
+        # the paper's 2 mm); under the fingers: the highest cell, one array-wide maximum per cell of their footprint
+        between = signal.fftconvolve(standing, (across & (along < inner)).astype(np.float32), mode="same") > 0.5
+        fingers = np.zeros_like(height)
+        for dr, dc in np.argwhere(across & (along >= inner) & (along < inner + thickness)):
+            np.maximum(fingers, padded[dr:dr + rows, dc:dc + cols], out=fingers)
+        clear[r] = between & (fingers <= grasp)
     return clear
 
 

@@ -14,7 +14,7 @@ def test_presets_hold_the_paper_and_cpu_settings():
 
 
 def test_overrides_are_typed_and_checked():
-    config = load_config("cpu", ["sim.camera.depth_noise_std=0.001", "sim.gripper='suction'"])
+    config = load_config("paper", ["sim.camera.depth_noise_std=0.001", "sim.gripper='suction'"])
     assert config.sim.camera.depth_noise_std == 0.001 and config.sim.gripper == "suction"
     assert override(config, "sim.camera.position=[0, 0, 1.2]").sim.camera.position == (0.0, 0.0, 1.2)
     with pytest.raises(RomannetError, match="not one of"):
@@ -26,9 +26,11 @@ def test_overrides_are_typed_and_checked():
 
 
 def test_the_pick_clearance_is_refused_for_a_gripper_without_jaws():
-    assert load_config("cpu", ["learning.pick_clearance=true"]).learning.pick_clearance
+    assert load_config("cpu").learning.pick_clearance, "the CPU preset keeps picks clear"
+    assert not load_config("paper").learning.pick_clearance, "the paper preset does not"
     with pytest.raises(RomannetError, match="parallel-jaw gripper, not sim.gripper = 'suction'"):
-        load_config("cpu", ["learning.pick_clearance=true", "sim.gripper='suction'"])
+        load_config("cpu", ["sim.gripper='suction'"])
+    assert load_config("cpu", ["sim.gripper='suction'", "learning.pick_clearance=false"]).sim.gripper == "suction"
 
 
 def test_a_preset_file_with_an_unknown_key_is_refused(tmp_path):

@@ -53,14 +53,14 @@ def test_info_lists_the_shipped_policies_and_prints_a_card(capsys):
 
 @pytest.mark.parametrize("name", sorted(PRETRAINED))
 def test_each_shipped_card_holds_its_experiments_record(name):
-    """The card's figures are its experiment's record (a policy shipped before the tables were rerun keeps the
-    record it was exported from, kept among the earlier ones)."""
+    """The card's figures are its experiment's record, where the card says (a policy shipped before the tables were
+    rerun keeps the record it was exported from, kept among the earlier ones)."""
     card = json.loads((pretrained_root() / name / "card.json").read_text())
-    record_name = f"paper-{card['experiment']}.json"
-    path = RESULTS / record_name if (RESULTS / record_name).exists() else EARLIER / record_name
+    path = RESULTS.parent.parent / card["record"]
+    assert path.name == f"paper-{card['experiment']}.json"
     record = json.loads(path.read_text())["results"]
     assert card["licence"] == "MIT"
-    assert card["experiment"] == PRETRAINED[name] or path.parent == EARLIER
+    assert card["experiment"] == PRETRAINED[name] or EARLIER in path.parents
     assert card["training"]["command"] == record["train_command"]
     for evaluation, metrics in record["evaluations"].items():
         assert card["metrics"][evaluation]["completion_rate"] == metrics["completion_rate"]

@@ -76,6 +76,17 @@ ABLATIONS = {"baseline": ("--method", "baseline"), "tpg": ("--method", "tpg"), "
 ADOPTED = {"xavier-head": ("model.head_init=xavier", "model.initial_q=0"), "zero-initial-q": ("model.initial_q=0",),
            "all-cells": ("learning.action_mask=all",), "no-progress-offset": ("learning.tpg.progress_offset=0",),
            "no-failure-memory": ("learning.failure_memory=false",), "full-pick-span": ("env.pick_span=full",)}
+#: The adopted settings that act in evaluations only (``learning.*_in_training = false``), so their training runs
+#: are the full method's: their ablation is the same runs evaluated once more with the setting turned back, on
+#: clutter of 30 (Table I) and stacking to 4 (the ablation's case), an evaluation labelled ``CASE-NAME``.
+ADOPTED_IN_EVALUATION = {"no-pick-clearance": ("learning.pick_clearance=false",)}
+
+
+def _with_evaluation_ablations(label: str, arguments: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
+    """The evaluation ``label`` and, after it, the same with each of ADOPTED_IN_EVALUATION turned back."""
+    return {label: arguments, **{f"{label}-{name}": (*arguments, *(flag for setting in settings
+                                                                   for flag in ("--set", setting)))
+                                 for name, settings in ADOPTED_IN_EVALUATION.items()}}
 
 
 def experiments() -> list[Experiment]:
@@ -84,10 +95,10 @@ def experiments() -> list[Experiment]:
     found = []
     for seed in SEEDS:
         found.append(Experiment(f"stack{ABLATION_GOAL}-s{seed}", _stacking(ABLATION_GOAL),
-                                {f"stack-{ABLATION_GOAL}": _stacking(ABLATION_GOAL)}, seed))
+                                _with_evaluation_ablations(f"stack-{ABLATION_GOAL}", _stacking(ABLATION_GOAL)), seed))
         found.append(Experiment(
             f"clutter-s{seed}", ("--task", "clutter-removal", "--objects", "10"),
-            {"clutter-30": ("--task", "clutter-removal", "--objects", "30"),
+            {**_with_evaluation_ablations("clutter-30", ("--task", "clutter-removal", "--objects", "30")),
              "arrangements": ("--task", "challenging-arrangements")}, seed))
         for goal in (2, 3, 5):
             # the stack-of-5 policy is also tested on 4: it is the one pretrained:block-stacking ships

@@ -28,6 +28,7 @@ from benchmarks.experiments.paper_results import (
     ABLATION_GOAL,
     ABLATIONS,
     ADOPTED,
+    ADOPTED_IN_EVALUATION,
     DIAGNOSTIC_ROTATIONS,
     EARLIER,
     ITERATIONS,
@@ -71,7 +72,8 @@ ADOPTED_LABELS = {"xavier-head": "TPG + LAE, Q heads drawn as the other layers",
                   "zero-initial-q": "TPG + LAE, Q heads starting at 0", "all-cells": "TPG + LAE, every cell "
                   "a choice", "no-progress-offset": "TPG + LAE, the paper's P in eq. 3",
                   "no-failure-memory": "TPG + LAE, failed actions not barred",
-                  "full-pick-span": "TPG + LAE, picks over a full turn"}
+                  "full-pick-span": "TPG + LAE, picks over a full turn",
+                  "no-pick-clearance": "TPG + LAE, picks not kept clear of neighbours (the same runs, evaluated)"}
 
 
 def _records() -> dict[str, dict]:
@@ -137,7 +139,19 @@ def _table_one(records: dict[str, dict], earlier: dict[str, dict]) -> list[str]:
             lines.append(f"| {label} ({_seeds(group)}, {RUNS} runs each) | "
                          + " | ".join(_metric(group, "clutter-30", k)
                                       for k in ("completion_rate", "pick_success_rate", "action_efficiency")) + " |")
+    for name, settings in ADOPTED_IN_EVALUATION.items():
+        group = _evaluated(_group(records, "clutter"), f"clutter-30-{name}")
+        if group:
+            metrics = (_metric(group, f"clutter-30-{name}", k)
+                       for k in ("completion_rate", "pick_success_rate", "action_efficiency"))
+            lines.append(f"| {OURS}, {ADOPTED_LABELS[name].removeprefix('TPG + LAE, ')} (`{' '.join(settings)}`; "
+                         f"{_seeds(group)}) | " + " | ".join(metrics) + " |")
     return [*lines, "", *_provenance(_group(records, "clutter")), ""]
+
+
+def _evaluated(group: list[dict], label: str) -> list[dict]:
+    """The records of ``group`` that hold the evaluation ``label``."""
+    return [r for r in group if label in r["results"]["evaluations"]]
 
 
 def _table_two(records: dict[str, dict], earlier: dict[str, dict]) -> list[str]:
@@ -191,10 +205,14 @@ def _rotation_diagnostic(records: dict[str, dict]) -> list[str]:
     return [*lines, "", *_provenance(rotated), ""]
 
 
-def _ablation_groups(records: dict[str, dict]) -> dict[str, list[dict]]:
-    """Row name -> records over seeds: the Fig. 4 methods, then the preset's adopted settings turned back."""
-    return {row: _group(records, f"stack{ABLATION_GOAL}" if row == "pac-romannet" else f"ablation-{row}")
-            for row in [*ABLATIONS, *ADOPTED]}
+def _ablation_groups(records: dict[str, dict]) -> dict[str, tuple[list[dict], str]]:
+    """Row name -> records over seeds and the evaluation to read: the Fig. 4 methods, then the preset's adopted
+    settings turned back (in their own runs, or for those that act in evaluations only, in the full method's)."""
+    case = f"stack-{ABLATION_GOAL}"
+    full = _group(records, f"stack{ABLATION_GOAL}")
+    return {**{row: (full if row == "pac-romannet" else _group(records, f"ablation-{row}"), case)
+               for row in [*ABLATIONS, *ADOPTED]},
+            **{row: (_evaluated(full, f"{case}-{row}"), f"{case}-{row}") for row in ADOPTED_IN_EVALUATION}}
 
 
 def _completion(point: dict) -> float | None:
@@ -239,17 +257,19 @@ def _ablation_plot(groups: dict[str, list[dict]]) -> Path:
 
 
 def _ablation(records: dict[str, dict]) -> list[str]:
-    groups = _ablation_groups(records)
+    rows = _ablation_groups(records)
+    groups = {row: group for row, (group, _) in rows.items()}
+    settings = {**ADOPTED, **ADOPTED_IN_EVALUATION}
     labels = {**METHOD_LABELS,
-              **{row: f"{label} (`{' '.join(ADOPTED[row])}`)" for row, label in ADOPTED_LABELS.items()}}
+              **{row: f"{label} (`{' '.join(settings[row])}`)" for row, label in ADOPTED_LABELS.items()}}
     lines = [f"## Fig. 4 ablation: block stacking to {ABLATION_GOAL}", "",
              "Same seeds and budget for each row; greedy evaluation of the final weights. The Fig. 4 methods, then "
              "the full method with one of the CPU preset's settings beyond the paper turned back to the paper's:", "",
              "| method | completion | pick success | action efficiency |", "|---|---|---|---|"]
-    for method, group in groups.items():
+    for method, (group, case) in rows.items():
         if group:
             lines.append(f"| {labels[method]} ({_seeds(group)}) | "
-                         + " | ".join(_metric(group, f"stack-{ABLATION_GOAL}", k)
+                         + " | ".join(_metric(group, case, k)
                                       for k in ("completion_rate", "pick_success_rate", "action_efficiency"))
                          + " |")
     if any(groups.values()):
@@ -258,7 +278,8 @@ def _ablation(records: dict[str, dict]) -> list[str]:
                   f"Training curves of the Fig. 4 methods over windows of {group_window(groups)} iterations: solid "
                   "lines the fraction of actions whose primitive succeeded, dotted lines the action efficiency of "
                   "the trials completed in the window, mean over seeds."]
-    provenance = [line for row, group in groups.items() if row != "pac-romannet" for line in _provenance(group)]
+    provenance = [line for row, group in groups.items() if row != "pac-romannet" and row not in ADOPTED_IN_EVALUATION
+                  for line in _provenance(group)]
     return [*lines, "", *provenance, ""]
 
 

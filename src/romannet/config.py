@@ -67,7 +67,7 @@ def load_config(preset: str = "cpu", overrides: Iterable[str | tuple[str, Any]] 
                             f"{', '.join(name for name, suite in PRESET_SUITES.items() if suite == task.suite)})")
     if config.learning.pick_clearance and config.sim.gripper != "parallel-jaw":
         raise RomannetError(f"learning.pick_clearance is for the parallel-jaw gripper, not sim.gripper = "
-                            f"{config.sim.gripper!r}")
+                            f"{config.sim.gripper!r} (set learning.pick_clearance=false)")
     if config.task.name == "clutter-removal":
         check_clutter(config.task.objects, config.sim.workspace, "task.objects (--objects)")
     return config

@@ -139,6 +139,24 @@ def test_with_pick_clearance_no_blocked_pick_is_chosen_while_a_clear_one_exists(
         "no clear pick (an empty table): the maps as they are")
 
 
+@pytest.mark.parametrize(("in_training", "training", "clears"), [
+    (True, True, True), (False, True, False), (False, False, True)])
+def test_the_pick_clearance_in_training_option_drops_it_from_training_trials_only(env, in_training, training, clears):
+    learning = LearningConfig(pick_clearance=True, pick_clearance_in_training=in_training)
+    torch.manual_seed(0)
+    model = build_model(ModelConfig(channels=4, use_prev_q=False), env)
+    agent = Agent(model, learning, lambda p, q: None, resolution=env.action_grid.grid.resolution, training=training)
+    observation, info = env.reset(seed=0)
+    clear = clear_picks(observation["height"], env.action_grid.grid.resolution, model.angles_of("pick").numpy())
+    unmasked = greedy_action(decide(model, observation, None, info["allowed_primitives"])).action
+    assert unmasked.primitive == "pick" and not clear[unmasked.rotation, unmasked.row, unmasked.col], (
+        "the scene's greedy pick is blocked")
+    chosen = agent.act(observation, info).action
+    assert agent.clears_picks == clears
+    assert (chosen == unmasked) != clears
+    assert not clears or clear[chosen.rotation, chosen.row, chosen.col] or chosen.primitive == "push"
+
+
 def test_with_the_object_mask_every_choice_and_the_bootstrap_keep_near_objects(env):
     learning = LearningConfig(action_mask="objects", initial_epsilon=1.0, method="tpg", epsilon_floor=1.0)
     torch.manual_seed(0)

@@ -132,12 +132,14 @@ def test_no_prev_q_builds_four_channel_networks(tmp_path):
     trainer.run(2)
 
 
-def test_failure_memory_in_training_false_leaves_it_to_the_evaluation(tmp_path):
-    trainer = make_trainer(tmp_path, failure_memory=True, failure_memory_in_training=False)
-    assert not trainer.agent.remembers_failures
+@pytest.mark.parametrize(("option", "attribute"), [
+    ("failure_memory", "remembers_failures"), ("pick_clearance", "clears_picks")])
+def test_an_in_training_option_false_leaves_its_setting_to_the_evaluation(tmp_path, option, attribute):
+    trainer = make_trainer(tmp_path, **{option: True, f"{option}_in_training": False})
+    assert not getattr(trainer.agent, attribute)
     policy = GreedyPolicy(trainer.env, SMALL_MODEL, trainer.model.state_dict(), trainer.learning)
-    assert policy.agent.remembers_failures, "the evaluation's greedy trials keep it"
-    assert make_trainer(tmp_path / "both", failure_memory=True).agent.remembers_failures
+    assert getattr(policy.agent, attribute), "the evaluation's greedy trials keep it"
+    assert getattr(make_trainer(tmp_path / "both", **{option: True}).agent, attribute)
 
 
 def test_ctrl_c_saves_a_checkpoint_and_stops(tmp_path, check_ctrl_c):

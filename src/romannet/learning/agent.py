@@ -196,10 +196,12 @@ class Agent:
                  exploration: Exploration | None = None, rng: np.random.Generator | None = None,
                  resolution: float | None = None, *, training: bool = False) -> None:
         """``resolution``: the maps' metres a cell, which ``learning.action_mask = "objects"`` needs; ``training``:
-        the agent acts in training trials (where ``learning.failure_memory_in_training`` says whether it
-        remembers its failures), not in evaluations."""
+        the agent acts in training trials (where ``learning.failure_memory_in_training`` and
+        ``learning.pick_clearance_in_training`` say whether it remembers its failures and keeps its picks clear),
+        not in evaluations."""
         self.remembers_failures = learning.failure_memory and (learning.failure_memory_in_training or not training)
-        if (learning.action_mask == "objects" or learning.pick_clearance or self.remembers_failures) and (
+        self.clears_picks = learning.pick_clearance and (learning.pick_clearance_in_training or not training)
+        if (learning.action_mask == "objects" or self.clears_picks or self.remembers_failures) and (
                 resolution is None):
             raise ValueError("the objects action mask, the pick clearance and the failure memory need the maps' "
                              "resolution")
@@ -229,7 +231,7 @@ class Agent:
             learning = self.learning
             choices = masked(q_maps, object_mask(observation["height"], self.resolution, learning.mask_height_m,
                                                  learning.mask_dilation_m))
-        if self.learning.pick_clearance and "pick" in choices:
+        if self.clears_picks and "pick" in choices:
             choices = self.clear_of_obstacles(choices, observation["height"])
         if self.remembers_failures and self.failed:
             choices = forget_failures(choices, self.failed, int(self.learning.memory_radius_m / self.resolution))

@@ -96,6 +96,9 @@ class LearningConfig:
     #: action space like the objects mask (grasps blocked by a neighbour were most of clutter of 30's failed picks,
     #: docs/findings.md).
     pick_clearance: bool = False
+    #: With ``pick_clearance``, whether training trials keep it too; False: only the greedy trials of evaluations
+    #: do, so training still tries, and learns the low Q of, the blocked grasps that a Q map alone would choose.
+    pick_clearance_in_training: bool = True
     #: Within a trial, an action that failed is not chosen again, nor any action of its primitive and rotation
     #: within ``memory_radius_m`` of its cell, until an action succeeds (beyond the paper: the one learning step
     #: per action lowered a failed pick's Q too little, and the greedy choice repeated it until the cutoff).

@@ -131,6 +131,41 @@ def test_learning_curves_average_over_seeds_window_by_window_and_skip_missing_va
     assert _mean_curve(group, _completion)[1][0] == pytest.approx(0.75)
 
 
+def test_a_setting_adopted_for_evaluations_only_is_ablated_by_evaluating_the_full_methods_runs_again(tmp_path,
+                                                                                                    monkeypatch):
+    pytest.importorskip("matplotlib")
+    from benchmarks.experiments.paper_results import ABLATION_GOAL, ADOPTED_IN_EVALUATION, experiments
+    from benchmarks.reporting import results_tables
+    from benchmarks.reporting.results_tables import _ablation, _table_one
+
+    monkeypatch.setattr(results_tables, "DOCS", tmp_path)  # the ablation's plot
+
+    found = {e.name: e for e in experiments()}
+    name, settings = next(iter(ADOPTED_IN_EVALUATION.items()))
+    turned_back = tuple(flag for setting in settings for flag in ("--set", setting))
+    clutter, stacking = found["clutter-s0"].evaluations, found[f"stack{ABLATION_GOAL}-s0"].evaluations
+    assert clutter[f"clutter-30-{name}"] == (*clutter["clutter-30"], *turned_back)
+    assert stacking[f"stack-{ABLATION_GOAL}-{name}"] == (*stacking[f"stack-{ABLATION_GOAL}"], *turned_back)
+    assert not any(e.name.startswith(f"ablation-{name}") for e in experiments()), "no training run of its own"
+
+    def record(evaluations):
+        summary = {"completion_rate": 1.0, "action_efficiency": 0.5, "command": "romannet evaluate"}
+        return {"date": "2026-12-23", "machine": {"torch_threads": 1, "cores": 2, "cpu": "CPU"}, "results": {
+            "seed": 0, "train_command": "romannet train", "iterations": 10, "training_wall_time_s": 60,
+            "evaluations": {label: {**summary, "pick_success_rate": rate} for label, rate in evaluations.items()},
+            "curve_window": 10, "curve": [{"start": 0, "end": 10, "rate": 0.5, "action_success_rate": 0.5,
+                                           "action_efficiency": 0.5, "trials_ended": 1, "trials_completed": 1}]}}
+
+    records = {"clutter-s0": record({"clutter-30": 0.8, f"clutter-30-{name}": 0.6})}
+    assert any(row.startswith("| **romannet, CPU preset**, ") and f"`{' '.join(settings)}`" in row and "| 60.0 |" in row
+               for row in _table_one(records, {}))
+    case = f"stack-{ABLATION_GOAL}"
+    records = {f"stack{ABLATION_GOAL}-s0": record({case: 0.9, f"{case}-{name}": 0.7})}
+    rows = [row for row in _ablation(records) if row.startswith("| TPG + LAE")]
+    assert any("(PAC-RoManNet)" in row and "| 90.0 |" in row for row in rows)
+    assert any(f"`{' '.join(settings)}`" in row and "| 70.0 |" in row for row in rows)
+
+
 def test_the_demo_step_benchmark_times_both_learners_at_a_tiny_size(tmp_path):
     from benchmarks.timings import demo_step
 

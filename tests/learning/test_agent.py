@@ -123,6 +123,16 @@ def test_clear_picks_bar_the_yaws_whose_fingers_land_on_a_neighbour_and_the_bare
     assert clear_picks(height, resolution, half_turn)[0, 33, 33]
 
 
+def test_a_clearance_margin_bars_the_off_centre_picks_of_a_block():
+    resolution, half_turn = 0.007, np.arange(8) * np.pi / 8
+    height = np.zeros((64, 64), np.float32)
+    height[30:37, 30:37] = 0.05  # a 5 cm cube around cell (33, 33)
+    assert clear_picks(height, resolution, half_turn)[0, 33, 35], "2 cells (1.4 cm) off centre, the jaws reach"
+    kept = clear_picks(height, resolution, half_turn, margin=0.014)
+    assert not kept[0, 33, 35], "the block's far edge within 1.4 cm of that side's finger"
+    assert kept[0, 33, 33] and kept[4, 33, 33], "the centred picks keep the margin"
+
+
 def test_with_pick_clearance_no_blocked_pick_is_chosen_while_a_clear_one_exists(env):
     learning = LearningConfig(pick_clearance=True, initial_epsilon=1.0, method="tpg", epsilon_floor=1.0)
     torch.manual_seed(0)

@@ -166,6 +166,32 @@ def test_a_setting_adopted_for_evaluations_only_is_ablated_by_evaluating_the_ful
     assert any(f"`{' '.join(settings)}`" in row and "| 70.0 |" in row for row in rows)
 
 
+def test_a_recorded_experiment_gets_only_the_evaluations_defined_since_and_keeps_the_rest(tmp_path, monkeypatch):
+    from benchmarks.experiments import paper_results
+
+    monkeypatch.setattr(paper_results, "RESULTS", tmp_path)
+    experiment = paper_results.Experiment("stack4-s0", ("--task", "block-stacking"),
+                                          {"stack-4": ("--goal-height", "4"), "stack-4-new": ("--set", "a=1")})
+    kept = {"command": "romannet evaluate first", "completion_rate": 0.9}
+    experiment.record.write_text(json.dumps({"command": "python first", "date": "2026-12-01", "results": {
+        "iterations": 2500, "evaluations": {"stack-4": kept}}}))
+    evaluated = []
+    monkeypatch.setattr(paper_results, "_evaluate", lambda e, label, arguments: evaluated.append(arguments) or {
+        "command": f"romannet evaluate {label}", "completion_rate": 0.5})
+    monkeypatch.setattr(paper_results, "checkpoint_iteration", lambda run_dir: 0)
+    with pytest.raises(SystemExit, match="stack-4-new are not recorded, and its trained run is not in"):
+        paper_results.run(experiment)
+    monkeypatch.setattr(paper_results, "checkpoint_iteration", lambda run_dir: 2500)
+    paper_results.run(experiment)
+    record = json.loads(experiment.record.read_text())
+    assert evaluated == [("--set", "a=1")], "only the missing evaluation ran"
+    assert record["results"]["evaluations"] == {"stack-4": kept, "stack-4-new": {
+        "command": "romannet evaluate stack-4-new", "completion_rate": 0.5}}
+    assert record["command"] == "python first" and record["additions"][0]["evaluations"] == ["stack-4-new"]
+    paper_results.run(experiment)
+    assert len(evaluated) == 1, "nothing left to add"
+
+
 def test_the_demo_step_benchmark_times_both_learners_at_a_tiny_size(tmp_path):
     from benchmarks.timings import demo_step
 

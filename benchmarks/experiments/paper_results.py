@@ -1,8 +1,9 @@
 """The paper's simulation results, reproduced at the CPU preset: Tables I-III and the Fig. 4 ablation.
 
     python -m benchmarks.experiments.paper_results list                # the experiments and which are done
-    python -m benchmarks.experiments.paper_results run [NAME ...]      # train (resuming), evaluate, record; skips
-                                                                       # done (default: the tables' runs, then the
+    python -m benchmarks.experiments.paper_results run [NAME ...]      # train (resuming), evaluate, record; of a
+                                                                       # recorded one, only the evaluations defined
+                                                                       # since (default: the tables' runs, then the
                                                                        # diagnostics)
     python -m benchmarks.experiments.paper_results export [NAME ...]   # the package's pretrained models from their
                                                                        # runs
@@ -19,6 +20,7 @@ experiments defined here. Settings were chosen on training logs, never on the ev
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import subprocess
 import sys
@@ -26,7 +28,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from benchmarks.common import RESULTS, read_log, timed_training, write
+from benchmarks.common import RESULTS, command, read_log, timed_training, write
 from benchmarks.diagnostics.learning_curve import curves
 from romannet.evaluation.pretrained import export_pretrained, pretrained_root
 from romannet.learning.checkpoint import checkpoint_iteration
@@ -79,7 +81,8 @@ ADOPTED = {"xavier-head": ("model.head_init=xavier", "model.initial_q=0"), "zero
 #: The adopted settings that act in evaluations only (``learning.*_in_training = false``), so their training runs
 #: are the full method's: their ablation is the same runs evaluated once more with the setting turned back, on
 #: clutter of 30 (Table I) and stacking to 4 (the ablation's case), an evaluation labelled ``CASE-NAME``.
-ADOPTED_IN_EVALUATION = {"no-pick-clearance": ("learning.pick_clearance=false",)}
+ADOPTED_IN_EVALUATION = {"no-pick-clearance": ("learning.pick_clearance=false",),
+                         "no-clearance-margin": ("learning.pick_clearance_margin_m=0",)}
 
 
 def _with_evaluation_ablations(label: str, arguments: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
@@ -185,7 +188,7 @@ def learning_curve(run_dir: Path) -> list[dict]:
 
 def run(experiment: Experiment) -> None:
     if experiment.record.exists():
-        print(f"{experiment.name}: done ({experiment.record})")
+        _complete(experiment)
         return
     print(f"{experiment.name}: training", flush=True)
     train_command, training_s = _train(experiment)
@@ -200,11 +203,32 @@ def run(experiment: Experiment) -> None:
     print(f"{experiment.name}: recorded {experiment.record}", flush=True)
 
 
+def _complete(experiment: Experiment) -> None:
+    """A recorded experiment: the evaluations defined since it was recorded (an ablation added later), run on its
+    run folder and added to its record, with the command and date of the addition; the rest stays as it was."""
+    record = json.loads(experiment.record.read_text())
+    missing = [label for label in experiment.evaluations if label not in record["results"]["evaluations"]]
+    if not missing:
+        print(f"{experiment.name}: done ({experiment.record})")
+        return
+    if checkpoint_iteration(experiment.run_dir) < record["results"]["iterations"]:
+        sys.exit(f"{experiment.name}: evaluations {', '.join(missing)} are not recorded, and its trained run is not "
+                 f"in {experiment.run_dir} to add them (train it again: move its record aside)")
+    for label in missing:
+        print(f"{experiment.name}: evaluating {label} (added)", flush=True)
+        record["results"]["evaluations"][label] = _evaluate(experiment, label, experiment.evaluations[label])
+    record.setdefault("additions", []).append({"command": command(), "date": datetime.date.today().isoformat(),
+                                               "evaluations": missing})
+    experiment.record.write_text(json.dumps(record, indent=2) + "\n")
+    print(f"{experiment.name}: added {', '.join(missing)} to {experiment.record}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("list", help="the experiments and their state")
-    run_parser = commands.add_parser("run", help="train, evaluate and record experiments not yet recorded")
+    run_parser = commands.add_parser("run", help="train, evaluate and record experiments (of recorded ones, the "
+                                        "evaluations defined since)")
     run_parser.add_argument("names", nargs="*", help="experiments to run (default: all, in order)")
     export_parser = commands.add_parser("export", help="write the package's pretrained policies from their runs")
     export_parser.add_argument("names", nargs="*", help=f"policies among {', '.join(PRETRAINED)} (default: all)")

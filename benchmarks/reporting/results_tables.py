@@ -73,7 +73,9 @@ ADOPTED_LABELS = {"xavier-head": "TPG + LAE, Q heads drawn as the other layers",
                   "a choice", "no-progress-offset": "TPG + LAE, the paper's P in eq. 3",
                   "no-failure-memory": "TPG + LAE, failed actions not barred",
                   "full-pick-span": "TPG + LAE, picks over a full turn",
-                  "no-pick-clearance": "TPG + LAE, picks not kept clear of neighbours (the same runs, evaluated)"}
+                  "no-pick-clearance": "TPG + LAE, picks not kept clear of neighbours (the same runs, evaluated)",
+                  "no-clearance-margin": "TPG + LAE, clear picks without room inside the jaws (the same runs, "
+                  "evaluated)"}
 
 
 def _records() -> dict[str, dict]:

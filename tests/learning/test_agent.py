@@ -133,6 +133,16 @@ def test_a_clearance_margin_bars_the_off_centre_picks_of_a_block():
     assert kept[0, 33, 33] and kept[4, 33, 33], "the centred picks keep the margin"
 
 
+def test_on_object_bars_the_clear_picks_centred_on_the_table():
+    resolution, half_turn = 0.007, np.arange(8) * np.pi / 8
+    height = np.zeros((64, 64), np.float32)
+    height[30:37, 30:33] = 0.05  # a block 3 cells (2.1 cm) wide along x
+    beside = (33, 34)  # the table a cell off its side: jaws closing along x still hold the block between them
+    assert clear_picks(height, resolution, half_turn)[0, beside[0], beside[1]]
+    on_object = clear_picks(height, resolution, half_turn, on_object=True)
+    assert not on_object[:, beside[0], beside[1]].any() and on_object[0, 33, 31]
+
+
 def test_with_pick_clearance_no_blocked_pick_is_chosen_while_a_clear_one_exists(env):
     learning = LearningConfig(pick_clearance=True, initial_epsilon=1.0, method="tpg", epsilon_floor=1.0)
     torch.manual_seed(0)

@@ -132,7 +132,8 @@ def object_mask(height: np.ndarray, resolution: float, min_height: float, dilati
     return ndimage.binary_dilation(occupied, structure=disk)
 
 
-def clear_picks(height: np.ndarray, resolution: float, angles: np.ndarray, margin: float = 0.0) -> np.ndarray:
+def clear_picks(height: np.ndarray, resolution: float, angles: np.ndarray, margin: float = 0.0,
+                on_object: bool = False) -> np.ndarray:
     """(R, H, W) bool: the parallel-jaw picks at each cell of ``height`` (H, W, metres; ``resolution`` metres a cell)
     and each yaw of ``angles`` (R,) radians that have something to close on and no finger landing on anything first,
     as the workbench's pick sees it (sim/workbench.py, sim/grippers.py): a cell above the fingertips' lowest height
@@ -142,7 +143,8 @@ def clear_picks(height: np.ndarray, resolution: float, angles: np.ndarray, margi
     the map is the table. The map cannot tell a neighbour under a finger from the picked block reaching under it
     (a block wider than the opening grasped along its length): either stops the finger. ``margin`` (metres) widens
     each finger's region inward, into the opening, so that a pick keeps that much room between the jaws and what
-    they close on: off-centre picks and blocks nearly as wide as the opening are barred too."""
+    they close on: off-centre picks and blocks nearly as wide as the opening are barred too. ``on_object``: the pick
+    cell itself stands above PICK_FLOOR too (not the table beside a block, or a gap between two)."""
     inner, (thickness, width) = ParallelJawGripper.max_opening / 2, ParallelJawGripper.finger_size[:2]
     reach = math.ceil((inner + thickness + width) / resolution)
     offsets = np.arange(-reach, reach + 1) * resolution
@@ -162,6 +164,8 @@ def clear_picks(height: np.ndarray, resolution: float, angles: np.ndarray, margi
         for dr, dc in np.argwhere(across & (along >= inner - margin) & (along < inner + thickness)):
             np.maximum(fingers, padded[dr:dr + rows, dc:dc + cols], out=fingers)
         clear[r] = between & (fingers <= grasp)
+    if on_object:
+        clear &= height > PICK_FLOOR
     return clear
 
 
@@ -252,8 +256,9 @@ class Agent:
     def clear_of_obstacles(self, choices: dict[str, torch.Tensor], height: np.ndarray) -> dict[str, torch.Tensor]:
         """``choices`` with -inf at the picks that ``clear_picks`` finds blocked or empty on ``height`` (H, W,
         metres), unless every pick is."""
+        learning = self.learning
         clear = clear_picks(height, self.resolution, self.model.angles_of("pick").numpy(),
-                            self.learning.pick_clearance_margin_m)
+                            learning.pick_clearance_margin_m, learning.pick_clearance_on_object)
         if not clear.any():
             return choices
         picks = choices["pick"]

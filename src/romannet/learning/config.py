@@ -98,6 +98,8 @@ class LearningConfig:
     pick_clearance: bool = False
     #: With ``pick_clearance``, the room (metres) a pick keeps between each open jaw and what it closes on.
     pick_clearance_margin_m: float = 0.0
+    #: With ``pick_clearance``, whether a clear pick's own cell must stand on an object, not on the table.
+    pick_clearance_on_object: bool = False
     #: With ``pick_clearance``, whether training trials keep it too; False: only the greedy trials of evaluations
     #: do, so training still tries, and learns the low Q of, the blocked grasps that a Q map alone would choose.
     pick_clearance_in_training: bool = True

@@ -31,6 +31,8 @@ def test_the_pick_clearance_is_refused_for_a_gripper_without_jaws():
     with pytest.raises(RomannetError, match="parallel-jaw gripper, not sim.gripper = 'suction'"):
         load_config("cpu", ["sim.gripper='suction'"])
     assert load_config("cpu", ["sim.gripper='suction'", "learning.pick_clearance=false"]).sim.gripper == "suction"
+    with pytest.raises(RomannetError, match="pick_clearance_margin_m must be >= 0"):
+        load_config("cpu", ["learning.pick_clearance_margin_m=-0.01"])
 
 
 def test_a_preset_file_with_an_unknown_key_is_refused(tmp_path):

@@ -147,8 +147,9 @@ class LearningConfig:
             raise ValueError(f"actors must be in [1, {MAX_ACTORS}], got {self.actors}")
         if self.publish_every < 1:
             raise ValueError(f"publish_every must be >= 1, got {self.publish_every}")
-        if self.mask_height_m < 0 or self.mask_dilation_m < 0 or self.memory_radius_m < 0:
-            raise ValueError("mask_height_m, mask_dilation_m and memory_radius_m must be >= 0")
+        if min(self.mask_height_m, self.mask_dilation_m, self.memory_radius_m, self.pick_clearance_margin_m) < 0:
+            raise ValueError("mask_height_m, mask_dilation_m, memory_radius_m and pick_clearance_margin_m must be "
+                             ">= 0")
 
 
 @dataclass(frozen=True)

@@ -25,12 +25,16 @@ def test_overrides_are_typed_and_checked():
         load_config("cpu", ["sim.gripper"])
 
 
-def test_the_pick_clearance_is_refused_for_a_gripper_without_jaws():
+def test_the_pick_clearance_is_off_for_a_gripper_without_jaws_and_refused_when_asked_for():
     assert load_config("cpu").learning.pick_clearance, "the CPU preset keeps picks clear"
     assert not load_config("paper").learning.pick_clearance, "the paper preset does not"
     with pytest.raises(RomannetError, match="parallel-jaw gripper, not sim.gripper = 'suction'"):
-        load_config("cpu", ["sim.gripper='suction'"])
-    assert load_config("cpu", ["sim.gripper='suction'", "learning.pick_clearance=false"]).sim.gripper == "suction"
+        load_config("cpu", ["sim.gripper='suction'", "learning.pick_clearance=true"])
+    with pytest.raises(RomannetError, match="parallel-jaw gripper, not sim.gripper = 'suction'"):
+        load_config("cpu", ["sim.gripper='suction'", ("learning", {"pick_clearance": True})])
+    suction = load_config("cpu", ["sim.gripper='suction'"])
+    assert suction.sim.gripper == "suction" and not suction.learning.pick_clearance, "the preset's: off"
+    assert not load_config("cpu", ["task.name='bin-picking'"]).learning.pick_clearance, "a suction task's workbench"
     with pytest.raises(RomannetError, match="pick_clearance_margin_m must be >= 0"):
         load_config("cpu", ["learning.pick_clearance_margin_m=-0.01"])
 

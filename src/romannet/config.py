@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -66,8 +66,11 @@ def load_config(preset: str = "cpu", overrides: Iterable[str | tuple[str, Any]] 
         raise RomannetError(f"preset '{preset}' is not made for task '{task.name}' (use one of "
                             f"{', '.join(name for name, suite in PRESET_SUITES.items() if suite == task.suite)})")
     if config.learning.pick_clearance and config.sim.gripper != "parallel-jaw":
-        raise RomannetError(f"learning.pick_clearance is for the parallel-jaw gripper, not sim.gripper = "
-                            f"{config.sim.gripper!r} (set learning.pick_clearance=false)")
+        # the CPU preset's clearance is for its parallel jaws: off with another gripper, refused when asked for
+        if any(_sets(item, "learning", "pick_clearance") for item in assignments):
+            raise RomannetError(f"learning.pick_clearance is for the parallel-jaw gripper, not sim.gripper = "
+                                f"{config.sim.gripper!r}")
+        config = replace(config, learning=replace(config.learning, pick_clearance=False))
     if config.task.name == "clutter-removal":
         check_clutter(config.task.objects, config.sim.workspace, "task.objects (--objects)")
     return config
@@ -94,6 +97,12 @@ def _read_preset(preset: str) -> dict[str, Any]:
     if preset.endswith(".toml"):
         return typed_config.load_toml(Path(preset))
     raise RomannetError(f"unknown preset '{preset}' (expected one of {', '.join(PRESETS)} or a .toml file)")
+
+
+def _sets(item: typed_config.Override, table: str, key: str) -> bool:
+    """Whether the override ``item`` sets ``table.key``, by its dotted key or within the whole table."""
+    return item.path == (table, key) or (item.path == (table,) and isinstance(item.value, Mapping)
+                                         and key in item.value)
 
 
 def _named_task(data: Mapping[str, Any], overrides: list[typed_config.Override]) -> type[Task] | None:

@@ -94,7 +94,8 @@ class LearningConfig:
     #: Picks only where the open parallel jaws have something between them and no finger lands on anything first,
     #: as the height map shows it (``agent.clear_picks``), unless no pick is so: beyond the paper, a dynamic
     #: action space like the objects mask (grasps blocked by a neighbour were most of clutter of 30's failed picks,
-    #: docs/findings.md).
+    #: docs/findings.md). For the parallel-jaw gripper: ``load_config`` turns a preset's off with another one and
+    #: refuses an override that asks for it there.
     pick_clearance: bool = False
     #: With ``pick_clearance``, the room (metres) a pick keeps between each open jaw and what it closes on.
     pick_clearance_margin_m: float = 0.0

@@ -85,10 +85,14 @@ ADOPTED_IN_EVALUATION = {"no-pick-clearance": ("learning.pick_clearance=false",)
                          "no-clearance-margin": ("learning.pick_clearance_margin_m=0",)}
 
 
+def _set_flags(settings: tuple[str, ...]) -> tuple[str, ...]:
+    """The command line's ``--set KEY=VALUE`` flags of ``settings``."""
+    return tuple(flag for setting in settings for flag in ("--set", setting))
+
+
 def _with_evaluation_ablations(label: str, arguments: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
     """The evaluation ``label`` and, after it, the same with each of ADOPTED_IN_EVALUATION turned back."""
-    return {label: arguments, **{f"{label}-{name}": (*arguments, *(flag for setting in settings
-                                                                   for flag in ("--set", setting)))
+    return {label: arguments, **{f"{label}-{name}": (*arguments, *_set_flags(settings))
                                  for name, settings in ADOPTED_IN_EVALUATION.items()}}
 
 
@@ -109,8 +113,7 @@ def experiments() -> list[Experiment]:
             found.append(Experiment(f"stack{goal}-s{seed}", _stacking(goal),
                                     {f"stack-{test}": _stacking(test) for test in tests}, seed))
     rows = {**{method: flags for method, flags in ABLATIONS.items() if method != "pac-romannet"},
-            **{name: tuple(flag for setting in settings for flag in ("--set", setting))
-               for name, settings in ADOPTED.items()}}
+            **{name: _set_flags(settings) for name, settings in ADOPTED.items()}}
     for seed in SEEDS:
         for name, flags in rows.items():
             found.append(Experiment(f"ablation-{name}-s{seed}", (*_stacking(ABLATION_GOAL), *flags),

@@ -110,6 +110,11 @@ def _metric(group: list[dict], label: str, key: str) -> str:
     return _stat([e[key] if key != "action_efficiency" or e["completion_rate"] > 0 else None for e in evaluations])
 
 
+def _metric_cells(group: list[dict], label: str) -> str:
+    """A table row's completion, pick success and action efficiency cells of evaluation ``label`` over the seeds."""
+    return " | ".join(_metric(group, label, k) for k in ("completion_rate", "pick_success_rate", "action_efficiency"))
+
+
 def _provenance(group: list[dict]) -> list[str]:
     lines = []
     for record in group:
@@ -138,16 +143,12 @@ def _table_one(records: dict[str, dict], earlier: dict[str, dict]) -> list[str]:
     lines += [f"| {name} | {c} | {p} | {e} |" for name, (c, p, e) in PAPER_TABLE_I.items()]
     for label, group in ((OURS_EARLIER, _group(earlier, "clutter")), (OURS, _group(records, "clutter"))):
         if group:
-            lines.append(f"| {label} ({_seeds(group)}, {RUNS} runs each) | "
-                         + " | ".join(_metric(group, "clutter-30", k)
-                                      for k in ("completion_rate", "pick_success_rate", "action_efficiency")) + " |")
+            lines.append(f"| {label} ({_seeds(group)}, {RUNS} runs each) | {_metric_cells(group, 'clutter-30')} |")
     for name, settings in ADOPTED_IN_EVALUATION.items():
         group = _evaluated(_group(records, "clutter"), f"clutter-30-{name}")
         if group:
-            metrics = (_metric(group, f"clutter-30-{name}", k)
-                       for k in ("completion_rate", "pick_success_rate", "action_efficiency"))
             lines.append(f"| {OURS}, {ADOPTED_LABELS[name].removeprefix('TPG + LAE, ')} (`{' '.join(settings)}`; "
-                         f"{_seeds(group)}) | " + " | ".join(metrics) + " |")
+                         f"{_seeds(group)}) | {_metric_cells(group, f'clutter-30-{name}')} |")
     return [*lines, "", *_provenance(_group(records, "clutter")), ""]
 
 
@@ -201,9 +202,7 @@ def _rotation_diagnostic(records: dict[str, dict]) -> list[str]:
              "everything else equal.", "",
              "| rotations | completion | pick success | action efficiency |", "|---|---|---|---|"]
     for count, group in ((rotations, preset), (DIAGNOSTIC_ROTATIONS, rotated)):
-        lines.append(f"| {count} ({_seeds(group)}) | "
-                     + " | ".join(_metric(group, label, k)
-                                  for k in ("completion_rate", "pick_success_rate", "action_efficiency")) + " |")
+        lines.append(f"| {count} ({_seeds(group)}) | {_metric_cells(group, label)} |")
     return [*lines, "", *_provenance(rotated), ""]
 
 
@@ -270,10 +269,7 @@ def _ablation(records: dict[str, dict]) -> list[str]:
              "| method | completion | pick success | action efficiency |", "|---|---|---|---|"]
     for method, (group, case) in rows.items():
         if group:
-            lines.append(f"| {labels[method]} ({_seeds(group)}) | "
-                         + " | ".join(_metric(group, case, k)
-                                      for k in ("completion_rate", "pick_success_rate", "action_efficiency"))
-                         + " |")
+            lines.append(f"| {labels[method]} ({_seeds(group)}) | {_metric_cells(group, case)} |")
     if any(groups.values()):
         plot = _ablation_plot({method: groups[method] for method in ABLATIONS})
         lines += ["", f"![ablation learning curves]({plot.name})", "",

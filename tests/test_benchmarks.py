@@ -179,6 +179,7 @@ def test_a_recorded_experiment_gets_only_the_evaluations_defined_since_and_keeps
     monkeypatch.setattr(paper_results, "_evaluate", lambda e, label, arguments: evaluated.append(arguments) or {
         "command": f"romannet evaluate {label}", "completion_rate": 0.5})
     monkeypatch.setattr(paper_results, "checkpoint_iteration", lambda run_dir: 0)
+    assert paper_results._state(experiment) == "recorded, lacks stack-4-new"
     with pytest.raises(SystemExit, match="stack-4-new are not recorded, and its trained run is not in"):
         paper_results.run(experiment)
     monkeypatch.setattr(paper_results, "checkpoint_iteration", lambda run_dir: 2500)
@@ -188,6 +189,7 @@ def test_a_recorded_experiment_gets_only_the_evaluations_defined_since_and_keeps
     assert record["results"]["evaluations"] == {"stack-4": kept, "stack-4-new": {
         "command": "romannet evaluate stack-4-new", "completion_rate": 0.5}}
     assert record["command"] == "python first" and record["additions"][0]["evaluations"] == ["stack-4-new"]
+    assert paper_results._state(experiment) == "recorded"
     paper_results.run(experiment)
     assert len(evaluated) == 1, "nothing left to add"
 

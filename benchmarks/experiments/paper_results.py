@@ -206,11 +206,16 @@ def run(experiment: Experiment) -> None:
     print(f"{experiment.name}: recorded {experiment.record}", flush=True)
 
 
+def _missing_evaluations(experiment: Experiment, record: dict) -> list[str]:
+    """The evaluations defined since ``experiment`` was recorded (an ablation added later), in definition order."""
+    return [label for label in experiment.evaluations if label not in record["results"]["evaluations"]]
+
+
 def _complete(experiment: Experiment) -> None:
     """A recorded experiment: the evaluations defined since it was recorded (an ablation added later), run on its
     run folder and added to its record, with the command and date of the addition; the rest stays as it was."""
     record = json.loads(experiment.record.read_text())
-    missing = [label for label in experiment.evaluations if label not in record["results"]["evaluations"]]
+    missing = _missing_evaluations(experiment, record)
     if not missing:
         print(f"{experiment.name}: done ({experiment.record})")
         return
@@ -226,6 +231,15 @@ def _complete(experiment: Experiment) -> None:
     print(f"{experiment.name}: added {', '.join(missing)} to {experiment.record}", flush=True)
 
 
+def _state(experiment: Experiment) -> str:
+    """Where ``experiment`` stands: recorded (with the evaluations a later definition added and its record still
+    lacks), or the iteration its run folder's last checkpoint reached."""
+    if not experiment.record.exists():
+        return f"trained to {checkpoint_iteration(experiment.run_dir)}"
+    missing = _missing_evaluations(experiment, json.loads(experiment.record.read_text()))
+    return f"recorded, lacks {', '.join(missing)}" if missing else "recorded"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -239,8 +253,7 @@ def main() -> None:
     known = {e.name: e for e in [*experiments(), *diagnostics()]}
     if args.command == "list":
         for e in known.values():
-            state = "recorded" if e.record.exists() else f"trained to {checkpoint_iteration(e.run_dir)}"
-            print(f"{e.name:32s} {state}")
+            print(f"{e.name:32s} {_state(e)}")
     elif args.command == "run":
         unknown = [n for n in args.names if n not in known]
         if unknown:

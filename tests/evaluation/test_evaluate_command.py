@@ -63,6 +63,7 @@ def test_evaluate_the_test_split_of_assembling_kits(tmp_path, capsys):
     ("args", "message"),
     [
         (["--task", "clutter-removal", "--policy", "expert"], "unknown policy 'expert'"),
+        (["--task", "clutter-removal", "--policy", "runs/missing"], "unknown policy 'runs/missing': no run folder"),
         (["--task", "stacking", "--policy", "oracle"], "unknown task 'stacking'"),
         (["--task", "clutter-removal", "--goal-height", "3", "--policy", "oracle"], "--goal-height does not apply"),
         (["--task", "block-stacking", "--goal-height", "9", "--policy", "oracle"], "goal_height must be in [2, 5]"),

@@ -9,7 +9,7 @@ import torch
 from romannet.config import RunConfig
 from romannet.envs.config import EnvConfig
 from romannet.envs.manipulation import ManipulationEnv
-from romannet.envs.policies import Policy, make_scripted_policy
+from romannet.envs.policies import SCRIPTED, Policy, make_scripted_policy
 from romannet.errors import RomannetError
 from romannet.evaluation.policies import load_run_policy
 from romannet.evaluation.pretrained import PRETRAINED, load_pretrained, pretrained_dir
@@ -40,6 +40,9 @@ def make_policy(name: str, env: ManipulationEnv, config: RunConfig | None = None
         return load_pretrained(name, env, learning, device)
     if Path(name).is_dir():
         return load_run_policy(Path(name), env, learning, imitation, device, checkpoint)
+    if name not in SCRIPTED:
+        raise RomannetError(f"unknown policy '{name}': no run folder there, and not one of {', '.join(SCRIPTED)} "
+                            f"or {PRETRAINED}NAME")
     return make_scripted_policy(name, env)
 
 

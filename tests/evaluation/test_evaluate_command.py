@@ -77,6 +77,14 @@ def test_evaluate_refuses_bad_input_in_one_line(tmp_path, capsys, args, message)
     assert len(err) == 1 and message in err[0]
 
 
+def test_evaluate_refuses_a_folder_that_holds_no_training_run_in_one_line(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["evaluate", "--task", "block-stacking", "--policy", str(tmp_path / "empty"),
+                 "--out", str(tmp_path / "ev")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is no training run's folder: it holds no config.json" in err[0]
+
+
 def test_show_writes_an_episode_gif(tmp_path):
     out = tmp_path / "episode.gif"
     args = ["show", "--task", "block-stacking", "--goal-height", "2", "--policy", "oracle", "--out", str(out)]

@@ -57,7 +57,11 @@ def policy_config_path(name: str) -> str | None:
     start from (its workbench, action grid and model); None for the scripted policies."""
     if name.startswith(PRETRAINED):
         return str(pretrained_dir(name) / "config.json")
-    return str(Path(name) / "config.json") if Path(name).is_dir() else None
+    if not Path(name).is_dir():
+        return None
+    if not (Path(name) / "config.json").is_file():
+        raise RomannetError(f"{name} is no training run's folder: it holds no config.json")
+    return str(Path(name) / "config.json")
 
 
 def policy_label(name: str, checkpoint: int | None = None) -> str:

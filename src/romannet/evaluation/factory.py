@@ -54,7 +54,8 @@ def check_checkpoint(name: str, checkpoint: int | None) -> None:
 
 def policy_config_path(name: str) -> str | None:
     """The saved config.json of a run folder's (or a pretrained) policy, which the evaluation of that policy must
-    start from (its workbench, action grid and model); None for the scripted policies."""
+    start from (its workbench, action grid and model); None for the scripted policies. A folder without one is
+    refused: it holds no training run."""
     if name.startswith(PRETRAINED):
         return str(pretrained_dir(name) / "config.json")
     if not Path(name).is_dir():

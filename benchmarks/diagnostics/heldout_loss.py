@@ -1,0 +1,108 @@
+"""A demonstration-trained run's cross-entropy on demonstrations it never learned from, beside the same on those it
+did: a smoother signal than 30 episodes' success for choosing a learner's settings, and the measure of
+over-fitting (the gap between the two) and under-fitting (both high).
+
+    python -m benchmarks.diagnostics.heldout_loss RUN [--heldout M] [--checkpoint I ...] [--name NAME]
+
+RUN is a `romannet train-demos` folder; its saved configuration names the learner, the networks and the
+demonstrations folder (``imitation.data``), whose first ``imitation.demos`` episodes it learned from. The held-out
+set is the folder's next M episodes (default 20; record them first with `romannet demos --episodes N+M`, which
+adds the training split's next seeds). For every checkpoint asked for (default: the latest), every sample of both
+sets (each pick followed by a place, or each push; unaugmented) is scored as the run's decisions score it (dropout
+off, batch norm as ``imitation.decision_norm``), and the loss is the softmax cross-entropy over every rotation and
+cell, whatever ``imitation.train_rotations`` the run trained with, so that runs of different sampled softmaxes
+compare. Writes benchmarks/results/heldout-loss-NAME.json (NAME: the run folder's name): per checkpoint, each
+network's mean loss in nats on the trained and the held-out samples, and their counts. Training seeds only: the
+demonstrations folder is the training split.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from benchmarks.common import write
+from romannet.errors import RomannetError
+from romannet.evaluation.policies import read_run_config
+from romannet.learning.agent import decision_mode
+from romannet.learning.checkpoint import load_checkpoint
+from romannet.learning.config import ImitationConfig, ModelConfig, TransporterConfig
+from romannet.learning.demos import DemoFolder
+from romannet.learning.imitation import NETWORKS, ImitationTrainer, demo_sample, demo_steps, task_kind
+from romannet.learning.transporter import TransporterTrainer
+from romannet.tasks import TASKS
+from romannet.typed_config import build
+
+
+def heldout_trainer(run_dir: Path, saved: dict[str, Any]) -> ImitationTrainer:
+    """The run's learner, built from its ``saved`` configuration on the CPU, scoring every rotation
+    (``train_rotations = 0``); its weights are a checkpoint's once ``score`` loads one."""
+    imitation = replace(build(ImitationConfig, saved.get("imitation", {}), "imitation"), train_rotations=0)
+    demos = DemoFolder.open(Path(imitation.data))
+    kind = task_kind(TASKS[saved["task"]["name"]].primitives)
+    if imitation.learner == "transporter":
+        return TransporterTrainer(demos, build(TransporterConfig, saved.get("transporter", {}), "transporter"),
+                                  imitation, run_dir, kind, "cpu")
+    return ImitationTrainer(demos, build(ModelConfig, saved.get("model", {}), "model"), imitation, run_dir, kind,
+                            "cpu")
+
+
+def mean_losses(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> dict[str, float]:
+    """Each network's mean full cross-entropy (nats) over the samples at ``steps`` ((episode, step) each)."""
+    totals = dict.fromkeys(NETWORKS[trainer.kind], 0.0)
+    with torch.no_grad():
+        for k, t in steps:
+            losses = trainer.losses(demo_sample(trainer.demos.episode(k), t, trainer.kind))
+            totals = {name: total + float(losses[name]) for name, total in totals.items()}
+    return {name: total / len(steps) for name, total in totals.items()}
+
+
+def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str, Any]:
+    """The trained and held-out losses of the run's checkpoints at ``iterations`` (None: the latest)."""
+    saved = read_run_config(run_dir)
+    trainer = heldout_trainer(run_dir, saved)
+    trained_count = trainer.imitation.demos
+    if len(trainer.demos) < trained_count + heldout:
+        raise RomannetError(f"{trainer.demos.folder} holds {len(trainer.demos)} demonstrations, fewer than the "
+                            f"{trained_count} learned plus {heldout} held out: record more with `romannet demos "
+                            f"--episodes {trained_count + heldout}`")
+    steps = demo_steps(trainer.demos, trained_count + heldout, trainer.kind)
+    trained = [(k, t) for k, t in steps if k < trained_count]
+    held = [(k, t) for k, t in steps if k >= trained_count]
+    if not held:
+        raise RomannetError(f"the {heldout} held-out demonstrations of {trainer.demos.folder} hold no sample")
+    decision_mode(trainer.model, trainer.imitation.decision_norm)
+    checkpoints = []
+    for iteration in iterations:
+        checkpoint = load_checkpoint(run_dir, expected_model=trainer.model.state_dict(), iteration=iteration)
+        trainer.model.load_state_dict(checkpoint.model)
+        checkpoints.append({"iteration": checkpoint.iteration, "trained": mean_losses(trainer, trained),
+                            "heldout": mean_losses(trainer, held)})
+    return {"run": str(run_dir), "data": str(trainer.demos.folder), "trained_demos": trained_count,
+            "heldout_demos": heldout, "trained_samples": len(trained), "heldout_samples": len(held),
+            "train_rotations": build(ImitationConfig, saved.get("imitation", {})).train_rotations,
+            "checkpoints": checkpoints}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path)
+    parser.add_argument("--heldout", type=int, default=20, help="demonstrations held out (the folder's next M)")
+    parser.add_argument("--checkpoint", type=int, action="append", help="a kept checkpoint's iteration")
+    parser.add_argument("--name", help="the record's name (default: the run folder's)")
+    args = parser.parse_args()
+    if args.heldout < 1:
+        parser.error(f"--heldout must be >= 1, got {args.heldout}")
+    try:
+        results = score(args.run, args.heldout, args.checkpoint or [None])
+    except RomannetError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    print(write(f"heldout-loss-{args.name or args.run.name}", results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""The held-out loss diagnostic of demonstration-trained runs (benchmarks/diagnostics/heldout_loss.py)."""
+
+import json
+
+import pytest
+import torch
+
+from benchmarks.diagnostics import heldout_loss
+from romannet.cli import main
+from romannet.errors import RomannetError
+from romannet.learning.checkpoint import load_checkpoint
+from romannet.learning.demos import DemoFolder
+from romannet.learning.imitation import demo_sample, demo_steps, pick_q_input, pixel_cross_entropy
+
+TASK = ["--task", "block-stacking", "--goal-height", "2", "--set", "env.rotations=4"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """A run that learned from the first 2 of 3 recorded demonstrations with a sampled softmax of 2 rotations."""
+    root = tmp_path_factory.mktemp("heldout")
+    data, out = root / "demos", root / "run"
+    assert main(["demos", *TASK, "--episodes", "3", "--out", str(data)]) == 0
+    assert main(["train-demos", *TASK, "--set", "model.channels=4", "--set", "imitation.train_rotations=2",
+                 "--set", "imitation.checkpoint_every=2", "--set", "imitation.keep_at=[2]", "--demos", "2",
+                 "--data", str(data), "--iterations", "4", "--out", str(out)]) == 0
+    return out
+
+
+def full_losses(run_dir, iteration, steps):
+    """Pick and place cross-entropies over all 4 rotations, computed here from the run's own networks."""
+    trainer = heldout_loss.heldout_trainer(run_dir, json.loads((run_dir / "config.json").read_text()))
+    trainer.model.load_state_dict(load_checkpoint(run_dir, iteration=iteration).model)
+    trainer.model.train()  # batch norm as the run's decisions (decision_norm "batch"), dropout off
+    for module in trainer.model.modules():
+        if isinstance(module, torch.nn.Dropout):
+            module.eval()
+    picks, places = [], []
+    with torch.no_grad():
+        for k, t in steps:
+            sample = demo_sample(trainer.demos.episode(k), t, "pick-place")
+            color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
+            (pick_r, *pick_cell), place = sample.actions
+            pick_map = trainer.model(color, height, None, ("pick",))["pick"][0]
+            assert pick_map.shape[0] == 4
+            picks.append(float(pixel_cross_entropy(pick_map, pick_r, *pick_cell)))
+            place_map = trainer.model(color, height, pick_q_input(pick_map[pick_r])[None], ("place",))["place"][0]
+            places.append(float(pixel_cross_entropy(place_map, *place)))
+    return sum(picks) / len(picks), sum(places) / len(places)
+
+
+def test_the_held_out_loss_scores_every_rotation_of_the_unlearned_demonstrations(run):
+    results = heldout_loss.score(run, 1, [2, None])
+    steps = demo_steps(DemoFolder.open(run.parent / "demos"), 3, "pick-place")
+    trained, held = [s for s in steps if s[0] < 2], [s for s in steps if s[0] == 2]
+    assert (results["trained_samples"], results["heldout_samples"]) == (len(trained), len(held)) and held
+    assert results["train_rotations"] == 2
+    assert [c["iteration"] for c in results["checkpoints"]] == [2, 4]
+    for checkpoint in results["checkpoints"]:
+        for split, where in (("trained", trained), ("heldout", held)):
+            pick, place = full_losses(run, checkpoint["iteration"], where)
+            assert checkpoint[split]["pick"] == pytest.approx(pick, rel=1e-5)
+            assert checkpoint[split]["place"] == pytest.approx(place, rel=1e-5)
+
+
+def test_more_held_out_demonstrations_than_the_folder_holds_are_refused_in_one_line(run):
+    with pytest.raises(RomannetError, match=r"holds 3 demonstrations, fewer than the 2 learned plus 5 held out"):
+        heldout_loss.score(run, 5, [None])

@@ -66,3 +66,13 @@ def test_the_held_out_loss_scores_every_rotation_of_the_unlearned_demonstrations
 def test_more_held_out_demonstrations_than_the_folder_holds_are_refused_in_one_line(run):
     with pytest.raises(RomannetError, match=r"holds 3 demonstrations, fewer than the 2 learned plus 5 held out"):
         heldout_loss.score(run, 5, [None])
+
+
+def test_a_transporter_run_is_scored_with_its_own_networks(run, tmp_path):
+    out = tmp_path / "transporter"
+    assert main(["train-demos", *TASK, "--learner", "transporter", "--set", "transporter.channels=4",
+                 "--demos", "2", "--data", str(run.parent / "demos"), "--iterations", "1", "--out", str(out)]) == 0
+    checkpoint = heldout_loss.score(out, 1, [None])["checkpoints"][0]
+    assert checkpoint["iteration"] == 1
+    for split in ("trained", "heldout"):  # a PAC-RoManNet built for these weights would have been refused
+        assert set(checkpoint[split]) == {"pick", "place"} and all(v > 0 for v in checkpoint[split].values())

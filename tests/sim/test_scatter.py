@@ -1,7 +1,11 @@
+from dataclasses import replace
+
 import numpy as np
+import pybullet
 import pytest
 
 from romannet.errors import RomannetError
+from romannet.sim.config import RAVENS_WORKBENCH
 from romannet.sim.workbench import Workbench
 
 
@@ -40,3 +44,19 @@ def test_more_clutter_than_the_workspace_holds_is_refused_before_any_drop(cpu_si
         with pytest.raises(RomannetError, match=f"the number of blocks to drop = {capacity + 1}: the workspace holds"):
             bench.drop_random(capacity + 1)
         assert bench.objects_in_workspace() == []
+
+
+def test_a_block_spinning_in_place_is_still_only_where_spin_is_not_checked(cpu_sim):
+    assert cpu_sim.physics.check_spin and not RAVENS_WORKBENCH.physics.check_spin
+    for check_spin in (True, False):
+        config = replace(cpu_sim, physics=replace(cpu_sim.physics, check_spin=check_spin))
+        with Workbench(config) as bench:
+            bench.reset(7)
+            (cube,) = bench.scatter(1, "cube")
+            assert bench.scene.is_still()
+            pybullet.resetBaseVelocity(cube.body, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0),
+                                       physicsClientId=bench.scene.client)  # 1 rad/s about z, not moving
+            assert bench.scene.is_still() is not check_spin
+            pybullet.resetBaseVelocity(cube.body, (0.01, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                       physicsClientId=bench.scene.client)
+            assert not bench.scene.is_still(), "moving at 1 cm/s is never still"

@@ -118,6 +118,11 @@ class PhysicsConfig:
     #: The scene counts as still when every object moves slower than these (m/s, rad/s).
     still_linear_speed: float = 0.005
     still_angular_speed: float = 0.05
+    #: Whether a still scene also needs every object's spin below ``still_angular_speed``. The Ravens workbench
+    #: turns it off, as Ravens's own settling waits on linear speeds only: manipulating-rope's 1 cm beads, held
+    #: together by constraints, keep spinning in place while barely moving, so with it on nearly every settle of
+    #: that task ran to ``max_settle_steps``.
+    check_spin: bool = True
     #: Most steps spent settling after a drop or a primitive (then the scene is used as it is).
     max_settle_steps: int = 480
     #: Gripper speeds (m/s): in free space, going down until contact (slow enough that a touch is caught
@@ -162,5 +167,6 @@ RAVENS_WORKBENCH = WorkbenchConfig(
         ),
     ),
     heightmap=HeightmapConfig(resolution=0.003125),
+    physics=PhysicsConfig(check_spin=False),
     gripper="suction",
 )

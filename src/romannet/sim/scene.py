@@ -263,14 +263,15 @@ class Scene:
         return limit
 
     def is_still(self, ignore: tuple[int, ...] = ()) -> bool:
-        """Whether every block moves slower than the configured still speeds."""
+        """Whether every block moves slower than the configured still speeds (and spins slower, with
+        ``check_spin``)."""
         for obj in self.objects:
             if obj.body in ignore:
                 continue
             linear, angular = pybullet.getBaseVelocity(obj.body, physicsClientId=self.client)
             if np.linalg.norm(linear) > self.physics.still_linear_speed:
                 return False
-            if np.linalg.norm(angular) > self.physics.still_angular_speed:
+            if self.physics.check_spin and np.linalg.norm(angular) > self.physics.still_angular_speed:
                 return False
         return True
 

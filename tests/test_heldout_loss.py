@@ -1,12 +1,11 @@
 """The held-out loss diagnostic of demonstration-trained runs (benchmarks/diagnostics/heldout_loss.py)."""
 
-import json
-
 import pytest
 import torch
 
 from benchmarks.diagnostics import heldout_loss
 from romannet.cli import main
+from romannet.config import load_config
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import load_checkpoint
 from romannet.learning.demos import DemoFolder
@@ -29,7 +28,7 @@ def run(tmp_path_factory):
 
 def full_losses(run_dir, iteration, steps):
     """Pick and place cross-entropies over all 4 rotations, computed here from the run's own networks."""
-    trainer = heldout_loss.heldout_trainer(run_dir, json.loads((run_dir / "config.json").read_text()))
+    trainer = heldout_loss.heldout_trainer(run_dir, load_config(str(run_dir / "config.json")))
     trainer.model.load_state_dict(load_checkpoint(run_dir, iteration=iteration).model)
     trainer.model.train()  # batch norm as the run's decisions (decision_norm "batch"), dropout off
     for module in trainer.model.modules():

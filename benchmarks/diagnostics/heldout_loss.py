@@ -26,29 +26,22 @@ from typing import Any
 import torch
 
 from benchmarks.common import write
+from romannet.config import RunConfig, load_config
 from romannet.errors import RomannetError
-from romannet.evaluation.policies import read_run_config
 from romannet.learning.agent import decision_mode
 from romannet.learning.checkpoint import load_checkpoint
-from romannet.learning.config import ImitationConfig, ModelConfig, TransporterConfig
 from romannet.learning.demos import DemoFolder
 from romannet.learning.imitation import NETWORKS, ImitationTrainer, demo_sample, demo_steps, task_kind
-from romannet.learning.transporter import TransporterTrainer
+from romannet.learning.transporter import demo_trainer
 from romannet.tasks import TASKS
-from romannet.typed_config import build
 
 
-def heldout_trainer(run_dir: Path, saved: dict[str, Any]) -> ImitationTrainer:
-    """The run's learner, built from its ``saved`` configuration on the CPU, scoring every rotation
+def heldout_trainer(run_dir: Path, config: RunConfig) -> ImitationTrainer:
+    """The run's learner, built from its saved configuration ``config`` on the CPU, scoring every rotation
     (``train_rotations = 0``); its weights are a checkpoint's once ``score`` loads one."""
-    imitation = replace(build(ImitationConfig, saved.get("imitation", {}), "imitation"), train_rotations=0)
-    demos = DemoFolder.open(Path(imitation.data))
-    kind = task_kind(TASKS[saved["task"]["name"]].primitives)
-    if imitation.learner == "transporter":
-        return TransporterTrainer(demos, build(TransporterConfig, saved.get("transporter", {}), "transporter"),
-                                  imitation, run_dir, kind, "cpu")
-    return ImitationTrainer(demos, build(ModelConfig, saved.get("model", {}), "model"), imitation, run_dir, kind,
-                            "cpu")
+    imitation = replace(config.imitation, train_rotations=0)
+    return demo_trainer(DemoFolder.open(Path(imitation.data)), config.model, config.transporter, imitation, run_dir,
+                        task_kind(TASKS[config.task.name].primitives), "cpu")
 
 
 def mean_losses(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> dict[str, float]:
@@ -63,8 +56,8 @@ def mean_losses(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> dict
 
 def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str, Any]:
     """The trained and held-out losses of the run's checkpoints at ``iterations`` (None: the latest)."""
-    saved = read_run_config(run_dir)
-    trainer = heldout_trainer(run_dir, saved)
+    config = load_config(str(run_dir / "config.json"))
+    trainer = heldout_trainer(run_dir, config)
     trained_count = trainer.imitation.demos
     if len(trainer.demos) < trained_count + heldout:
         raise RomannetError(f"{trainer.demos.folder} holds {len(trainer.demos)} demonstrations, fewer than the "
@@ -84,7 +77,7 @@ def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str
                             "heldout": mean_losses(trainer, held)})
     return {"run": str(run_dir), "data": str(trainer.demos.folder), "trained_demos": trained_count,
             "heldout_demos": heldout, "trained_samples": len(trained), "heldout_samples": len(held),
-            "train_rotations": build(ImitationConfig, saved.get("imitation", {})).train_rotations,
+            "train_rotations": config.imitation.train_rotations,
             "checkpoints": checkpoints}
 
 

@@ -27,8 +27,8 @@ from typing import Any
 from benchmarks.common import RESULTS, write
 from romannet.config import load_config
 from romannet.learning.demos import DemoFolder
-from romannet.learning.imitation import ImitationTrainer, task_kind
-from romannet.learning.transporter import TransporterTrainer
+from romannet.learning.imitation import task_kind
+from romannet.learning.transporter import demo_trainer
 from romannet.tasks import TASKS
 
 PRESET = "ravens-cpu"
@@ -88,10 +88,7 @@ def measure(task: str, episodes: int, steps: int, overrides: list[str], work: Pa
         config = load_config(PRESET, [f"task.name='{task}'", *overrides, *settings])
         imitation = replace(config.imitation, data=str(data), learner=learner, demos=episodes)
         out = work / f"run-{name}"
-        if learner == "transporter":
-            trainer = TransporterTrainer(demos, config.transporter, imitation, out, kind, "cpu")
-        else:
-            trainer = ImitationTrainer(demos, config.model, imitation, out, kind, "cpu")
+        trainer = demo_trainer(demos, config.model, config.transporter, imitation, out, kind, "cpu")
         seconds = step_seconds(trainer, steps)
         results[name] = {"steps": steps, "median_s": statistics.median(seconds), "mean_s": statistics.fmean(seconds),
                          "train_rotations": imitation.train_rotations, "phases_s": phase_seconds(trainer, steps)}

@@ -504,8 +504,8 @@ def _demos(args: argparse.Namespace) -> None:
 def _train_demos(args: argparse.Namespace) -> None:
     from romannet.config import RunConfig
     from romannet.learning.demos import DemoFolder
-    from romannet.learning.imitation import ImitationTrainer, task_kind
-    from romannet.learning.transporter import TransporterTrainer
+    from romannet.learning.imitation import task_kind
+    from romannet.learning.transporter import demo_trainer
     from romannet.tasks import TASKS
     from romannet.typed_config import as_dict
 
@@ -522,10 +522,7 @@ def _train_demos(args: argparse.Namespace) -> None:
     kind = task_kind(TASKS[config.task.name].primitives)
     out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"
     with _run_folder(out, args):
-        if imitation.learner == "transporter":
-            trainer = TransporterTrainer(demos, config.transporter, imitation, out, kind, device)
-        else:
-            trainer = ImitationTrainer(demos, config.model, imitation, out, kind, device)
+        trainer = demo_trainer(demos, config.model, config.transporter, imitation, out, kind, device)
         if args.resume:
             trainer.resume()  # refuses a checkpoint of another model before anything is written
         _start_run(config, out, args, device)

@@ -16,10 +16,13 @@ each a softmax cross-entropy over all its logits (``pixel_cross_entropy``), summ
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
 from torch import Tensor
 
-from romannet.learning.config import TransporterConfig
+from romannet.learning.config import ImitationConfig, ModelConfig, TransporterConfig
+from romannet.learning.demos import DemoFolder
 from romannet.learning.imitation import NETWORKS, DemoSample, ImitationTrainer, Kind, labels, pixel_cross_entropy
 from romannet.models.transporter import Transporter
 
@@ -54,3 +57,12 @@ class TransporterTrainer(ImitationTrainer):
         picks = self.model.attention(color, height)[0]
         places = place_logits(self.model, color, height, pick[1:])
         return {"pick": pixel_cross_entropy(picks, *pick), "place": pixel_cross_entropy(places, *place)}
+
+
+def demo_trainer(demos: DemoFolder, model: ModelConfig, transporter: TransporterConfig, imitation: ImitationConfig,
+                 run_dir: Path, kind: Kind, device: str | torch.device = "auto") -> ImitationTrainer:
+    """The trainer of ``imitation.learner``: Transporter networks built from ``transporter``, or PAC-RoManNet's
+    from ``model``."""
+    if imitation.learner == "transporter":
+        return TransporterTrainer(demos, transporter, imitation, run_dir, kind, device)
+    return ImitationTrainer(demos, model, imitation, run_dir, kind, device)

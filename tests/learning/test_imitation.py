@@ -1,3 +1,4 @@
+import itertools
 import json
 import math
 
@@ -22,6 +23,7 @@ from romannet.learning.imitation import (
     perturb,
     pick_q_input,
     pixel_cross_entropy,
+    sampled_softmax_logits,
     task_kind,
 )
 from romannet.learning.runs import LOG_NAME, run_time
@@ -74,6 +76,20 @@ def test_the_loss_is_softmax_cross_entropy_over_every_rotation_and_pixel():
     assert float(pixel_cross_entropy(logits, 1, 1, 1)) == pytest.approx(expected - 1.0)
     uniform = torch.zeros(3, 4, 5)
     assert float(pixel_cross_entropy(uniform, 2, 3, 4)) == pytest.approx(math.log(60))
+
+
+def test_the_corrected_sampled_softmax_estimates_the_full_partition_function_over_the_draws():
+    rotations, count = 5, 3
+    logits = torch.randn(rotations, 2, 3)  # rotation 0 is the label's
+    draws = list(itertools.combinations(range(1, rotations), count - 1))  # every draw is equally likely
+    sampled = [sampled_softmax_logits(logits[[0, *drawn]], rotations) for drawn in draws]
+    for scored, drawn in zip(sampled, draws, strict=True):
+        assert torch.equal(scored[0], logits[0])  # the label's rotation is always scored, so never raised
+        assert torch.allclose(scored[1:] - logits[list(drawn)], torch.full_like(scored[1:], math.log(4 / 2)))
+    negatives = [float(torch.exp(scored[1:]).sum()) for scored in sampled]
+    assert sum(negatives) / len(draws) == pytest.approx(float(torch.exp(logits[1:]).sum()), rel=1e-5)
+    assert torch.equal(sampled_softmax_logits(logits[:1], rotations), logits[:1])  # nothing drawn
+    assert torch.equal(sampled_softmax_logits(logits, rotations), logits)  # every rotation: the full softmax
 
 
 def test_position_first_takes_the_cell_most_likely_over_all_rotations_then_its_best_rotation():
@@ -428,11 +444,13 @@ def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, learner, tra
     assert resumed.scaler.state_dict() == straight.scaler.state_dict()
 
 
-@pytest.mark.parametrize("kind_fixture", ["synthetic", "synthetic_push"])
-def test_a_sampled_softmax_scores_the_labelled_rotation_and_k_minus_1_others_only(kind_fixture, request, tmp_path):
+@pytest.mark.parametrize(("kind_fixture", "correct"), [("synthetic", False), ("synthetic_push", False),
+                                                       ("synthetic", True)])
+def test_a_sampled_softmax_scores_the_labelled_rotation_and_k_minus_1_others_only(kind_fixture, correct, request,
+                                                                                  tmp_path):
     synthetic = request.getfixturevalue(kind_fixture)
     demos, kind = make_demos(synthetic, tmp_path / "d", 1), kind_of(synthetic)
-    config = ImitationConfig(demos=1, rotate=False, shift_px=0, train_rotations=2)
+    config = ImitationConfig(demos=1, rotate=False, shift_px=0, train_rotations=2, correct_sampled_rotations=correct)
     trainer = ImitationTrainer(demos, ModelConfig(channels=4, dropout=0.0), config, tmp_path / "run", kind)
     for label in range(4):
         scored = trainer.scored_rotations(label)
@@ -454,6 +472,8 @@ def test_a_sampled_softmax_scores_the_labelled_rotation_and_k_minus_1_others_onl
         prev_q = pick_q_input(forward_rotations(color, height, None, "pick", trainer.scored_rotations(
             sample.actions[0][0]))[0, 0])[None]
     logits = forward_rotations(color, height, prev_q, name, trainer.scored_rotations(rotation))[0]
+    if correct:  # the drawn one of the other 3 rotations counts 3 times in the partition function
+        logits = torch.cat([logits[:1], logits[1:] + math.log(3)])
     expected = pixel_cross_entropy(logits, 0, row, col).detach()
     assert float(losses[name].detach()) == pytest.approx(float(expected), rel=1e-5)
 

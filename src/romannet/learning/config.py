@@ -181,6 +181,14 @@ class ImitationConfig:
     #: costs about K / R of the full one (the networks dominate it: ``benchmarks.timings.demo_step``). Decisions
     #: always score all R. The Transporter learner ignores it: its transport correlates every rotation at once.
     train_rotations: int = 0
+    #: With ``train_rotations`` K in [2, R): raise the K - 1 drawn rotations' logits by log((R - 1) / (K - 1)) in
+    #: the loss, the inverse of the chance that each one is drawn, so that the sum of their exponentials is, in
+    #: expectation over the draws, the sum over all R - 1 rotations other than the label's (the importance-sampling
+    #: correction of a sampled softmax, as in Jean et al., ACL 2015). Without it (default, the behaviour before the
+    #: option) the loss is the softmax over the K drawn rotations alone, which pushes a wrong rotation's logits
+    #: down about (K - 1) / (R - 1) as hard, on average, as the softmax over all R does once the label's rotation
+    #: holds most of the mass. Losses and gradients only: the networks and their decisions are unchanged.
+    correct_sampled_rotations: bool = False
     #: How a decision turns a network's (R, H, W) logits into its (rotation, row, column): "joint", the highest
     #: logit; "position-first" (default), the cell whose logits summed over the rotations (logsumexp, the cell's
     #: probability under the softmax the loss trains) are highest, then the best rotation at that cell. Decisions

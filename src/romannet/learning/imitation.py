@@ -20,7 +20,9 @@ Samples are drawn uniformly over all those of the first N demonstrations. Each i
    push: PushNet scores every pixel and rotation of the push's observation; the same cross-entropy against the
    oracle's push;
    With ``train_rotations`` K (``ImitationConfig``), each network scores only the labelled rotation and K - 1
-   others drawn at random, and each cross-entropy runs over those K rotations' logits (a sampled softmax);
+   others drawn at random, and each cross-entropy runs over those K rotations' logits (a sampled softmax; with
+   ``correct_sampled_rotations``, the drawn ones' logits raised by the log of the inverse of their chance to be
+   drawn, ``sampled_softmax_logits``);
 3. one Adam step on the mean over the samples of the sum of the kind's losses.
 
 Choices the paper leaves open, made here:
@@ -130,6 +132,19 @@ def pixel_cross_entropy(logits: Tensor, rotation: int, row: int, col: int) -> Te
     """
     _, h, w = logits.shape
     return torch.logsumexp(logits.reshape(-1), 0) - logits.reshape(-1)[(rotation * h + row) * w + col]
+
+
+def sampled_softmax_logits(logits: Tensor, rotations: int) -> Tensor:
+    """The logits a corrected sampled softmax's cross-entropy runs over: (K, H, W) ``logits`` of the labelled
+    rotation (first) and of K - 1 of the other ``rotations`` - 1 drawn uniformly without replacement, the drawn
+    ones raised by log((R - 1) / (K - 1)), the log of the inverse of each one's chance to be drawn. Their
+    exponentials then sum, in expectation over the draws, to those of all R - 1 rotations but the label's, so the
+    loss's partition function estimates the full softmax's. Unchanged where nothing was drawn (K = 1) or every
+    rotation was (K = R)."""
+    count = logits.shape[0]
+    if count in (1, rotations):
+        return logits
+    return torch.cat([logits[:1], logits[1:] + math.log((rotations - 1) / (count - 1))])
 
 
 def greedy_cell(logits: Tensor, decision: Decision) -> tuple[int, int, int]:
@@ -334,9 +349,11 @@ class ImitationTrainer(IterativeRun):
         scored = self.scored_rotations(rotation)
         if scored is None:
             logits = self.model(color, height, prev_q, (primitive,))[primitive][0]
-        else:  # the labelled rotation comes first
-            logits, rotation = self.model.forward_rotations(color, height, prev_q, primitive, scored)[0], 0
-        return pixel_cross_entropy(logits, rotation, row, col), logits[rotation]
+            return pixel_cross_entropy(logits, rotation, row, col), logits[rotation]
+        logits = self.model.forward_rotations(color, height, prev_q, primitive, scored)[0]  # the label's first
+        loss_logits = (sampled_softmax_logits(logits, self.demos.rotations)
+                       if self.imitation.correct_sampled_rotations else logits)
+        return pixel_cross_entropy(loss_logits, 0, row, col), logits[0]
 
     def scored_rotations(self, rotation: int) -> list[int] | None:
         """The rotations a step scores for a label at ``rotation`` (``ImitationConfig.train_rotations``): None for

@@ -263,3 +263,14 @@ def test_pick_failures_replay_an_evaluation_as_recorded(tmp_path, monkeypatch, p
         lifted = targets["succeeded"]
         assert lifted["picks"] > 0 and lifted["at_the_table"] == lifted["too_wide"] == 0
         assert lifted["median_abs_offset_m"] < 0.007 and lifted["median_width_m"] < 0.078
+
+
+def test_every_paper_experiment_trains_with_a_configuration_that_loads(tmp_path):
+    """A setting the preset refuses stops its run only when the queue reaches it, hours later: load each here."""
+    from benchmarks.experiments.paper_results import diagnostics, experiments
+    from romannet.cli import _resolve_config, build_parser
+
+    parser = build_parser()
+    for experiment in [*experiments(), *diagnostics()]:
+        args = parser.parse_args(["train", *experiment.train, "--preset", "cpu", "--out", str(tmp_path / "run")])
+        assert _resolve_config(args).task.name == args.task, experiment.name

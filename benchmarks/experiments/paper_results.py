@@ -75,7 +75,8 @@ ABLATIONS = {"baseline": ("--method", "baseline"), "tpg": ("--method", "tpg"), "
 #: The settings the CPU preset adopted beyond the paper for the learning issue, one ablation row each: the full
 #: method with that setting turned back to the paper's, same seeds and budget, so that the table says what each
 #: bought (the preset's comments point here).
-ADOPTED = {"xavier-head": ("model.head_init=xavier", "model.initial_q=0"), "zero-initial-q": ("model.initial_q=0",),
+#: (Overrides are checked in turn, so the xavier head's initial Q of 0 is set before the head itself.)
+ADOPTED = {"xavier-head": ("model.initial_q=0", "model.head_init=xavier"), "zero-initial-q": ("model.initial_q=0",),
            "all-cells": ("learning.action_mask=all",), "no-progress-offset": ("learning.tpg.progress_offset=0",),
            "no-failure-memory": ("learning.failure_memory=false",), "full-pick-span": ("env.pick_span=full",)}
 #: The adopted settings that act in evaluations only (``learning.*_in_training = false``), so their training runs

@@ -43,6 +43,11 @@ def write(name: str, results: dict[str, Any], folder: Path = RESULTS) -> Path:
     return path
 
 
+def cpu_name(machine: dict[str, Any]) -> str:
+    """A record's CPU as a table prints it: the model name and, where recorded, its family and model numbers."""
+    return f"{machine['cpu']} ({machine['cpu_id']})" if machine.get("cpu_id") else machine["cpu"]
+
+
 def read_log(run_dir: Path) -> list[dict[str, Any]]:
     """The rows of a training run's log (``run_dir/log.jsonl``), one per iteration."""
     text = whole_lines((run_dir / LOG_NAME).read_text())  # a last row cut off mid-write is no row

@@ -203,6 +203,8 @@ def test_the_demo_step_benchmark_times_both_learners_at_a_tiny_size(tmp_path):
         assert set(results[learner]["phases_s"]) == {"sample", "forward", "backward", "optimizer"}
     assert results["transporter_over_pac_romannet"] > 0 and results["every_rotation_over_pac_romannet"] > 0
     assert results["pac-romannet-every-rotation"]["train_rotations"] == 0
+    assert results["pac-romannet-bfloat16"]["precision"] == "bfloat16"
+    assert results["every_rotation_over_pac_romannet_bfloat16"] > 0
 
 
 def _pick_class(height, theta):

@@ -107,6 +107,21 @@ def test_render_records_its_provenance_and_refuses_clutter_the_workspace_cannot_
     assert "holds a training run (checkpoints), not a rendered scene" in capsys.readouterr().err
 
 
+def test_the_machine_record_names_the_first_processors_family_and_model(tmp_path):
+    from romannet import provenance
+
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\ncpu family\t: 26\nmodel\t\t: 2\nmodel name\t: AMD EPYC\n"
+                    "flags\t\t: fpu avx2 avx512_bf16\n\n"
+                    "processor\t: 1\ncpu family\t: 25\nmodel\t\t: 1\n")
+    fields = provenance.cpuinfo_fields(info)
+    assert (fields["model name"], fields["cpu family"], fields["model"]) == ("AMD EPYC", "26", "2")
+    assert provenance.BFLOAT16_FLAGS & set(fields["flags"].split())
+    assert provenance.cpuinfo_fields(tmp_path / "missing") == {}
+    assert set(provenance.machine()) >= {"cpu", "cpu_id", "bfloat16_units", "cores", "torch",
+                                         "torch_threads"}
+
+
 def test_git_commit_is_the_checkouts_or_none_and_never_fails(tmp_path, monkeypatch):
     from romannet import provenance
 

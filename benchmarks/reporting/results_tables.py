@@ -22,7 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from benchmarks.common import RESULTS
+from benchmarks.common import RESULTS, cpu_name
 from benchmarks.experiments import table5
 from benchmarks.experiments.paper_results import (
     ABLATION_GOAL,
@@ -123,7 +123,7 @@ def _provenance(group: list[dict]) -> list[str]:
         lines.append(f"- seed {r['seed']}: `{r['train_command']}` ({r['iterations']} iterations, "
                      f"{r['training_wall_time_s'] / 60:.0f} min training with {machine['torch_threads']} torch "
                      f"thread{'s' if machine['torch_threads'] != 1 else ''} on a {machine['cores']}-core "
-                     f"{machine['cpu']}, {record['date']}); evaluation: "
+                     f"{cpu_name(machine)}, {record['date']}); evaluation: "
                      + "; ".join(f"`{e['command']}`" for e in r["evaluations"].values()))
     return lines
 
@@ -446,7 +446,7 @@ def _compute() -> list[str]:
     record = json.loads(path.read_text())
     lines = ["## Compute: one decision, ours and the anchor's way, same weights, same process", "",
              f"`{record['command']}`, {record['date']}, {record['machine']['cores']} cores of an "
-             f"{record['machine']['cpu']}, torch {record['machine']['torch']}.", "",
+             f"{cpu_name(record['machine'])}, torch {record['machine']['torch']}.", "",
              "The decision with an empty gripper: the push and pick networks."]
     rows = [(preset, record["results"][preset]) for preset in ("cpu", "paper") if preset in record["results"]]
     extra = all("place" in r and "bound" in r for _, r in rows)  # records from before compute timed them lack them

@@ -20,6 +20,8 @@ from romannet import __version__
 
 _PACKAGE = Path(__file__).resolve().parent
 _GIT_TIMEOUT_S = 5
+#: The /proc/cpuinfo flags of CPUs with bfloat16 arithmetic: AVX512-BF16 (AMD Zen 4 on, Intel Cooper Lake on) and AMX.
+BFLOAT16_FLAGS = frozenset({"avx512_bf16", "amx_bf16"})
 
 
 def provenance(command: str, device: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -56,20 +58,24 @@ def git_commit() -> str | None:
 
 
 def machine() -> dict[str, Any]:
-    """What runs the command: the CPU model and cores, Python, NumPy and PyTorch versions, PyTorch's threads."""
+    """What runs the command: the CPU model and cores, Python, NumPy and PyTorch versions, PyTorch's threads.
+
+    ``cpu_id`` adds the CPU's family and model numbers where Linux reports them (None elsewhere): a model name
+    such as "AMD EPYC" covers generations whose speeds differ several times, and timings compare only within one.
+    ``bfloat16_units``: whether the CPU reports bfloat16 arithmetic (AVX512-BF16 or AMX), which decides whether
+    ``model.precision = "bfloat16"`` runs faster or slower than float32 (None where Linux does not say).
+    """
     import numpy
     import torch
 
     cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    fields = cpuinfo_fields()
+    cpu = fields.get("model name", cpu)
+    family, model = fields.get("cpu family"), fields.get("model")
     return {
         "cpu": cpu,
+        "cpu_id": f"family {family} model {model}" if family and model else None,
+        "bfloat16_units": bool(BFLOAT16_FLAGS & set(fields["flags"].split())) if "flags" in fields else None,
         "cores": os.cpu_count(),
         "python": platform.python_version(),
         "numpy": numpy.__version__,
@@ -77,3 +83,17 @@ def machine() -> dict[str, Any]:
         "torch_threads": torch.get_num_threads(),
         "platform": platform.platform(),
     }
+
+
+def cpuinfo_fields(path: Path = Path("/proc/cpuinfo")) -> dict[str, str]:
+    """The first processor's ``key: value`` lines of ``path``, Linux's /proc/cpuinfo ({} where there is none)."""
+    try:
+        text = path.read_text()
+    except OSError:
+        return {}
+    fields: dict[str, str] = {}
+    for line in text.split("\n\n", 1)[0].splitlines():
+        key, sep, value = line.partition(":")
+        if sep:
+            fields.setdefault(key.strip(), value.strip())
+    return fields

@@ -27,10 +27,10 @@ class ModelConfig:
     dropout: float = 0.1
     #: The previous action's Q map as an input (False: the RoManNet ablation, ``--no-prev-q``).
     use_prev_q: bool = True
-    #: The networks' arithmetic (``PACRoManNet``): bfloat16 is faster on a Xeon with AMX (measured in
-    #: benchmarks/results/precision.json, ``python -m benchmarks.timings.precision``) and runs slower on CPUs without
-    #: bfloat16 units; float16 is meant for CUDA (its learning steps scale the loss with a grad scaler); float32 is
-    #: the default everywhere. ``python -m benchmarks.timings.gpu`` measures each on a GPU.
+    #: The networks' arithmetic (``PACRoManNet``): bfloat16 is faster on CPUs with bfloat16 units, AMX or
+    #: AVX512-BF16 (measured in benchmarks/results/precision.json, ``python -m benchmarks.timings.precision``) and
+    #: runs slower on CPUs without them; float16 is meant for CUDA (its learning steps scale the loss with a grad
+    #: scaler); float32 is the default everywhere. ``python -m benchmarks.timings.gpu`` measures each on a GPU.
     precision: Literal["float32", "bfloat16", "float16"] = "float32"
     #: The convolutions in NHWC memory order (channels-last): the faster on 2 CPU threads at both presets
     #: (``benchmarks/timings/learner.py``); ``benchmarks/timings/gpu.py`` times either order on a GPU.

@@ -21,8 +21,10 @@ from romannet.learning.imitation import (
     labels,
     learnable_steps,
     perturb,
+    pick_cell_mark,
     pick_q_input,
     pixel_cross_entropy,
+    place_input,
     sampled_softmax_logits,
     task_kind,
 )
@@ -108,6 +110,48 @@ def test_the_place_is_conditioned_on_the_pick_map_rescaled_to_peak_one():
     out = pick_q_input(q)
     assert not out.requires_grad
     np.testing.assert_allclose(out.numpy(), np.exp([[-2.0, -3.0], [0.0, -1.0]]), rtol=1e-6)
+
+
+def test_the_pick_cell_condition_marks_the_pick_with_a_peak_of_one_there_and_nothing_far_away():
+    q = torch.randn(6, 7, requires_grad=True)
+    mark = place_input(q, (2, 5), "pick-cell")
+    assert mark.shape == (6, 7) and not mark.requires_grad
+    assert mark[2, 5] == 1.0 and mark.argmax() == 2 * 7 + 5
+    np.testing.assert_allclose(float(mark[2, 4]), math.exp(-0.5), rtol=1e-6)
+    assert float(mark[5, 0]) < 1e-6
+    np.testing.assert_allclose(place_input(q, (2, 5), "pick-map").numpy(), pick_q_input(q).numpy())
+    torch.testing.assert_close(pick_cell_mark((6, 7), 2, 5, like=q.detach()), mark)
+
+
+def test_a_learning_step_with_the_pick_cell_condition_marks_the_demonstrated_pick(synthetic, tmp_path):
+    demos = make_demos(synthetic, tmp_path / "d", 1)
+    config = ImitationConfig(demos=1, place_condition="pick-cell", rotate=False, shift_px=0)
+    trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", kind_of(synthetic))
+    seen = {}
+    scored = trainer.scored_loss
+
+    def spy(primitive, color, height, prev_q, label):
+        seen[primitive] = prev_q
+        return scored(primitive, color, height, prev_q, label)
+
+    trainer.scored_loss = spy
+    _, sample = trainer.sample()
+    trainer.losses(sample)
+    _, row, col = sample.actions[0]
+    assert seen["pick"] is None and seen["place"][0, row, col] == 1.0
+    assert int(seen["place"][0].argmax()) == row * seen["place"].shape[-1] + col
+
+
+def test_the_policy_with_the_pick_cell_condition_places_on_a_mark_of_its_own_pick(synthetic, tmp_path):
+    make_env, _ = synthetic
+    env = make_env()
+    policy = DemonstrationPolicy(MODEL, ImitationConfig(place_condition="pick-cell"), "pick-place", 4, {})
+    policy.weights = policy.model.state_dict()
+    policy.reset(0)
+    observation, info = env.reset(seed=0)
+    pick = policy.act(observation, info)
+    condition = policy.pick[1]
+    assert condition[pick.row, pick.col] == 1.0 and int(condition.argmax()) == pick.row * condition.shape[1] + pick.col
 
 
 def test_labels_take_the_place_relative_to_the_pick_unless_the_pick_is_rotated():

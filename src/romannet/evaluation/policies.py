@@ -34,7 +34,7 @@ from romannet.learning.imitation import (
     greedy_cell,
     learned_kind,
     pick_maps,
-    pick_q_input,
+    place_input,
     place_maps,
     push_maps,
     task_kind,
@@ -192,7 +192,7 @@ class DemonstrationPolicy:
         """The greedy pick (rotation, row, column) and PlaceNet's input from its map."""
         q = pick_maps(self.model, *_batch(observation), self.imitation.rotate_pick)[0]
         pick = self._greedy(q)
-        return pick, pick_q_input(q[pick[0]])
+        return pick, place_input(q[pick[0]], pick[1:], self.imitation.place_condition)
 
     def _place(self, observation: dict[str, Any], pick_q: torch.Tensor, pick_rotation: int) -> tuple[int, int, int]:
         """The greedy place (absolute rotation, row, column) on the pick's observation and map."""

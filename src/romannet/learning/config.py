@@ -11,6 +11,7 @@ from romannet.typed_config import above, at_least, within
 
 #: How a demonstration-trained network's logits become an action (``ImitationConfig.decision``).
 Decision = Literal["joint", "position-first"]
+PlaceCondition = Literal["pick-map", "pick-cell"]
 
 #: The ablation switches of the paper's Fig. 4: the reward and the exploration of each method.
 METHODS = ("baseline", "tpg", "pac-romannet")
@@ -189,6 +190,14 @@ class ImitationConfig:
     #: down about (K - 1) / (R - 1) as hard, on average, as the softmax over all R does once the label's rotation
     #: holds most of the mass. Losses and gradients only: the networks and their decisions are unchanged.
     correct_sampled_rotations: bool = False
+    #: PlaceNet's previous-action input (``romannet.learning.imitation.place_input``): "pick-map" (default, the
+    #: paper's conditioning on the previous action's Q values) is PickNet's map at the picked rotation,
+    #: exp(q - max q); "pick-cell" marks the executed pick's cell alone, a Gaussian of peak 1 there: the
+    #: demonstrated pick in a learning step, the decided one when acting. The Ravens oracle picks at a cell drawn
+    #: uniformly over the object's visible top, and its place lands the object at the target whatever that
+    #: offset, so the place label moves with the demonstrated pick cell; the pick map shows where a pick is
+    #: likely, not where this one was, and leaves that offset (up to half the object) unexplained.
+    place_condition: PlaceCondition = "pick-map"
     #: How a decision turns a network's (R, H, W) logits into its (rotation, row, column): "joint", the highest
     #: logit; "position-first" (default), the cell whose logits summed over the rotations (logsumexp, the cell's
     #: probability under the softmax the loss trains) are highest, then the best rotation at that cell. Decisions

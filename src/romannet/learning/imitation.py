@@ -37,6 +37,8 @@ Choices the paper leaves open, made here:
 * The previous-action Q input is PickNet's logits at the picked rotation as ``exp(q - max q)``: its softmax
   rescaled to peak 1, in (0, 1] whatever scale the logits drift to (the trial-and-error learner's Q values stay
   in [0, 1] by construction; cross-entropy logits do not). It enters detached, as in every PAC-RoManNet.
+  ``place_condition = "pick-cell"`` marks the executed pick's cell instead (``place_input``; see
+  ``ImitationConfig`` for why).
 * PickNet's own previous-action input is zeros (as at the start of a trial): only the place is conditioned.
 * Rotations: ``rotate_pick = True`` (default) scores and labels every rotation of the pick and of the place, with
   absolute rotations. A network scores rotation r on the map turned so that yaw r points along +x, so the answer
@@ -94,7 +96,7 @@ from torch import Tensor
 from romannet.devices import cuda_rng_state, fetch, resolve_device, restore_cuda_rng_state
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
-from romannet.learning.config import Decision, ImitationConfig, ModelConfig
+from romannet.learning.config import Decision, ImitationConfig, ModelConfig, PlaceCondition
 from romannet.learning.demos import DemoFolder, Episode
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
 from romannet.learning.step import make_grad_scaler, restore_scaler, scaler_state
@@ -165,6 +167,28 @@ def pick_q_input(pick_map: Tensor) -> Tensor:
     """PlaceNet's previous-action input from PickNet's (H, W) logits at the picked rotation: exp(q - max q)."""
     pick_map = pick_map.detach()
     return torch.exp(pick_map - pick_map.max())
+
+
+#: The pick-cell mark's standard deviation, cells: it peaks at one cell and keeps its peak through the
+#: bilinear turns of the rotated views (a mark of one cell would be smeared over four).
+PICK_MARK_SIGMA = 1.0
+
+
+def pick_cell_mark(shape: tuple[int, int], row: int, col: int, like: Tensor) -> Tensor:
+    """An (H, W) map exp(-d^2 / (2 sigma^2)) of the distance d (cells) to cell (row, col), peak 1 there, on the
+    device and in the dtype of ``like``."""
+    rows = torch.arange(shape[0], device=like.device, dtype=like.dtype)[:, None] - row
+    cols = torch.arange(shape[1], device=like.device, dtype=like.dtype)[None, :] - col
+    return torch.exp(-(rows * rows + cols * cols) / (2 * PICK_MARK_SIGMA**2))
+
+
+def place_input(pick_map: Tensor, cell: tuple[int, int], condition: PlaceCondition) -> Tensor:
+    """PlaceNet's (H, W) previous-action input for a pick at ``cell`` (row, column) with PickNet's (H, W) logits
+    ``pick_map`` at the picked rotation (``ImitationConfig.place_condition``): ``pick_q_input(pick_map)`` for
+    "pick-map", ``pick_cell_mark`` at the cell for "pick-cell"."""
+    if condition == "pick-map":
+        return pick_q_input(pick_map)
+    return pick_cell_mark(tuple(pick_map.shape), *cell, like=pick_map.detach())
 
 
 def pick_maps(model: PACRoManNet, color: Tensor, height: Tensor, rotate_pick: bool) -> Tensor:
@@ -338,7 +362,8 @@ class ImitationTrainer(IterativeRun):
         else:
             pick_map = pick_maps(self.model, color, height, rotate_pick=False)[0, 0]
             pick_loss = pixel_cross_entropy(pick_map[None], *pick_label)
-        place_loss, _ = self.scored_loss("place", color, height, pick_q_input(pick_map)[None], place_label)
+        condition = place_input(pick_map, pick_label[1:], self.imitation.place_condition)
+        place_loss, _ = self.scored_loss("place", color, height, condition[None], place_label)
         return {"pick": pick_loss, "place": place_loss}
 
     def scored_loss(self, primitive: str, color: Tensor, height: Tensor, prev_q: Tensor | None,

@@ -68,9 +68,8 @@ def machine() -> dict[str, Any]:
     import numpy
     import torch
 
-    cpu = platform.processor() or platform.machine()
     fields = cpuinfo_fields()
-    cpu = fields.get("model name", cpu)
+    cpu = fields.get("model name", platform.processor() or platform.machine())
     family, model = fields.get("cpu family"), fields.get("model")
     return {
         "cpu": cpu,

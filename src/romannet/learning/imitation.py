@@ -98,6 +98,7 @@ from romannet.errors import RomannetError
 from romannet.learning.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from romannet.learning.config import Decision, ImitationConfig, ModelConfig, PlaceCondition
 from romannet.learning.demos import DemoFolder, Episode
+from romannet.learning.rewards import anisotropic_gaussian
 from romannet.learning.runs import LOG_NAME, IterativeRun, truncate_log
 from romannet.learning.step import make_grad_scaler, restore_scaler, scaler_state
 from romannet.models import PACRoManNet
@@ -175,11 +176,10 @@ PICK_MARK_SIGMA = 1.0
 
 
 def pick_cell_mark(shape: tuple[int, int], row: int, col: int, like: Tensor) -> Tensor:
-    """An (H, W) map exp(-d^2 / (2 sigma^2)) of the distance d (cells) to cell (row, col), peak 1 there, on the
-    device and in the dtype of ``like``."""
-    rows = torch.arange(shape[0], device=like.device, dtype=like.dtype)[:, None] - row
-    cols = torch.arange(shape[1], device=like.device, dtype=like.dtype)[None, :] - col
-    return torch.exp(-(rows * rows + cols * cols) / (2 * PICK_MARK_SIGMA**2))
+    """An (H, W) map exp(-d^2 / (2 sigma^2)) of the distance d (cells) to cell (row, col), peak 1 there (the TPG
+    reward's Gaussian, round), on the device and in the dtype of ``like``."""
+    mark = anisotropic_gaussian(shape, (row, col), 0.0, PICK_MARK_SIGMA, PICK_MARK_SIGMA, normalisation="peak")
+    return torch.from_numpy(mark).to(device=like.device, dtype=like.dtype)
 
 
 def place_input(pick_map: Tensor, cell: tuple[int, int], condition: PlaceCondition) -> Tensor:
@@ -188,7 +188,7 @@ def place_input(pick_map: Tensor, cell: tuple[int, int], condition: PlaceConditi
     "pick-map", ``pick_cell_mark`` at the cell for "pick-cell"."""
     if condition == "pick-map":
         return pick_q_input(pick_map)
-    return pick_cell_mark(tuple(pick_map.shape), *cell, like=pick_map.detach())
+    return pick_cell_mark(tuple(pick_map.shape), *cell, like=pick_map)
 
 
 def pick_maps(model: PACRoManNet, color: Tensor, height: Tensor, rotate_pick: bool) -> Tensor:

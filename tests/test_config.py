@@ -63,6 +63,9 @@ def test_a_ravens_task_starts_from_the_ravens_workbench_and_its_presets_override
     cpu = load_config("ravens-cpu", ["task.name='stack-block-pyramid'", "sim.heightmap.resolution=0.0125"])
     assert cpu.sim.camera.width == 320 and cpu.sim.camera.extra_views == full.sim.camera.extra_views
     assert cpu.sim.heightmap.resolution == 0.0125 and cpu.sim.workspace == full.sim.workspace
+    # the demonstration learners' CPU settings (the preset's comments point to the probes that chose them)
+    learners = [(c.imitation.train_rotations, c.imitation.place_condition, c.transporter.channels) for c in (cpu, full)]
+    assert learners == [(4, "pick-cell", 32), (0, "pick-map", 64)]
     assert load_config("cpu").sim.workspace.x == (-0.224, 0.224), "the paper's tasks keep the paper's workbench"
 
 

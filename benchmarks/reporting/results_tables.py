@@ -385,6 +385,7 @@ def _table_five_plot(records: dict[tuple[str, str, int], dict]) -> Path:
         axis.set_xscale("log")
         axis.minorticks_off()  # the curve's points as the ticks: log scale's own labels overlap
         axis.set_xticks(table5.CURVE, [f"{point // 1000}k" for point in table5.CURVE])
+        axis.set_xlim(table5.CURVE[0] * 0.8, table5.CURVE[-1] * 1.25)  # the same span on every panel, empty or not
         axis.set_ylim(0, 1)
         axis.grid(alpha=0.3)
     for axis in axes[-1]:

@@ -60,6 +60,10 @@ def test_the_held_out_loss_scores_every_rotation_of_the_unlearned_demonstrations
             pick, place = full_losses(run, checkpoint["iteration"], where)
             assert checkpoint[split]["pick"] == pytest.approx(pick, rel=1e-5)
             assert checkpoint[split]["place"] == pytest.approx(place, rel=1e-5)
+            for name, full in checkpoint[split].items():  # the position's and the rotation's terms sum to it
+                terms = checkpoint["split"][split][name]
+                assert terms["position"] > 0 and terms["rotation"] > 0
+                assert terms["position"] + terms["rotation"] == pytest.approx(full, rel=1e-9)
 
 
 def test_more_held_out_demonstrations_than_the_folder_holds_are_refused_in_one_line(run):
@@ -75,3 +79,6 @@ def test_a_transporter_run_is_scored_with_its_own_networks(run, tmp_path):
     assert checkpoint["iteration"] == 1
     for split in ("trained", "heldout"):  # a PAC-RoManNet built for these weights would have been refused
         assert set(checkpoint[split]) == {"pick", "place"} and all(v > 0 for v in checkpoint[split].values())
+        terms = checkpoint["split"][split]
+        assert terms["pick"]["rotation"] == 0.0  # the attention scores one yaw: the pick's loss is its position's
+        assert terms["pick"]["position"] == pytest.approx(checkpoint[split]["pick"], rel=1e-9)

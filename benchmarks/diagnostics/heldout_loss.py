@@ -12,8 +12,9 @@ sets (each pick followed by a place, or each push; unaugmented) is scored as the
 off, batch norm as ``imitation.decision_norm``), and the loss is the softmax cross-entropy over every rotation and
 cell, whatever ``imitation.train_rotations`` the run trained with, so that runs of different sampled softmaxes
 compare. Writes benchmarks/results/heldout-loss-NAME.json (NAME: the run folder's name): per checkpoint, each
-network's mean loss in nats on the trained and the held-out samples, and their counts. Training seeds only: the
-demonstrations folder is the training split.
+network's mean loss in nats on the trained and the held-out samples, the same split into the position's term and
+the rotation's given the position (``split``: which of the two a learner memorises or misses), and their counts.
+Training seeds only: the demonstrations folder is the training split.
 """
 
 from __future__ import annotations
@@ -31,7 +32,14 @@ from romannet.errors import RomannetError
 from romannet.learning.agent import decision_mode
 from romannet.learning.checkpoint import load_checkpoint
 from romannet.learning.demos import DemoFolder
-from romannet.learning.imitation import NETWORKS, ImitationTrainer, demo_sample, demo_steps, task_kind
+from romannet.learning.imitation import (
+    NETWORKS,
+    ImitationTrainer,
+    cross_entropy_split,
+    demo_sample,
+    demo_steps,
+    task_kind,
+)
 from romannet.learning.transporter import demo_trainer
 from romannet.tasks import TASKS
 
@@ -44,14 +52,29 @@ def heldout_trainer(run_dir: Path, config: RunConfig) -> ImitationTrainer:
                         task_kind(TASKS[config.task.name].primitives), "cpu")
 
 
-def mean_losses(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> dict[str, float]:
-    """Each network's mean full cross-entropy (nats) over the samples at ``steps`` ((episode, step) each)."""
-    totals = dict.fromkeys(NETWORKS[trainer.kind], 0.0)
+def mean_losses(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> tuple[dict[str, float], dict[str, Any]]:
+    """Each network's mean full cross-entropy (nats) over the samples at ``steps`` ((episode, step) each), and the
+    same split into its position's and its rotation-given-position's terms (``cross_entropy_split``): {network:
+    loss}, {network: {"position": loss, "rotation": loss}}."""
+    names = NETWORKS[trainer.kind]
+    totals = {name: torch.zeros(2, dtype=torch.float64) for name in names}
     with torch.no_grad():
         for k, t in steps:
-            losses = trainer.losses(demo_sample(trainer.demos.episode(k), t, trainer.kind))
-            totals = {name: total + float(losses[name]) for name, total in totals.items()}
-    return {name: total / len(steps) for name, total in totals.items()}
+            labelled = trainer.labelled_logits(demo_sample(trainer.demos.episode(k), t, trainer.kind))
+            for name, (logits, label) in labelled.items():
+                totals[name] += torch.stack(cross_entropy_split(logits.float(), *label)).double()
+    means = {name: (total / len(steps)).tolist() for name, total in totals.items()}
+    return ({name: position + rotation for name, (position, rotation) in means.items()},
+            {name: {"position": position, "rotation": rotation} for name, (position, rotation) in means.items()})
+
+
+def checkpoint_losses(trainer: ImitationTrainer, iteration: int, trained: list[tuple[int, int]],
+                      held: list[tuple[int, int]]) -> dict[str, Any]:
+    """One checkpoint's entry of the record: its full losses on the ``trained`` and the ``held`` samples, and their
+    split."""
+    (trained_full, trained_split), (held_full, held_split) = mean_losses(trainer, trained), mean_losses(trainer, held)
+    return {"iteration": iteration, "trained": trained_full, "heldout": held_full,
+            "split": {"trained": trained_split, "heldout": held_split}}
 
 
 def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str, Any]:
@@ -73,8 +96,7 @@ def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str
     for iteration in iterations:
         checkpoint = load_checkpoint(run_dir, expected_model=trainer.model.state_dict(), iteration=iteration)
         trainer.model.load_state_dict(checkpoint.model)
-        checkpoints.append({"iteration": checkpoint.iteration, "trained": mean_losses(trainer, trained),
-                            "heldout": mean_losses(trainer, held)})
+        checkpoints.append(checkpoint_losses(trainer, checkpoint.iteration, trained, held))
     return {"run": str(run_dir), "data": str(trainer.demos.folder), "trained_demos": trained_count,
             "heldout_demos": heldout, "trained_samples": len(trained), "heldout_samples": len(held),
             "train_rotations": config.imitation.train_rotations,

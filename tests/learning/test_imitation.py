@@ -15,6 +15,7 @@ from romannet.learning.demos import DemoFolder, record_demos
 from romannet.learning.imitation import (
     DemoSample,
     ImitationTrainer,
+    cross_entropy_split,
     demo_sample,
     demo_steps,
     greedy_cell,
@@ -80,6 +81,18 @@ def test_the_loss_is_softmax_cross_entropy_over_every_rotation_and_pixel():
     assert float(pixel_cross_entropy(uniform, 2, 3, 4)) == pytest.approx(math.log(60))
 
 
+def test_the_cross_entropy_splits_into_the_position_and_the_rotation_given_the_position():
+    logits = torch.tensor([[[0.0, 1.0], [2.0, 0.0]], [[0.0, 0.0], [0.0, 3.0]]])  # (R=2, H=2, W=2)
+    position, rotation = cross_entropy_split(logits, 1, 1, 0)
+    total = math.log(sum(math.exp(v) for v in (0, 1, 2, 0, 0, 0, 0, 3)))
+    assert float(position) == pytest.approx(total - math.log(math.exp(2.0) + 1.0))  # cell (1, 0): e^2 + e^0
+    assert float(rotation) == pytest.approx(math.log(math.exp(2.0) + 1.0))  # rotation 1's logit there is 0
+    assert float(position + rotation) == pytest.approx(float(pixel_cross_entropy(logits, 1, 1, 0)))
+    single = torch.randn(1, 3, 4)  # one rotation: all of the loss is the position's
+    position, rotation = cross_entropy_split(single, 0, 2, 1)
+    assert float(rotation) == 0.0 and float(position) == pytest.approx(float(pixel_cross_entropy(single, 0, 2, 1)))
+
+
 def test_the_corrected_sampled_softmax_estimates_the_full_partition_function_over_the_draws():
     rotations, count = 5, 3
     logits = torch.randn(rotations, 2, 3)  # rotation 0 is the label's
@@ -128,13 +141,13 @@ def test_a_learning_step_with_the_pick_cell_condition_marks_the_demonstrated_pic
     config = ImitationConfig(demos=1, place_condition="pick-cell", rotate=False, shift_px=0)
     trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", kind_of(synthetic))
     seen = {}
-    scored = trainer.scored_loss
+    scored = trainer.scored_logits
 
     def spy(primitive, color, height, prev_q, label):
         seen[primitive] = prev_q
         return scored(primitive, color, height, prev_q, label)
 
-    trainer.scored_loss = spy
+    trainer.scored_logits = spy
     _, sample = trainer.sample()
     trainer.losses(sample)
     _, row, col = sample.actions[0]

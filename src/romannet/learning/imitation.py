@@ -137,6 +137,14 @@ def pixel_cross_entropy(logits: Tensor, rotation: int, row: int, col: int) -> Te
     return torch.logsumexp(logits.reshape(-1), 0) - logits.reshape(-1)[(rotation * h + row) * w + col]
 
 
+def cross_entropy_split(logits: Tensor, rotation: int, row: int, col: int) -> tuple[Tensor, Tensor]:
+    """``pixel_cross_entropy`` of (R, H, W) ``logits`` split in two terms that sum to it, nats: the position's,
+    -log p(row, col) with the cell's probability summed over the rotations, and the rotation's given the position,
+    -log p(rotation | row, col). The second is 0 where R = 1."""
+    at_cell = torch.logsumexp(logits[:, row, col], 0)
+    return torch.logsumexp(logits.reshape(-1), 0) - at_cell, at_cell - logits[rotation, row, col]
+
+
 def sampled_softmax_logits(logits: Tensor, rotations: int) -> Tensor:
     """The logits a corrected sampled softmax's cross-entropy runs over: (K, H, W) ``logits`` of the labelled
     rotation (first) and of K - 1 of the other ``rotations`` - 1 drawn uniformly without replacement, the drawn
@@ -353,32 +361,38 @@ class ImitationTrainer(IterativeRun):
 
     def losses(self, sample: DemoSample) -> dict[str, Tensor]:
         """Each network's cross-entropy on one sample, with gradients: {"pick", "place"} or {"push"}."""
+        return {name: pixel_cross_entropy(logits, *label) for name, (logits, label) in
+                self.labelled_logits(sample).items()}
+
+    def labelled_logits(self, sample: DemoSample) -> dict[str, tuple[Tensor, tuple[int, int, int]]]:
+        """Each network's (K, H, W) logits that its cross-entropy runs over, and the label's (rotation, row, column)
+        among them, with gradients: {"pick", "place"} or {"push"} (a learner of other networks overrides it)."""
         color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
         if self.kind == "push":
-            return {"push": self.scored_loss("push", color, height, None, sample.actions[0])[0]}
+            return {"push": self.scored_logits("push", color, height, None, sample.actions[0])}
         pick_label, place_label = labels(sample, self.demos.rotations, self.imitation.rotate_pick)
         if self.imitation.rotate_pick:
-            pick_loss, pick_map = self.scored_loss("pick", color, height, None, pick_label)
+            pick = self.scored_logits("pick", color, height, None, pick_label)
         else:
-            pick_map = pick_maps(self.model, color, height, rotate_pick=False)[0, 0]
-            pick_loss = pixel_cross_entropy(pick_map[None], *pick_label)
-        condition = place_input(pick_map, pick_label[1:], self.imitation.place_condition)
-        place_loss, _ = self.scored_loss("place", color, height, condition[None], place_label)
-        return {"pick": pick_loss, "place": place_loss}
+            pick = pick_maps(self.model, color, height, rotate_pick=False)[0], pick_label
+        pick_logits, (pick_rotation, *pick_cell) = pick
+        condition = place_input(pick_logits[pick_rotation], tuple(pick_cell), self.imitation.place_condition)
+        return {"pick": pick, "place": self.scored_logits("place", color, height, condition[None], place_label)}
 
-    def scored_loss(self, primitive: str, color: Tensor, height: Tensor, prev_q: Tensor | None,
-                    label: tuple[int, int, int]) -> tuple[Tensor, Tensor]:
-        """The cross-entropy of ``primitive``'s logits against ``label`` (rotation, row, column), over the rotations
-        ``scored_rotations`` chooses, and the (H, W) logits at the labelled rotation."""
+    def scored_logits(self, primitive: str, color: Tensor, height: Tensor, prev_q: Tensor | None,
+                      label: tuple[int, int, int]) -> tuple[Tensor, tuple[int, int, int]]:
+        """``primitive``'s (K, H, W) logits over the rotations ``scored_rotations`` chooses for ``label``
+        (rotation, row, column), as its cross-entropy runs over them (``sampled_softmax_logits`` where
+        ``imitation.correct_sampled_rotations``), and the label among them: (rotation, row, column) over all R
+        rotations, (0, row, column) over a sample (the label's rotation first)."""
         rotation, row, col = label
         scored = self.scored_rotations(rotation)
         if scored is None:
-            logits = self.model(color, height, prev_q, (primitive,))[primitive][0]
-            return pixel_cross_entropy(logits, rotation, row, col), logits[rotation]
-        logits = self.model.forward_rotations(color, height, prev_q, primitive, scored)[0]  # the label's first
-        loss_logits = (sampled_softmax_logits(logits, self.demos.rotations)
-                       if self.imitation.correct_sampled_rotations else logits)
-        return pixel_cross_entropy(loss_logits, 0, row, col), logits[0]
+            return self.model(color, height, prev_q, (primitive,))[primitive][0], label
+        logits = self.model.forward_rotations(color, height, prev_q, primitive, scored)[0]
+        if self.imitation.correct_sampled_rotations:  # the label's logits stay as they are
+            logits = sampled_softmax_logits(logits, self.demos.rotations)
+        return logits, (0, row, col)
 
     def scored_rotations(self, rotation: int) -> list[int] | None:
         """The rotations a step scores for a label at ``rotation`` (``ImitationConfig.train_rotations``): None for

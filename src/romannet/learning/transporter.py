@@ -11,7 +11,7 @@ checkpoints and resuming. Per sample:
   relative to the pick's, ``(r_place - r_pick) mod R`` (``labels(..., rotate_pick=False)``);
 * push: an attention FCN with one logit per cell and rotation, against the oracle's push;
 
-each a softmax cross-entropy over all its logits (``pixel_cross_entropy``), summed.
+each a softmax cross-entropy over all its logits (``pixel_cross_entropy``, in ``ImitationTrainer.losses``), summed.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from torch import Tensor
 
 from romannet.learning.config import ImitationConfig, ModelConfig, TransporterConfig
 from romannet.learning.demos import DemoFolder
-from romannet.learning.imitation import NETWORKS, DemoSample, ImitationTrainer, Kind, labels, pixel_cross_entropy
+from romannet.learning.imitation import NETWORKS, DemoSample, ImitationTrainer, Kind, labels
 from romannet.models.transporter import Transporter
 
 
@@ -48,15 +48,16 @@ class TransporterTrainer(ImitationTrainer):
     def build_networks(self, model: TransporterConfig) -> Transporter:
         return build_transporter(model, self.demos.rotations, self.kind, self.device)
 
-    def losses(self, sample: DemoSample) -> dict[str, Tensor]:
-        """Each network's cross-entropy on one sample, with gradients: {"pick", "place"} or {"push"}."""
+    def labelled_logits(self, sample: DemoSample) -> dict[str, tuple[Tensor, tuple[int, int, int]]]:
+        """Each network's logits and label, with gradients: the attention's (1, H, W) and the pick (0, row,
+        column), the transport's (R, H, W) and the place relative to the pick; or the push attention's (R, H, W)
+        and the push."""
         color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
         if self.kind == "push":
-            return {"push": pixel_cross_entropy(self.model.attention(color, height, "push")[0], *sample.actions[0])}
+            return {"push": (self.model.attention(color, height, "push")[0], sample.actions[0])}
         pick, place = labels(sample, self.demos.rotations, rotate_pick=False)
-        picks = self.model.attention(color, height)[0]
-        places = place_logits(self.model, color, height, pick[1:])
-        return {"pick": pixel_cross_entropy(picks, *pick), "place": pixel_cross_entropy(places, *place)}
+        return {"pick": (self.model.attention(color, height)[0], pick),
+                "place": (place_logits(self.model, color, height, pick[1:]), place)}
 
 
 def demo_trainer(demos: DemoFolder, model: ModelConfig, transporter: TransporterConfig, imitation: ImitationConfig,

@@ -77,7 +77,8 @@ def faked(tmp_path, monkeypatch):
         keep_at = json.loads(command[-1].removeprefix("imitation.keep_at="))  # the last --set, the curve's
         for point in [p for p in keep_at if p < 2500] + [2500]:
             _save(run_dir, point, keep_at, training_s=3600.0 * point / 2500, timed_out=point == 2500)
-        sections = {"model": {"channels": 12}, "transporter": {"channels": 64}, "imitation": {"keep_at": keep_at}}
+        sections = {"model": {"channels": 12}, "transporter": {"channels": 64},
+                    "imitation": {"keep_at": keep_at, "rotate_pick": True}}
         (run_dir / "config.json").write_text(json.dumps(sections))
         return 3700.0
 
@@ -116,6 +117,7 @@ def test_a_cell_keeps_its_curve_evaluates_each_point_and_records_its_budget(fake
                                {"iteration": 2500, "episodes": 100, "mean_reward": 0.25}]
     assert record["mean_reward"] == 0.25, "the last checkpoint's, on 100 episodes"
     assert record["transporter"] == {"channels": 64} and "model" not in record, "the learner's own networks"
+    assert record["imitation"] == {"keep_at": [1000, 2000, 3000]}, "not the settings the Transporter ignores"
     assert (record["training_wall_time_s"], record["evaluation_wall_time_s"]) == (3700.0, 6.0)
     assert "stopped by the 60-minute cap" in capsys.readouterr().out
     faked.clear()

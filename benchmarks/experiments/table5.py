@@ -24,8 +24,8 @@ folders deleted too.
 
 Each cell writes benchmarks/results/table5-L-T-N.json with its commands, its budget (the iterations asked for
 and reached, the minutes' cap, the training minutes spent and whether the cap stopped it), the learner's network
-and imitation settings, wall times (training: summed over resumed parts; evaluation: of the last part of each
-checkpoint's, with ``evaluation_resumed`` true when an earlier part's trials were kept), machine, the last
+and the imitation settings it reads, wall times (training: summed over resumed parts; evaluation: of the last
+part of each checkpoint's, with ``evaluation_resumed`` true when an earlier part's trials were kept), machine, the last
 checkpoint's test reward and the curve, [{iteration, episodes, mean_reward}]; `python -m
 benchmarks.reporting.results_tables tables` puts them in docs/results.md beside the paper's PAC-RoManNet and
 Transporter rows, and the curves in docs/table5-curves.png. Ravens-CPU preset throughout. The 500-iteration
@@ -46,6 +46,7 @@ from typing import Any
 from benchmarks.common import RESULTS, timed_training, write
 from romannet.files import whole_lines
 from romannet.learning.checkpoint import checkpoint_iteration
+from romannet.learning.config import PAC_ROMANNET_ONLY_IMITATION
 from romannet.learning.runs import run_time
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
@@ -142,6 +143,13 @@ def evaluate_checkpoint(task: str, run: Path, iteration: int, episodes: int, out
     return {"command": command, "metrics": json.loads(printed), "wall_s": wall_s, "resumed": resumed}
 
 
+def applied_imitation(run_config: dict[str, Any], learner: str) -> dict[str, Any]:
+    """The run's saved imitation settings that ``learner`` reads (the Transporter's ignores
+    ``PAC_ROMANNET_ONLY_IMITATION``), so that a record does not list settings that had no effect."""
+    ignored = PAC_ROMANNET_ONLY_IMITATION if learner == "transporter" else ()
+    return {key: value for key, value in run_config["imitation"].items() if key not in ignored}
+
+
 def run_cell(learner: str, task: str, demos: int, budget: Budget, settings: list[str], demo_workers: int = 1,
              eval_workers: int = 1) -> None:
     """Train, evaluate and record one cell (``settings``: --set assignments for its training), unless recorded."""
@@ -179,7 +187,7 @@ def run_cell(learner: str, task: str, demos: int, budget: Budget, settings: list
         "evaluation_wall_time_s": round(sum(e["wall_s"] for e in evaluations), 1),
         "evaluation_resumed": any(e["resumed"] for e in evaluations),
         "test_episodes": TEST_EPISODES, "curve_episodes": budget.curve_episodes,
-        **{section: run_config[section] for section in (LEARNERS[learner], "imitation")},
+        LEARNERS[learner]: run_config[LEARNERS[learner]], "imitation": applied_imitation(run_config, learner),
         "mean_reward": last["mean_reward"], "success_rate": last["success_rate"],
         "curve": [{"iteration": e["metrics"]["checkpoint"], "episodes": e["metrics"]["runs"],
                    "mean_reward": e["metrics"]["mean_reward"]} for e in evaluations]}, record.parent)

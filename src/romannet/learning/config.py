@@ -239,6 +239,11 @@ class ImitationConfig:
             raise ValueError(f"keep_at must hold iterations >= 1, got {list(self.keep_at)}")
 
 
+#: The ``ImitationConfig`` settings that only PAC-RoManNet's learner reads: the Transporter's learns the pick at yaw
+#: 0 and the place relative to it, scores every rotation at once and conditions the place on its query window.
+PAC_ROMANNET_ONLY_IMITATION = ("rotate_pick", "train_rotations", "correct_sampled_rotations", "place_condition")
+
+
 @dataclass(frozen=True)
 class TransporterConfig:
     """The Transporter Networks baseline's networks (``imitation.learner = "transporter"``; romannet/models/

@@ -469,6 +469,26 @@ def test_a_time_limit_stops_the_run_with_a_checkpoint_that_keeps_its_time_for_th
     assert run_time(tmp_path / "run")[0] > spent, "the parts' times add up"
 
 
+def test_weight_decay_shrinks_each_weight_by_the_step_size_times_the_decay_beside_adams_step(synthetic, tmp_path):
+    demos, kind = make_demos(synthetic, tmp_path / "d", 1), kind_of(synthetic)
+    runs = {}
+    for decay in (0.0, 50.0):
+        config = ImitationConfig(demos=1, iterations=1, learning_rate=1e-3, weight_decay=decay)
+        runs[decay] = ImitationTrainer(demos, MODEL, config, tmp_path / f"run{decay}", kind)
+    initial = {name: value.clone() for name, value in runs[0.0].model.state_dict().items()}
+    for trainer in runs.values():
+        trainer.run(1)
+    plain, decayed = runs[0.0].model.named_parameters(), dict(runs[50.0].model.named_parameters())
+    for name, value in plain:  # the same sample and gradients, then w -= 1e-3 * 50 * w
+        assert torch.allclose(decayed[name], value - 0.05 * initial[name], atol=1e-6), name
+    config = ImitationConfig(demos=1, iterations=2, learning_rate=2e-3, weight_decay=7.0)
+    resumed = ImitationTrainer(demos, MODEL, config, tmp_path / "run0.0", kind)
+    resumed.resume()  # a run continued with other settings takes them, not the checkpoint's
+    assert [(g["lr"], g["weight_decay"]) for g in resumed.optimizer.param_groups] == [(2e-3, 7.0)]
+    with pytest.raises(ValueError, match="weight_decay"):
+        ImitationConfig(weight_decay=-0.1)
+
+
 @pytest.mark.parametrize(("env", "precision", "learner", "train_rotations"), [
     ("synthetic", "float32", "pac-romannet", 0), ("synthetic_push", "float32", "pac-romannet", 0),
     ("synthetic", "float16", "pac-romannet", 0),  # float16: with its grad scaler's state

@@ -167,6 +167,10 @@ class ImitationConfig:
     seed: int = 0
     #: Adam, as Transporter Networks and the Ravens protocol.
     learning_rate: float = 1e-4
+    #: Decoupled weight decay in that Adam (AdamW, Loshchilov and Hutter, ICLR 2019): each step shrinks every
+    #: weight by ``learning_rate * weight_decay`` of itself, a pull towards small weights that does not pass
+    #: through Adam's gradient scaling. 0 (default, the reference's plain Adam) decays nothing.
+    weight_decay: float = 0.0
     #: Samples (one pick-place pair, or one push, each) whose mean loss makes one optimiser step.
     batch_size: int = 1
     #: Score and label every rotation of the pick and the place, absolute (default); False: the pick at yaw 0
@@ -228,6 +232,7 @@ class ImitationConfig:
     def __post_init__(self) -> None:
         at_least(self, 0, "seed")
         above(self, 0.0, "learning_rate")
+        at_least(self, 0.0, "weight_decay")
         for name in ("demos", "iterations", "batch_size", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

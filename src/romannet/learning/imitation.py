@@ -334,7 +334,8 @@ class ImitationTrainer(IterativeRun):
         self.kind, self.steps = kind, learnable_steps(demos, config.demos, kind)
         torch.manual_seed(config.seed)
         self.model = self.build_networks(model)
-        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate,
+                                          weight_decay=config.weight_decay, decoupled_weight_decay=True)
         self.scaler = make_grad_scaler(self.model)
         self.rng = np.random.default_rng([config.seed, 2])
         self.iteration = 0
@@ -447,6 +448,9 @@ class ImitationTrainer(IterativeRun):
         checkpoint = load_checkpoint(self.run_dir, expected_model=self.model.state_dict())
         self.model.load_state_dict(checkpoint.model)
         self.optimizer.load_state_dict(checkpoint.optimizer)
+        for group in self.optimizer.param_groups:  # the run's settings, not the ones the checkpoint was saved with
+            group.update(lr=self.imitation.learning_rate, weight_decay=self.imitation.weight_decay,
+                         decoupled_weight_decay=True)
         restore_scaler(self.scaler, checkpoint.state)
         self.rng.bit_generator.state = checkpoint.state["rng"]
         self.iteration = int(checkpoint.state["iteration"])

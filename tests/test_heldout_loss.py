@@ -1,5 +1,7 @@
 """The held-out loss diagnostic of demonstration-trained runs (benchmarks/diagnostics/heldout_loss.py)."""
 
+import math
+
 import pytest
 import torch
 
@@ -9,7 +11,7 @@ from romannet.config import load_config
 from romannet.errors import RomannetError
 from romannet.learning.checkpoint import load_checkpoint
 from romannet.learning.demos import DemoFolder
-from romannet.learning.imitation import demo_sample, demo_steps, pick_q_input, pixel_cross_entropy
+from romannet.learning.imitation import demo_sample, demo_steps, greedy_cell, pick_q_input, pixel_cross_entropy
 
 TASK = ["--task", "block-stacking", "--goal-height", "2", "--set", "env.rotations=4"]
 
@@ -26,26 +28,29 @@ def run(tmp_path_factory):
     return out
 
 
-def full_losses(run_dir, iteration, steps):
-    """Pick and place cross-entropies over all 4 rotations, computed here from the run's own networks."""
+def full_scores(run_dir, iteration, steps):
+    """Pick and place cross-entropies over all 4 rotations, and their decisions' (cell distance to the label,
+    rotation right), each a mean over ``steps``, computed here from the run's own networks."""
     trainer = heldout_loss.heldout_trainer(run_dir, load_config(str(run_dir / "config.json")))
     trainer.model.load_state_dict(load_checkpoint(run_dir, iteration=iteration).model)
     trainer.model.train()  # batch norm as the run's decisions (decision_norm "batch"), dropout off
     for module in trainer.model.modules():
         if isinstance(module, torch.nn.Dropout):
             module.eval()
-    picks, places = [], []
+    scores = {"pick": [], "place": []}
     with torch.no_grad():
         for k, t in steps:
             sample = demo_sample(trainer.demos.episode(k), t, "pick-place")
             color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
-            (pick_r, *pick_cell), place = sample.actions
+            pick, place = sample.actions
             pick_map = trainer.model(color, height, None, ("pick",))["pick"][0]
             assert pick_map.shape[0] == 4
-            picks.append(float(pixel_cross_entropy(pick_map, pick_r, *pick_cell)))
-            place_map = trainer.model(color, height, pick_q_input(pick_map[pick_r])[None], ("place",))["place"][0]
-            places.append(float(pixel_cross_entropy(place_map, *place)))
-    return sum(picks) / len(picks), sum(places) / len(places)
+            place_map = trainer.model(color, height, pick_q_input(pick_map[pick[0]])[None], ("place",))["place"][0]
+            for name, logits, (rotation, row, col) in (("pick", pick_map, pick), ("place", place_map, place)):
+                decided = greedy_cell(logits, "position-first")
+                scores[name].append((float(pixel_cross_entropy(logits, rotation, row, col)),
+                                     math.hypot(decided[1] - row, decided[2] - col), float(decided[0] == rotation)))
+    return {name: [sum(column) / len(steps) for column in zip(*rows, strict=True)] for name, rows in scores.items()}
 
 
 def test_the_held_out_loss_scores_every_rotation_of_the_unlearned_demonstrations(run):
@@ -57,13 +62,16 @@ def test_the_held_out_loss_scores_every_rotation_of_the_unlearned_demonstrations
     assert [c["iteration"] for c in results["checkpoints"]] == [2, 4]
     for checkpoint in results["checkpoints"]:
         for split, where in (("trained", trained), ("heldout", held)):
-            pick, place = full_losses(run, checkpoint["iteration"], where)
-            assert checkpoint[split]["pick"] == pytest.approx(pick, rel=1e-5)
-            assert checkpoint[split]["place"] == pytest.approx(place, rel=1e-5)
-            for name, full in checkpoint[split].items():  # the position's and the rotation's terms sum to it
-                terms = checkpoint["split"][split][name]
+            expected = full_scores(run, checkpoint["iteration"], where)
+            for name, (loss, cell_error, right_rotation) in expected.items():
+                assert checkpoint[split][name] == pytest.approx(loss, rel=1e-5)
+                terms = checkpoint["split"][split][name]  # the position's and the rotation's terms sum to it
                 assert terms["position"] > 0 and terms["rotation"] > 0
-                assert terms["position"] + terms["rotation"] == pytest.approx(full, rel=1e-9)
+                assert terms["position"] + terms["rotation"] == pytest.approx(checkpoint[split][name], rel=1e-9)
+                decisions = checkpoint["decisions"][split][name]
+                assert decisions["mean_cell_error"] == pytest.approx(cell_error)
+                assert decisions["right_rotation"] == pytest.approx(right_rotation)
+                assert decisions["median_cell_error"] >= 0
 
 
 def test_more_held_out_demonstrations_than_the_folder_holds_are_refused_in_one_line(run):

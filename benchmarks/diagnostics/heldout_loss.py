@@ -13,17 +13,21 @@ off, batch norm as ``imitation.decision_norm``), and the loss is the softmax cro
 cell, whatever ``imitation.train_rotations`` the run trained with, so that runs of different sampled softmaxes
 compare. Writes benchmarks/results/heldout-loss-NAME.json (NAME: the run folder's name): per checkpoint, each
 network's mean loss in nats on the trained and the held-out samples, the same split into the position's term and
-the rotation's given the position (``split``: which of the two a learner memorises or misses), and their counts.
+the rotation's given the position (``split``: which of the two a learner memorises or misses), how far the
+decisions land from the labels (``decisions``: cells, and the share at the label's rotation; the place's on the
+demonstrated pick), and their counts.
 Training seeds only: the demonstrations folder is the training split.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from benchmarks.common import write
@@ -38,6 +42,7 @@ from romannet.learning.imitation import (
     cross_entropy_split,
     demo_sample,
     demo_steps,
+    greedy_cell,
     task_kind,
 )
 from romannet.learning.transporter import demo_trainer
@@ -52,29 +57,40 @@ def heldout_trainer(run_dir: Path, config: RunConfig) -> ImitationTrainer:
                         task_kind(TASKS[config.task.name].primitives), "cpu")
 
 
-def mean_losses(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> tuple[dict[str, float], dict[str, Any]]:
-    """Each network's mean full cross-entropy (nats) over the samples at ``steps`` ((episode, step) each), and the
-    same split into its position's and its rotation-given-position's terms (``cross_entropy_split``): {network:
-    loss}, {network: {"position": loss, "rotation": loss}}."""
-    names = NETWORKS[trainer.kind]
-    totals = {name: torch.zeros(2, dtype=torch.float64) for name in names}
+def sample_scores(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> dict[str, np.ndarray]:
+    """Each network's scores of the samples at ``steps`` ((episode, step) each), one row a sample: the position's
+    and the rotation-given-position's terms of its full cross-entropy (nats, ``cross_entropy_split``), then the
+    distance (cells) from the decision's cell to the label's and whether the decision's rotation is the label's
+    (1 or 0; the decision as the run's policy makes it, ``greedy_cell`` by ``imitation.decision``)."""
+    rows: dict[str, list[list[float]]] = {name: [] for name in NETWORKS[trainer.kind]}
     with torch.no_grad():
         for k, t in steps:
             labelled = trainer.labelled_logits(demo_sample(trainer.demos.episode(k), t, trainer.kind))
-            for name, (logits, label) in labelled.items():
-                totals[name] += torch.stack(cross_entropy_split(logits.float(), *label)).double()
-    means = {name: (total / len(steps)).tolist() for name, total in totals.items()}
-    return ({name: position + rotation for name, (position, rotation) in means.items()},
-            {name: {"position": position, "rotation": rotation} for name, (position, rotation) in means.items()})
+            for name, (logits, (rotation, row, col)) in labelled.items():
+                position, rotation_term = cross_entropy_split(logits.float(), rotation, row, col)
+                decided_rotation, decided_row, decided_col = greedy_cell(logits, trainer.imitation.decision)
+                rows[name].append([float(position), float(rotation_term),
+                                   math.hypot(decided_row - row, decided_col - col),
+                                   float(decided_rotation == rotation)])
+    return {name: np.array(values, dtype=np.float64) for name, values in rows.items()}
 
 
 def checkpoint_losses(trainer: ImitationTrainer, iteration: int, trained: list[tuple[int, int]],
                       held: list[tuple[int, int]]) -> dict[str, Any]:
-    """One checkpoint's entry of the record: its full losses on the ``trained`` and the ``held`` samples, and their
-    split."""
-    (trained_full, trained_split), (held_full, held_split) = mean_losses(trainer, trained), mean_losses(trainer, held)
-    return {"iteration": iteration, "trained": trained_full, "heldout": held_full,
-            "split": {"trained": trained_split, "heldout": held_split}}
+    """One checkpoint's entry of the record, for the ``trained`` and the ``held`` samples: each network's mean full
+    loss (``trained``, ``heldout``), its split (``split``: position, rotation) and its decisions' errors
+    (``decisions``: the mean and median cell distance to the label, the share at the label's rotation)."""
+    entry: dict[str, Any] = {"iteration": iteration, "split": {}, "decisions": {}}
+    for split, steps in (("trained", trained), ("heldout", held)):
+        scores = sample_scores(trainer, steps)
+        entry[split] = {name: float(rows[:, :2].sum(1).mean()) for name, rows in scores.items()}
+        entry["split"][split] = {name: {"position": float(rows[:, 0].mean()), "rotation": float(rows[:, 1].mean())}
+                                 for name, rows in scores.items()}
+        entry["decisions"][split] = {name: {"mean_cell_error": float(rows[:, 2].mean()),
+                                            "median_cell_error": float(np.median(rows[:, 2])),
+                                            "right_rotation": float(rows[:, 3].mean())}
+                                     for name, rows in scores.items()}
+    return entry
 
 
 def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str, Any]:

@@ -11,9 +11,10 @@ Table V reports) into out/demo-probes/NAME. Writes benchmarks/results/probe-demo
 settings changed, the training's wall seconds (summed over resumed parts) and seconds per iteration, the closing
 training losses, the final weights' cross-entropy over every rotation on the N learned and the 20 held-out
 demonstrations (``benchmarks.diagnostics.heldout_loss``: it compares runs of different sampled softmaxes, with less
-noise than 30 episodes' success) and its split into the position's and the rotation's terms, the mean reward, the
-success rate and the picks that held an object. Settings of the demonstration learners are chosen on these records;
-Table V's cells are the final measurement."""
+noise than 30 episodes' success), its split into the position's and the rotation's terms and the decisions' distances
+to the labels, the mean reward, the success rate and the picks that held an object. Settings of the demonstration
+learners are chosen on these records; Table V's cells are the final measurement.
+"""
 
 from __future__ import annotations
 
@@ -54,7 +55,7 @@ def probe(name: str, task: str, demos: int, iterations: int, sets: list[str]) ->
             "training_wall_time_s": round(seconds, 1), "seconds_per_iteration": round(seconds / iterations, 3),
             "final_losses": final_losses(read_log(run)),
             "full_losses": {"trained": losses["trained"], "heldout": losses["heldout"]},
-            "full_losses_split": losses["split"],
+            "full_losses_split": losses["split"], "decisions": losses["decisions"],
             "mean_reward": metrics["mean_reward"], "success_rate": metrics["success_rate"], "picks": len(picks),
             "successful_picks": sum(a.success for a in picks)}
 

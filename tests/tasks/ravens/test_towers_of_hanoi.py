@@ -2,6 +2,7 @@ import math
 
 import pytest
 
+from romannet.sim.actions import ActionGrid
 from romannet.sim.grippers import SuctionCup
 from romannet.sim.workbench import Outcome
 from romannet.tasks.ravens.base import planar_pose
@@ -70,3 +71,19 @@ def test_the_oracle_makes_the_optimal_moves(oracle_episode):
     judgements = oracle_episode("towers-of-hanoi", 2)
     assert [judgement.progress for judgement in judgements[1::2]] == pytest.approx([k / 7 for k in range(1, 8)])
     assert judgements[-1].done
+
+
+def test_the_oracle_puts_each_disk_down_unturned_on_the_action_grid(bench, episode):
+    task = episode("towers-of-hanoi", 3)
+    grid = ActionGrid(18, bench.grid)
+    yaws = []
+    for _ in range(task.ideal_actions):
+        action = task.oracle(bench, grid.snap)
+        if action.primitive == "place":
+            held = bench.held_object()
+            yaws.append((planar_pose(bench, held).yaw, held))
+        task.judge(bench, getattr(bench, action.primitive)(action.x, action.y, action.theta))
+        if action.primitive == "place":  # any yaw fits a disk: the grid's rotation is the pick's, not the one of 18
+            before, disk = yaws[-1]  # whose cell happens to snap nearest
+            assert abs(math.remainder(planar_pose(bench, disk).yaw - before, 2 * math.pi)) < math.radians(5)
+    assert task.progress(bench) == pytest.approx(1.0), "every move lands on its rod from the grid's cells"

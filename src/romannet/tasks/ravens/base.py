@@ -27,7 +27,7 @@ at a cell drawn uniformly from its visible top (cells where the height map shows
 any yaw; turned so, every pick holds its object the same way round, so that a learner sees one canonical
 object in the pick's rotated view and one canonical target in the place's); while holding, place at that target:
 the gripper turned and positioned so that the object lands at the target pose (target pose x pick offset), on the
-action grid's nearest cell and rotation.
+action grid's nearest cell and rotation; an object of any yaw (symmetry 0: a disk, a bead) lands unturned.
 """
 
 from __future__ import annotations
@@ -404,8 +404,14 @@ class RavensTask(Task):
     def place_action(self, bench: Workbench, target: Target, symmetry: float, snap: Snap) -> WorldAction:
         """The place that lands the held object at ``target`` (``symmetry``: its yaw symmetry, rad): of the
         action grid's rotations that turn it within 2 degrees of the best reachable yaw, the one whose snapped
-        cell lands it nearest the target."""
+        cell lands it nearest the target. An object any yaw fits (``symmetry`` 0) is put down unturned."""
         offset, relative_yaw = bench.gripper.held_offset()
+        if symmetry <= 0:
+            # As Ravens's oracle keeps a disk's yaw: were every rotation as good, the one whose cell happens to
+            # snap nearest would be the demonstration's, a label that follows sub-cell geometry no map shows and
+            # that ties the place's cell to an arbitrary turn (towers-of-hanoi's places: see docs/findings.md)
+            target = Target(target.x, target.y, planar_pose(bench, bench.held_object()).yaw)
+            symmetry = 2 * math.pi
         candidates = []
         for degrees in range(360):
             theta = snap(WorldAction("place", target.x, target.y, math.radians(degrees))).theta

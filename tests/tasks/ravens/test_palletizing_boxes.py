@@ -2,6 +2,7 @@ import math
 
 import pytest
 
+from romannet.sim.actions import ActionGrid
 from romannet.tasks import make_task
 from romannet.tasks.ravens.base import planar_pose, yaw_difference
 from romannet.tasks.ravens.palletizing_boxes import BOX, BOXES, PALLET_SIZE
@@ -63,3 +64,17 @@ def test_the_oracle_fills_the_places_in_order_and_finishes_the_stack(bench, epis
         assert judgement.sub_task_success
     assert judgement.done and judgement.progress == pytest.approx(1.0)
     assert all(any(task._fills(bench, box, place, z) for box in boxes) for place, z in task.places)
+
+
+def test_the_oracle_turns_a_box_the_lesser_way_round_on_the_action_grid(bench, episode):
+    task = episode("palletizing-boxes", 4)
+    grid = ActionGrid(18, bench.grid)
+    turns = []
+    for _ in range(8):  # 4 boxes; of a box's two half turns onto its place, the oracle takes the lesser
+        action = task.oracle(bench, grid.snap)
+        if action.primitive == "pick":
+            pick_theta = action.theta
+        else:
+            turns.append(abs(math.remainder(action.theta - pick_theta, 2 * math.pi)))
+        task.judge(bench, getattr(bench, action.primitive)(action.x, action.y, action.theta))
+    assert len(turns) == 4 and max(turns) <= math.radians(90 + 10)  # 10: half the grid's 20-degree step

@@ -27,7 +27,8 @@ at a cell drawn uniformly from its visible top (cells where the height map shows
 any yaw; turned so, every pick holds its object the same way round, so that a learner sees one canonical
 object in the pick's rotated view and one canonical target in the place's); while holding, place at that target:
 the gripper turned and positioned so that the object lands at the target pose (target pose x pick offset), on the
-action grid's nearest cell and rotation; an object of any yaw (symmetry 0: a disk, a bead) lands unturned.
+action grid's nearest cell and rotation, of the rotations a symmetric object allows the one that turns
+the cup least (an object of any yaw, symmetry 0, lands unturned).
 """
 
 from __future__ import annotations
@@ -403,15 +404,11 @@ class RavensTask(Task):
 
     def place_action(self, bench: Workbench, target: Target, symmetry: float, snap: Snap) -> WorldAction:
         """The place that lands the held object at ``target`` (``symmetry``: its yaw symmetry, rad): of the
-        action grid's rotations that turn it within 2 degrees of the best reachable yaw, the one whose snapped
-        cell lands it nearest the target. An object any yaw fits (``symmetry`` 0) is put down unturned."""
+        action grid's rotations that turn it within 2 degrees of the best reachable yaw, those that turn the cup
+        least from its pick's yaw (within 2 degrees), and of those the one whose snapped cell lands it nearest the
+        target."""
         offset, relative_yaw = bench.gripper.held_offset()
-        if symmetry <= 0:
-            # As Ravens's oracle keeps a disk's yaw: were every rotation as good, the one whose cell happens to
-            # snap nearest would be the demonstration's, a label that follows sub-cell geometry no map shows and
-            # that ties the place's cell to an arbitrary turn (towers-of-hanoi's places: see docs/findings.md)
-            target = Target(target.x, target.y, planar_pose(bench, bench.held_object()).yaw)
-            symmetry = 2 * math.pi
+        cup_yaw = planar_pose(bench, bench.held_object()).yaw - relative_yaw
         candidates = []
         for degrees in range(360):
             theta = snap(WorldAction("place", target.x, target.y, math.radians(degrees))).theta
@@ -419,7 +416,14 @@ class RavensTask(Task):
             tool = (target.x - (c * offset[0] - s * offset[1]), target.y - (s * offset[0] + c * offset[1]))
             action = snap(WorldAction("place", tool[0], tool[1], theta))
             landed = (action.x + c * offset[0] - s * offset[1], action.y + s * offset[0] + c * offset[1])
-            yaw_error = yaw_difference(theta + relative_yaw, target.yaw, symmetry)
-            candidates.append((yaw_error, math.hypot(landed[0] - target.x, landed[1] - target.y), action))
+            candidates.append((yaw_difference(theta + relative_yaw, target.yaw, symmetry),
+                               abs(math.remainder(theta - cup_yaw, 2 * math.pi)),
+                               math.hypot(landed[0] - target.x, landed[1] - target.y), action))
         best_yaw = min(candidate[0] for candidate in candidates)
-        return min((c for c in candidates if c[0] <= best_yaw + math.radians(2)), key=lambda c: c[1])[2]
+        reaching = [c for c in candidates if c[0] <= best_yaw + math.radians(2)]
+        # The least turn decides between the rotations a symmetric object allows (both of a box's half turns,
+        # any of a disk's), as Ravens's oracle keeps the target's yaw: left to the nearest snapped cell, the
+        # choice, and with it the place's cell (the cup grips off the object's centre), would follow sub-cell
+        # geometry that no map shows (towers-of-hanoi's places: see docs/findings.md)
+        least_turn = min(candidate[1] for candidate in reaching)
+        return min((c for c in reaching if c[1] <= least_turn + math.radians(2)), key=lambda c: c[2])[3]

@@ -27,8 +27,8 @@ at a cell drawn uniformly from its visible top (cells where the height map shows
 any yaw; turned so, every pick holds its object the same way round, so that a learner sees one canonical
 object in the pick's rotated view and one canonical target in the place's); while holding, place at that target:
 the gripper turned and positioned so that the object lands at the target pose (target pose x pick offset), on the
-action grid's nearest cell and rotation, of the rotations a symmetric object allows the one that turns
-the cup least (an object of any yaw, symmetry 0, lands unturned).
+action grid's nearest cell and rotation, turned to the yaw nearest its own of those its symmetry allows (an
+object of any yaw, symmetry 0, lands unturned).
 """
 
 from __future__ import annotations
@@ -404,11 +404,15 @@ class RavensTask(Task):
 
     def place_action(self, bench: Workbench, target: Target, symmetry: float, snap: Snap) -> WorldAction:
         """The place that lands the held object at ``target`` (``symmetry``: its yaw symmetry, rad): of the
-        action grid's rotations that turn it within 2 degrees of the best reachable yaw, those that turn the cup
-        least from its pick's yaw (within 2 degrees), and of those the one whose snapped cell lands it nearest the
-        target."""
+        action grid's rotations that turn it within 2 degrees of the best reachable yaw, the one whose snapped
+        cell lands it nearest the target. Of the yaws a symmetric object allows, the one nearest its own is the
+        goal (an object of any yaw, ``symmetry`` 0, is put down unturned)."""
         offset, relative_yaw = bench.gripper.held_offset()
-        cup_yaw = planar_pose(bench, bench.held_object()).yaw - relative_yaw
+        # As Ravens's oracle keeps the target's yaw: were the symmetric yaws all goals, the choice between them,
+        # and with it the place's cell (the cup grips off the object's centre), would follow which snapped cell
+        # lands nearest, sub-cell geometry that no map shows (towers-of-hanoi's places: see docs/findings.md)
+        held_yaw = planar_pose(bench, bench.held_object()).yaw
+        goal_yaw = held_yaw + (math.remainder(target.yaw - held_yaw, symmetry) if symmetry > 0 else 0.0)
         candidates = []
         for degrees in range(360):
             theta = snap(WorldAction("place", target.x, target.y, math.radians(degrees))).theta
@@ -416,14 +420,7 @@ class RavensTask(Task):
             tool = (target.x - (c * offset[0] - s * offset[1]), target.y - (s * offset[0] + c * offset[1]))
             action = snap(WorldAction("place", tool[0], tool[1], theta))
             landed = (action.x + c * offset[0] - s * offset[1], action.y + s * offset[0] + c * offset[1])
-            candidates.append((yaw_difference(theta + relative_yaw, target.yaw, symmetry),
-                               abs(math.remainder(theta - cup_yaw, 2 * math.pi)),
-                               math.hypot(landed[0] - target.x, landed[1] - target.y), action))
+            yaw_error = yaw_difference(theta + relative_yaw, goal_yaw, 2 * math.pi)
+            candidates.append((yaw_error, math.hypot(landed[0] - target.x, landed[1] - target.y), action))
         best_yaw = min(candidate[0] for candidate in candidates)
-        reaching = [c for c in candidates if c[0] <= best_yaw + math.radians(2)]
-        # The least turn decides between the rotations a symmetric object allows (both of a box's half turns,
-        # any of a disk's), as Ravens's oracle keeps the target's yaw: left to the nearest snapped cell, the
-        # choice, and with it the place's cell (the cup grips off the object's centre), would follow sub-cell
-        # geometry that no map shows (towers-of-hanoi's places: see docs/findings.md)
-        least_turn = min(candidate[1] for candidate in reaching)
-        return min((c for c in reaching if c[1] <= least_turn + math.radians(2)), key=lambda c: c[2])[3]
+        return min((c for c in candidates if c[0] <= best_yaw + math.radians(2)), key=lambda c: c[1])[2]

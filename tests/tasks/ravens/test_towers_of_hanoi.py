@@ -76,14 +76,12 @@ def test_the_oracle_makes_the_optimal_moves(oracle_episode):
 def test_the_oracle_puts_each_disk_down_unturned_on_the_action_grid(bench, episode):
     task = episode("towers-of-hanoi", 3)
     grid = ActionGrid(18, bench.grid)
-    yaws = []
     for _ in range(task.ideal_actions):
         action = task.oracle(bench, grid.snap)
-        if action.primitive == "place":
-            held = bench.held_object()
-            yaws.append((planar_pose(bench, held).yaw, held))
+        disk = bench.held_object()  # None before a pick
+        before = planar_pose(bench, disk).yaw if action.primitive == "place" else None
         task.judge(bench, getattr(bench, action.primitive)(action.x, action.y, action.theta))
-        if action.primitive == "place":  # any yaw fits a disk: the grid's rotation is the pick's, not the one of 18
-            before, disk = yaws[-1]  # whose cell happens to snap nearest
+        if before is not None:  # any yaw fits a disk: the grid's rotation is the pick's, not the one of 18 whose
+            # cell happens to snap nearest
             assert abs(math.remainder(planar_pose(bench, disk).yaw - before, 2 * math.pi)) < math.radians(5)
     assert task.progress(bench) == pytest.approx(1.0), "every move lands on its rod from the grid's cells"

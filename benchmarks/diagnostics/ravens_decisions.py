@@ -1,0 +1,115 @@
+"""Which object each pick of a Ravens evaluation took and where each place put it, against what the oracle would
+have done in that state, from the evaluation's trial records replayed.
+
+    python -m benchmarks.diagnostics.ravens_decisions NAME FOLDER [FOLDER ...] [--split train] [--trials N]
+
+    romannet evaluate --task towers-of-hanoi --policy RUN --runs 30 --seed 2 --seed-step 2 --split train --out F
+    python -m benchmarks.diagnostics.ravens_decisions toh10 F
+
+A trial's recorded actions, replayed from its reset, meet the states its policy met (``reset_trial``); each replayed
+action's sub-task success and task progress are checked against the record, and a trial whose replay departs from
+it counts as ``diverged`` from that action on. Before each pick, the oracle's current goal (``oracle_goal``) names
+the objects it would pick (its pending ones); the pick is ``failed`` (nothing held), of an ``oracle_object`` or of
+an ``other_object``. Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
+object matched to an allowed target without raising it, or missed: its distance (mm) to the nearest free allowed
+target is counted in ``missed_mm`` (its quartiles). Places of other objects count as ``other_object``. Pushes are
+counted only; ``mean_reward`` is the trials' mean final progress (the Ravens partial-credit total). ``--split`` must
+be the evaluation's (``romannet evaluate --split``): a split draws its own scenes (assembling-kits' test shapes).
+Writes benchmarks/results/ravens-decisions-NAME.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.common import write
+from benchmarks.diagnostics.failure_causes import read_evaluation
+from romannet.evaluation.factory import make_env
+from romannet.evaluation.harness import reset_trial
+from romannet.evaluation.records import TrialRecord
+from romannet.tasks.ravens.base import RavensTask
+
+#: Progress read back differently from the record by more than this counts as a departure from it.
+PROGRESS_TOLERANCE = 1e-6
+
+
+def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[str, Any]:
+    """The counts of the module docstring over ``trials`` replayed in ``env`` (a Ravens task's environment)."""
+    task = env.task
+    if not isinstance(task, RavensTask):
+        raise SystemExit(f"{task.name} is not a Ravens task: its oracle has no goals to compare picks with")
+    picks = {"failed": 0, "oracle_object": 0, "other_object": 0}
+    places = {"raised": 0, "at_target": 0, "missed": 0, "other_object": 0}
+    missed_mm: list[float] = []
+    pushes = diverged = 0
+    for trial in trials:
+        reset_trial(env, trial.case, trial.seed, split)
+        progress = task.progress(env.bench)
+        wanted: set[int] = set()
+        for record in trial.actions:
+            bench = env.bench
+            held = bench.held_object()
+            goal = task.oracle_goal(bench)
+            if record.action.primitive == "pick":
+                wanted = {obj.body for obj, _, _ in goal.pending(bench)}
+            _, _, _, _, info = env.step(record.action)
+            if (bool(info["sub_task_success"]) != record.success
+                    or abs(float(info["progress"]) - record.progress) > PROGRESS_TOLERANCE):
+                diverged += 1
+                break
+            if record.action.primitive == "push":
+                pushes += 1
+            elif record.action.primitive == "pick":
+                taken = bench.held_object()
+                picks["failed" if taken is None else "oracle_object" if taken.body in wanted else "other_object"] += 1
+            elif held is not None:
+                if held.body not in wanted:
+                    places["other_object"] += 1
+                elif record.progress > progress + PROGRESS_TOLERANCE:
+                    places["raised"] += 1
+                else:
+                    left = [distance for obj, _, distance in goal.pending(bench) if obj.body == held.body]
+                    if left:
+                        places["missed"] += 1
+                        missed_mm.append(1000 * left[0])
+                    else:
+                        places["at_target"] += 1
+            progress = record.progress
+    quartiles = np.percentile(missed_mm, [25, 50, 75]).round(1).tolist() if missed_mm else None
+    rewards = [trial.actions[-1].progress if trial.actions else 0.0 for trial in trials]
+    return {"trials": len(trials), "mean_reward": float(np.mean(rewards)) if rewards else None,
+            "diverged": diverged, "picks": picks, "places": places, "missed_mm_quartiles": quartiles,
+            "pushes": pushes}
+
+
+def folder_decisions(folder: Path, split: str, limit: int | None) -> dict[str, Any]:
+    """The counts of one evaluation folder's first ``limit`` trials (all with None)."""
+    config, trials = read_evaluation(folder)
+    env = make_env(config.task, config.sim, config.env)
+    try:
+        return {"task": config.task.name, "split": split, **replay_decisions(env, trials[:limit], split)}
+    finally:
+        env.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("name", help="the record's name: benchmarks/results/ravens-decisions-NAME.json")
+    parser.add_argument("folders", nargs="+", type=Path, help="evaluation folders (romannet evaluate --out)")
+    parser.add_argument("--split", choices=("train", "test"), default="train",
+                        help="the split the evaluation ran on (romannet evaluate --split)")
+    parser.add_argument("--trials", type=int, default=None, help="replay only each folder's first N trials")
+    args = parser.parse_args()
+    folders = {str(folder): folder_decisions(folder, args.split, args.trials) for folder in args.folders}
+    for folder, counts in folders.items():
+        print(folder, json.dumps(counts))
+    print(f"written to {write(f'ravens-decisions-{args.name}', {'folders': folders})}")
+
+
+if __name__ == "__main__":
+    main()

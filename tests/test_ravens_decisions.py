@@ -1,0 +1,69 @@
+"""The Ravens decision diagnostic (benchmarks/diagnostics/ravens_decisions.py): replayed trials' picks and places
+against the objects the oracle would have picked."""
+
+import dataclasses
+from typing import Any
+
+import pytest
+
+from benchmarks.diagnostics.ravens_decisions import replay_decisions
+from romannet.envs.manipulation import ManipulationEnv
+from romannet.envs.policies import OraclePolicy
+from romannet.evaluation.harness import run_trial
+from romannet.sim.actions import PixelAction, WorldAction
+from romannet.tasks.ravens.base import planar_pose
+
+SEED = 4
+
+
+class DistractorPolicy:
+    """Picks a block no goal wants (a distractor) and puts it down at the workspace's centre, then repeats."""
+
+    explored = False
+
+    def __init__(self, env: ManipulationEnv) -> None:
+        self.env = env
+
+    def reset(self, seed: int) -> None:
+        """No state between trials."""
+
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
+        env, grid = self.env, self.env.action_grid
+        if env.bench.held_object() is None:
+            wanted = {obj.body for goal in env.task.goals for obj in goal.objects}
+            block = next(obj for obj in env.bench.scene.objects if obj.body not in wanted)
+            pose = planar_pose(env.bench, block)
+            return grid.nearest(grid.snap(WorldAction("pick", pose.x, pose.y, 0.0)))
+        centre = env.bench.config.workspace.center
+        return grid.nearest(grid.snap(WorldAction("place", centre[0], centre[1], 0.0)))
+
+
+@pytest.fixture(scope="module")
+def env():
+    env = ManipulationEnv("place-red-in-green", preset="ravens-cpu")
+    yield env
+    env.close()
+
+
+def test_the_oracles_picks_take_its_objects_and_its_places_raise_the_reward(env):
+    trial = run_trial(env, OraclePolicy(env), None, 0, SEED, "oracle")
+    counts = replay_decisions(env, [trial], "train")
+    picks = sum(a.action.primitive == "pick" for a in trial.actions)
+    assert trial.done and counts["diverged"] == 0 and counts["mean_reward"] == 1.0
+    assert counts["picks"] == {"failed": 0, "oracle_object": picks, "other_object": 0}
+    assert counts["places"] == {"raised": picks, "at_target": 0, "missed": 0, "other_object": 0}
+
+
+def test_a_distractors_picks_and_places_count_as_other_objects(env):
+    policy = DistractorPolicy(env)
+    trial = run_trial(env, policy, None, 0, SEED, "distractor")
+    counts = replay_decisions(env, [dataclasses.replace(trial, actions=trial.actions[:4])], "train")
+    assert counts["diverged"] == 0
+    assert counts["picks"]["other_object"] == 2 and counts["places"]["other_object"] == 2
+
+
+def test_a_replay_that_departs_from_its_record_counts_as_diverged(env):
+    trial = run_trial(env, OraclePolicy(env), None, 0, SEED, "oracle")
+    first = dataclasses.replace(trial.actions[0], success=not trial.actions[0].success)
+    counts = replay_decisions(env, [dataclasses.replace(trial, actions=[first, *trial.actions[1:]])], "train")
+    assert counts["diverged"] == 1 and sum(counts["picks"].values()) == 0

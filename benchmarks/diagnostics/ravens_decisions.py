@@ -7,15 +7,15 @@ have done in that state, from the evaluation's trial records replayed.
     python -m benchmarks.diagnostics.ravens_decisions toh10 F
 
 A trial's recorded actions, replayed from its reset, meet the states its policy met (``reset_trial``); each replayed
-action's sub-task success and task progress are checked against the record, and a trial whose replay departs from
-it counts as ``diverged`` from that action on. Before each pick, the oracle's current goal (``oracle_goal``) names
-the objects it would pick (its pending ones); the pick is ``failed`` (nothing held), of an ``oracle_object`` or of
-an ``other_object``. Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
+action's sub-task success and task progress are checked against the record, and a trial whose replay departs from it
+counts as ``diverged`` from that action on. Before each pick, the oracle's current goal (``oracle_goal``) names the
+objects it would pick (its pending ones); the pick is ``failed`` (nothing held), of an ``oracle_object`` or of an
+``other_object``. Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
 object matched to an allowed target without raising it, or missed: its distance (mm) to the nearest free allowed
-target is counted in ``missed_mm`` (its quartiles). Places of other objects count as ``other_object``. Pushes are
-counted only; ``mean_reward`` is the trials' mean final progress (the Ravens partial-credit total). ``--split`` must
-be the evaluation's (``romannet evaluate --split``): a split draws its own scenes (assembling-kits' test shapes).
-Writes benchmarks/results/ravens-decisions-NAME.json.
+target is counted (``missed_mm_min_and_quartiles``: the least and the quartiles). Places of other objects count as
+``other_object``. Pushes are counted only; ``mean_reward`` is the trials' mean final progress (the Ravens partial-
+credit total). ``--split`` must be the evaluation's (``romannet evaluate --split``): a split draws its own scenes
+(assembling-kits' test shapes). Writes benchmarks/results/ravens-decisions-NAME.json.
 """
 
 from __future__ import annotations
@@ -80,10 +80,10 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
                     else:
                         places["at_target"] += 1
             progress = record.progress
-    quartiles = np.percentile(missed_mm, [25, 50, 75]).round(1).tolist() if missed_mm else None
+    spread = np.percentile(missed_mm, [0, 25, 50, 75]).round(1).tolist() if missed_mm else None
     rewards = [trial.actions[-1].progress if trial.actions else 0.0 for trial in trials]
     return {"trials": len(trials), "mean_reward": float(np.mean(rewards)) if rewards else None,
-            "diverged": diverged, "picks": picks, "places": places, "missed_mm_quartiles": quartiles,
+            "diverged": diverged, "picks": picks, "places": places, "missed_mm_min_and_quartiles": spread,
             "pushes": pushes}
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import benchmarks
 
@@ -276,3 +277,12 @@ def test_every_paper_experiment_trains_with_a_configuration_that_loads(tmp_path)
     for experiment in [*experiments(), *diagnostics()]:
         args = parser.parse_args(["train", *experiment.train, "--preset", "cpu", "--out", str(tmp_path / "run")])
         assert _resolve_config(args).task.name == args.task, experiment.name
+
+
+def test_the_receptive_field_of_two_3x3_convolutions_reaches_two_cells_each_way():
+    from benchmarks.diagnostics.receptive_field import reach
+
+    two = torch.nn.Sequential(torch.nn.Conv2d(1, 1, 3, padding=1), torch.nn.Conv2d(1, 1, 3, padding=1))
+    found = reach(two, 1, 16)
+    assert found["extent_cells"] == pytest.approx(2 * 2 ** 0.5)
+    assert all(radius <= found["extent_cells"] for radius in found["mass_radius_cells"].values())

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -90,3 +91,12 @@ def test_a_transporter_run_is_scored_with_its_own_networks(run, tmp_path):
         terms = checkpoint["split"][split]
         assert terms["pick"]["rotation"] == 0.0  # the attention scores one yaw: the pick's loss is its position's
         assert terms["pick"]["position"] == pytest.approx(checkpoint[split]["pick"], rel=1e-9)
+
+
+def test_the_places_errors_split_at_the_median_pick_to_place_distance():
+    # columns: position and rotation terms, cell error, right rotation, pick-to-place distance (cells)
+    rows = np.array([[0, 0, 1.0, 1, 5.0], [0, 0, 3.0, 1, 10.0], [0, 0, 8.0, 0, 40.0], [0, 0, 12.0, 0, 60.0],
+                     [0, 0, 2.0, 1, 7.0]])
+    split = heldout_loss.errors_by_span(rows)
+    assert split == {"median_span_cells": 10.0, "near": {"samples": 3, "median_cell_error": 2.0},
+                     "far": {"samples": 2, "median_cell_error": 10.0}}

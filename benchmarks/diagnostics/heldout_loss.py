@@ -15,7 +15,7 @@ compare. Writes benchmarks/results/heldout-loss-NAME.json (NAME: the run folder'
 network's mean loss in nats on the trained and the held-out samples, the same split into the position's term and
 the rotation's given the position (``split``: which of the two a learner memorises or misses), how far the
 decisions land from the labels (``decisions``: cells, and the share at the label's rotation; the place's on the
-demonstrated pick), and their counts.
+demonstrated pick, and split at the median distance from the pick to the place, ``by_span``), and their counts.
 Training seeds only: the demonstrations folder is the training split.
 """
 
@@ -61,18 +61,34 @@ def sample_scores(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> di
     """Each network's scores of the samples at ``steps`` ((episode, step) each), one row a sample: the position's
     and the rotation-given-position's terms of its full cross-entropy (nats, ``cross_entropy_split``), then the
     distance (cells) from the decision's cell to the label's and whether the decision's rotation is the label's
-    (1 or 0; the decision as the run's policy makes it, ``greedy_cell`` by ``imitation.decision``)."""
+    (1 or 0; the decision as the run's policy makes it, ``greedy_cell`` by ``imitation.decision``), and the
+    distance (cells) from the sample's first labelled cell (the pick's, or the push's) to its last (the place's,
+    or the push's again: 0)."""
     rows: dict[str, list[list[float]]] = {name: [] for name in NETWORKS[trainer.kind]}
     with torch.no_grad():
         for k, t in steps:
-            labelled = trainer.labelled_logits(demo_sample(trainer.demos.episode(k), t, trainer.kind))
-            for name, (logits, (rotation, row, col)) in labelled.items():
+            sample = demo_sample(trainer.demos.episode(k), t, trainer.kind)
+            (_, first_row, first_col), (_, last_row, last_col) = sample.actions[0], sample.actions[-1]
+            span = math.hypot(last_row - first_row, last_col - first_col)
+            for name, (logits, (rotation, row, col)) in trainer.labelled_logits(sample).items():
                 position, rotation_term = cross_entropy_split(logits.float(), rotation, row, col)
                 decided_rotation, decided_row, decided_col = greedy_cell(logits, trainer.imitation.decision)
                 rows[name].append([float(position), float(rotation_term),
                                    math.hypot(decided_row - row, decided_col - col),
-                                   float(decided_rotation == rotation)])
+                                   float(decided_rotation == rotation), span])
     return {name: np.array(values, dtype=np.float64) for name, values in rows.items()}
+
+
+def errors_by_span(rows: np.ndarray) -> dict[str, Any]:
+    """The decisions' median cell error of the samples whose pick-to-place distance (``sample_scores``' last
+    column) is at most the median distance (``near``) and of the others (``far``), with that median (cells) and
+    each half's count: a network that cannot see the pick from the place scores the far places worse."""
+    span = rows[:, 4]
+    split = float(np.median(span))
+    halves = {"near": rows[span <= split], "far": rows[span > split]}
+    return {"median_span_cells": split,
+            **{half: {"samples": len(part), "median_cell_error": float(np.median(part[:, 2])) if len(part) else None}
+               for half, part in halves.items()}}
 
 
 def checkpoint_losses(trainer: ImitationTrainer, iteration: int, trained: list[tuple[int, int]],
@@ -88,7 +104,8 @@ def checkpoint_losses(trainer: ImitationTrainer, iteration: int, trained: list[t
                                  for name, rows in scores.items()}
         entry["decisions"][split] = {name: {"mean_cell_error": float(rows[:, 2].mean()),
                                             "median_cell_error": float(np.median(rows[:, 2])),
-                                            "right_rotation": float(rows[:, 3].mean())}
+                                            "right_rotation": float(rows[:, 3].mean()),
+                                            **({"by_span": errors_by_span(rows)} if name == "place" else {})}
                                      for name, rows in scores.items()}
     return entry
 

@@ -52,19 +52,6 @@ def test_a_run_folder_loads_as_a_transporter_policy(env, request, tmp_path):
     assert env.action_space.contains(action.to_array())
 
 
-def test_a_runs_arithmetic_and_memory_order_reach_its_training_and_its_policy(synthetic, tmp_path):
-    demos = make_demos(synthetic, tmp_path / "d", 1)
-    nets = TransporterConfig(channels=4, crop_px=5, precision="bfloat16", channels_last=True)
-    config = ImitationConfig(demos=1, iterations=2, learner="transporter")
-    trainer = TransporterTrainer(demos, nets, config, tmp_path / "run", "pick-place")
-    trainer.run(2)
-    saved = {"learner": "demonstrations", "imitation": as_dict(config), "transporter": as_dict(nets)}
-    (tmp_path / "run" / "config.json").write_text(json.dumps(saved))
-    policy = load_run_policy(tmp_path / "run", synthetic[0]())
-    for model in (trainer.model, policy.model):
-        assert (model.precision, model.channels_last) == ("bfloat16", True)
-
-
 @pytest.mark.parametrize("learner", ["pac-romannet", "transporter"])
 def test_the_checkpoints_of_keep_at_are_kept_beside_the_latest(synthetic, learner, tmp_path):
     from romannet.learning.imitation import ImitationTrainer

@@ -33,31 +33,6 @@ def test_an_even_crop_is_refused():
         Transporter(rotations=4, crop=4)
 
 
-def test_an_unknown_precision_is_refused():
-    with pytest.raises(ValueError, match="precision must be one of"):
-        Transporter(rotations=4, channels=4, crop=5, precision="int8")
-
-
-def logits_of(model):
-    color, height = maps(16, 12)
-    return model.attention(color, height), model.transport(color, height, torch.tensor([[3, 7]]))
-
-
-def test_nhwc_order_and_bfloat16_give_float32_logits_near_the_default_ones():
-    torch.manual_seed(0)
-    default = Transporter(rotations=4, channels=4, crop=5)
-    reference = logits_of(default)
-    for options, tolerance in (({"channels_last": True}, 1e-5), ({"precision": "bfloat16"}, 0.05)):
-        variant = Transporter(rotations=4, channels=4, crop=5, **options)
-        variant.load_state_dict(default.state_dict())
-        for ours, theirs in zip(logits_of(variant), reference, strict=True):
-            assert ours.dtype == torch.float32 and ours.is_contiguous()
-            scale = theirs.abs().max()
-            assert (ours - theirs).abs().max() <= tolerance * scale, options
-        if options.get("precision") == "bfloat16":  # the arithmetic did change
-            assert not torch.equal(logits_of(variant)[1], reference[1])
-
-
 def test_the_correlation_equals_a_direct_sum():
     g = torch.Generator().manual_seed(1)
     b, r, f, k, h, w = 2, 3, 2, 3, 4, 5

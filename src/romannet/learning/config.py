@@ -261,11 +261,6 @@ class TransporterConfig:
     crop_px: int = 33
     #: Channels of the key and query features (the reference: 3).
     features: int = 3
-    #: The FCNs' and the correlation's arithmetic (autocast), as ``ModelConfig.precision``: bfloat16 only pays on
-    #: CPUs with bfloat16 units (``python -m benchmarks.timings.demo_step`` times each); float32 is the default.
-    precision: Literal["float32", "bfloat16", "float16"] = "float32"
-    #: The convolutions in NHWC memory order (``python -m benchmarks.timings.demo_step`` times either order).
-    channels_last: bool = False
 
     def __post_init__(self) -> None:
         at_least(self, 1, "channels", "crop_px", "features")

@@ -43,7 +43,6 @@ from romannet.models.pac_romannet import (
     HEIGHT_SCALE,
     IMAGENET_MEAN,
     IMAGENET_STD,
-    PRECISIONS,
     rotation_angles,
     unrotate_maps,
 )
@@ -124,27 +123,20 @@ class Transporter(nn.Module):
         features: channels of the key and query features (the reference: 3).
         primitives: a subset of ``("pick", "place", "push")``: "pick" builds the attention FCN (1 output), "place"
             the key and query FCNs, "push" an attention FCN with R outputs.
-        precision: the FCNs' and the correlation's arithmetic, ``"float32"``, ``"bfloat16"`` or ``"float16"``
-            (autocast, as ``PACRoManNet``'s ``precision``); the logits come back in float32 either way.
-        channels_last: run the convolutions in NHWC memory order (only the activations are converted; the
-            logits are equal to the default order's within round-off).
 
     Attributes:
         nets: ``nn.ModuleDict``: "pick", "key" and "query", "push", as built.
     """
 
     def __init__(self, rotations: int, channels: int = 64, crop: int = 33, features: int = 3,
-                 primitives: tuple[str, ...] = ("pick", "place"), precision: str = "float32",
-                 channels_last: bool = False) -> None:
+                 primitives: tuple[str, ...] = ("pick", "place")) -> None:
         super().__init__()
         if crop < 1 or crop % 2 == 0:
             raise ValueError(f"crop must be an odd number of cells, got {crop}")
         if not primitives or any(p not in TRANSPORTER_PRIMITIVES for p in primitives):
             raise ValueError(f"primitives must be names from {TRANSPORTER_PRIMITIVES}, got {primitives}")
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         self.rotations, self.crop, self.primitives = rotations, crop, tuple(primitives)
-        self.precision, self.channels_last = precision, channels_last  # the learners' grad scaler reads precision
+        self.precision = "float32"  # the learners' grad scaler reads it (no autocast here)
         self.nets = nn.ModuleDict()
         if "pick" in primitives:
             self.nets["pick"] = ResNetFCN(4, 1, channels)
@@ -171,21 +163,9 @@ class Transporter(nn.Module):
     def _normalise(self, raw: Tensor) -> Tensor:
         return torch.cat([(raw[:, :3] - self._mean) / self._std, (raw[:, 3:] - HEIGHT_OFFSET) / HEIGHT_SCALE], 1)
 
-    def _arithmetic(self) -> torch.autocast:
-        """The autocast context of ``precision`` (a disabled one for float32)."""
-        dtype = PRECISIONS[self.precision]
-        return torch.autocast(self.device.type, dtype=dtype or torch.bfloat16, enabled=dtype is not None)
-
-    def _run(self, name: str, x: Tensor) -> Tensor:
-        """Network ``name`` on (N, 4, H, W) ``x``, in NHWC order with ``channels_last``."""
-        return self.nets[name](x.contiguous(memory_format=torch.channels_last) if self.channels_last else x)
-
     def attention(self, color: Tensor, height: Tensor, primitive: str = "pick") -> Tensor:
-        """The pick's logits (B, 1, H, W), or a push's (B, R, H, W), over the unrotated map; float32 and contiguous
-        whatever the ``precision`` and memory order."""
-        with self._arithmetic():
-            logits = self._run(primitive, self._normalise(self._raw(color, height)))
-        return logits.float().contiguous()
+        """The pick's logits (B, 1, H, W), or a push's (B, R, H, W), over the unrotated map."""
+        return self.nets[primitive](self._normalise(self._raw(color, height)))
 
     def transport(self, color: Tensor, height: Tensor, pick: Tensor) -> Tensor:
         """The place logits (B, R, H, W) given the pick cells ``pick`` (B, 2) (row, column): [b, r, i, j] scores
@@ -198,12 +178,10 @@ class Transporter(nn.Module):
         big = k + 2 * margin
         pad = half + margin
         padded = F.pad(raw, (pad, pad, pad, pad))
+        keys = self.nets["key"](self._normalise(padded[..., margin : pad + h + half, margin : pad + w + half]))
         cells = [(int(i), int(j)) for i, j in torch.as_tensor(pick).reshape(b, 2).tolist()]
         windows = torch.stack([padded[n, :, i : i + big, j : j + big] for n, (i, j) in enumerate(cells)])
         r = self.rotations
         turned = unrotate_maps(windows.repeat_interleave(r, 0), rotation_angles(r).repeat(b))
-        with self._arithmetic():
-            keys = self._run("key", self._normalise(padded[..., margin : pad + h + half, margin : pad + w + half]))
-            queries = self._run("query", self._normalise(turned[..., margin : margin + k, margin : margin + k]))
-            logits = correlate(keys.contiguous(), queries.contiguous().reshape(b, r, *queries.shape[1:]))
-        return logits.float().contiguous()
+        queries = self.nets["query"](self._normalise(turned[..., margin : margin + k, margin : margin + k]))
+        return correlate(keys, queries.reshape(b, r, *queries.shape[1:]))

@@ -31,6 +31,7 @@ from benchmarks.common import write
 from benchmarks.diagnostics.failure_causes import read_evaluation
 from romannet.evaluation.factory import make_env
 from romannet.evaluation.harness import reset_trial
+from romannet.evaluation.metrics import mean_reward
 from romannet.evaluation.records import TrialRecord
 from romannet.tasks.ravens.base import RavensTask
 
@@ -81,8 +82,7 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
                         places["at_target"] += 1
             progress = record.progress
     spread = np.percentile(missed_mm, [0, 25, 50, 75]).round(1).tolist() if missed_mm else None
-    rewards = [trial.actions[-1].progress if trial.actions else 0.0 for trial in trials]
-    return {"trials": len(trials), "mean_reward": float(np.mean(rewards)) if rewards else None,
+    return {"trials": len(trials), "mean_reward": mean_reward(trials) if trials else None,
             "diverged": diverged, "picks": picks, "places": places, "missed_mm_min_and_quartiles": spread,
             "pushes": pushes}
 

@@ -282,7 +282,7 @@ def test_every_paper_experiment_trains_with_a_configuration_that_loads(tmp_path)
 def test_the_receptive_field_of_two_3x3_convolutions_reaches_two_cells_each_way():
     from benchmarks.diagnostics.receptive_field import reach
 
-    two = torch.nn.Sequential(torch.nn.Conv2d(1, 1, 3, padding=1), torch.nn.Conv2d(1, 1, 3, padding=1))
-    found = reach(two, 1, 16)
+    found = reach(lambda: torch.nn.Sequential(torch.nn.Conv2d(1, 1, 3, padding=1), torch.nn.Conv2d(1, 1, 3, padding=1)),
+                  1, 16)
     assert found["extent_cells"] == pytest.approx(2 * 2 ** 0.5)
     assert all(radius <= found["extent_cells"] for radius in found["mass_radius_cells"].values())

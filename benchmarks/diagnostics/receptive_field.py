@@ -15,6 +15,7 @@ cuts the pick's surroundings out as its query instead. Writes benchmarks/results
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -29,10 +30,11 @@ from romannet.sim.heightmap import MapGrid
 MASS_SHARES = (0.5, 0.9, 0.95, 0.99)
 
 
-def reach(net: torch.nn.Module, in_channels: int, size: int) -> dict[str, Any]:
-    """The theoretical and effective reach (cells) of ``net``'s centre output cell on a (size, size) map."""
+def reach(build: Callable[[], torch.nn.Module], in_channels: int, size: int) -> dict[str, Any]:
+    """The theoretical and effective reach (cells) of the centre output cell of the network ``build`` makes (its
+    weights drawn with seed 0) on a (size, size) map."""
     torch.manual_seed(0)
-    net.eval()
+    net = build().eval()
     x = torch.randn(1, in_channels, size, size, requires_grad=True)
     net(x)[0, 0, size // 2, size // 2].backward()
     gradient = x.grad.abs().sum(1)[0].double().numpy()
@@ -52,11 +54,12 @@ def main() -> None:
     config = load_config(args.preset)
     grid = MapGrid(config.sim.heightmap.resolution, config.sim.workspace)
     size = max(grid.shape) // 4 * 4  # GR-ConvNet halves the map twice
+    reaches = {"pac-romannet GR-ConvNet": reach(lambda: GRConvNet(5, config.model.channels, 1, 0.0), 5, size),
+               "transporter ResNet FCN": reach(lambda: ResNetFCN(4, 1, config.transporter.channels), 4, size)}
+    for name, found in reaches.items():
+        print(name, found)
     results = {"preset": args.preset, "map_cells": list(grid.shape), "cell_m": grid.resolution, "square_cells": size,
-               "pac-romannet GR-ConvNet": reach(GRConvNet(5, config.model.channels, 1, 0.0), 5, size),
-               "transporter ResNet FCN": reach(ResNetFCN(4, 1, config.transporter.channels), 4, size)}
-    for name in ("pac-romannet GR-ConvNet", "transporter ResNet FCN"):
-        print(name, results[name])
+               **reaches}
     print(f"written to {write(f'receptive-field-{args.preset}', results)}")
 
 

@@ -124,6 +124,8 @@ def test_an_override_names_the_unknown_part_of_its_key(assignment, unknown):
         ("model.dropout=1.0", "config model: dropout must be in [0.0, 1.0)"),
         ("imitation.seed=-1", "config imitation: seed must be >= 0"),
         ("imitation.learning_rate=-0.1", "config imitation: learning_rate must be > 0.0"),
+        ("imitation.place_crop_px=32", "config imitation: place_crop_px must be odd"),
+        ("imitation.place_features=0", "config imitation: place_features must be >= 1"),
         ("env.rotations=0", "config env: rotations must be >= 1"),
         ("task.objects=0", "config task: objects must be >= 1"),
         ("task.goal_height=9", "config task: goal_height must be in [2, 5], got 9"),

@@ -171,6 +171,26 @@ def test_labels_take_the_place_relative_to_the_pick_unless_the_pick_is_rotated()
     sample = DemoSample(np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), np.float32), ((3, 1, 2), (1, 0, 3)))
     assert labels(sample, 4, rotate_pick=False) == ((0, 1, 2), (2, 0, 3)), "(1 - 3) mod 4"
     assert labels(sample, 4, rotate_pick=True) == ((3, 1, 2), (1, 0, 3))
+    assert labels(sample, 4, rotate_pick=True, relative_place=True) == ((3, 1, 2), (2, 0, 3)), "a transport's place"
+
+
+def test_the_pick_crop_condition_makes_placenet_a_transport_around_the_demonstrated_pick(synthetic, tmp_path):
+    demos = make_demos(synthetic, tmp_path / "d", 1)
+    config = ImitationConfig(demos=1, place_condition="pick-crop", place_crop_px=5, rotate=False, shift_px=0,
+                             train_rotations=2)
+    trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", kind_of(synthetic))
+    assert trainer.model.place_crop == 5 and {"place", "place_query"} <= set(trainer.model.nets)
+    seen = []
+    transport = trainer.model.transport
+    trainer.model.transport = lambda color, height, pick: seen.append(pick.tolist()) or transport(color, height, pick)
+    _, sample = trainer.sample()
+    logits = trainer.labelled_logits(sample)
+    (pick_rotation, row, col), (place_rotation, *place_cell) = sample.actions
+    assert seen == [[[row, col]]], "the window is cut around the demonstrated pick"
+    scores, label = logits["place"]
+    assert scores.shape == (4, 12, 10), "every rotation, whatever train_rotations says"
+    assert label == ((place_rotation - pick_rotation) % 4, *place_cell)
+    assert logits["pick"][0].shape[0] == 2, "the pick's sampled softmax is kept"
 
 
 def test_translation_moves_the_maps_and_both_labels_together_within_the_map():
@@ -335,13 +355,16 @@ def test_samples_are_turned_and_shifted_by_default_with_their_labels_on_the_obje
         assert labels(sample, 4, rotate_pick=False)[1][0] == labels(raw, 4, rotate_pick=False)[1][0]
 
 
-@pytest.mark.parametrize("train_rotations", [0, 2])  # every rotation, and a sampled softmax over 2 of 4
+# every rotation, a sampled softmax over 2 of 4, and a transport PlaceNet (which learns the place's rotation
+# relative to the pick's and turns it back to an absolute one when acting)
+@pytest.mark.parametrize(("train_rotations", "place_condition"), [(0, "pick-map"), (2, "pick-map"), (0, "pick-crop")])
 def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path,
-                                                                               train_rotations):
+                                                                               train_rotations, place_condition):
     demos = make_demos(synthetic, tmp_path / "d", 1)
     # unaugmented: the synthetic task's turn differs from seed to seed, so only this seed's pixels can be learned
     config = ImitationConfig(demos=1, iterations=40, learning_rate=0.01, checkpoint_every=100, rotate=False,
-                             shift_px=0, train_rotations=train_rotations)
+                             shift_px=0, train_rotations=train_rotations, place_condition=place_condition,
+                             place_crop_px=5)
     trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place")
     trainer.run(40)
     losses = [json.loads(line)["loss"] for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]
@@ -353,6 +376,24 @@ def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(s
     # absolute rotations: the oracle's pick at rotation 1, its place turned by the seed's turn from there
     assert pick == PixelAction("pick", 1, *env.block) and place == PixelAction("place", (1 + env.turn) % 4, *env.target)
     assert env.step(place)[2], "the one demonstration, reproduced"
+
+
+def test_the_policy_with_the_pick_crop_condition_cuts_the_places_window_around_its_own_pick(synthetic):
+    make_env, _ = synthetic
+    env = make_env()
+    policy = DemonstrationPolicy(MODEL, ImitationConfig(place_condition="pick-crop", place_crop_px=5), "pick-place",
+                                 4, {})
+    policy.weights = policy.model.state_dict()
+    policy.reset(0)
+    observation, info = env.reset(seed=0)
+    pick = policy.act(observation, info)
+    assert policy.pick[1] == (pick.row, pick.col)
+    seen = []
+    transport = policy.model.transport
+    policy.model.transport = lambda color, height, cell: seen.append(cell.tolist()) or transport(color, height, cell)
+    observation, _, _, _, info = env.step(np.array([1, 0, *env.block]))  # whatever it picked, it now holds the block
+    place = policy.act(observation, info)
+    assert place.primitive == "place" and seen == [[[pick.row, pick.col]]]
 
 
 def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp_path):
@@ -493,12 +534,15 @@ def test_weight_decay_shrinks_each_weight_by_the_step_size_times_the_decay_besid
     ("synthetic", "float32", "pac-romannet", 0), ("synthetic_push", "float32", "pac-romannet", 0),
     ("synthetic", "float16", "pac-romannet", 0),  # float16: with its grad scaler's state
     ("synthetic", "float32", "pac-romannet", 3),  # the sampled rotations draw from the checkpointed generator
+    ("synthetic", "float32", "pac-romannet-pick-crop", 0),  # a transport PlaceNet's query network too
     ("synthetic", "float32", "transporter", 0), ("synthetic_push", "float32", "transporter", 0)])
 def test_a_resumed_run_matches_an_uninterrupted_one(env, precision, learner, train_rotations, request, tmp_path):
     synthetic = request.getfixturevalue(env)
     demos, kind = make_demos(synthetic, tmp_path / "d", 3), kind_of(synthetic)
+    learner, _, place_condition = learner.partition("-pick-")
     config = ImitationConfig(demos=3, iterations=6, shift_px=2, checkpoint_every=3, learner=learner,
-                             train_rotations=train_rotations)
+                             train_rotations=train_rotations, place_crop_px=5,
+                             place_condition=f"pick-{place_condition}" if place_condition else "pick-map")
     # dropout draws from torch's generator, which is checkpointed
     model = ModelConfig(channels=4, dropout=0.1, precision=precision)
     trainer = ImitationTrainer

@@ -485,3 +485,36 @@ def test_an_optimistic_head_starts_every_q_map_at_initial_q_at_every_rotation_an
     assert all(torch.allclose(q, torch.full_like(q, 0.5)) for q in maps.values())
     with pytest.raises(ValueError, match="initial_q needs head_init"):
         PACRoManNet(channels=4, rotations=4, initial_q=0.5)
+
+
+def test_a_transport_placenet_correlates_its_query_of_the_turned_window_around_the_pick_with_its_keys():
+    torch.manual_seed(0)
+    model = PACRoManNet(channels=4, rotations=4, primitives=("pick", "place"), place_crop=5, place_features=2)
+    model.eval()  # batch norm by its running statistics: a window's features do not depend on the others'
+    color, height = _obs(h=12, w=10)
+    out = model.transport(color, height, torch.tensor([[6, 4]]))
+    assert out.shape == (1, 4, 12, 10) and out.dtype == torch.float32
+    raw = model._raw_stack(color, height, None)[:, :4]
+    padded = F.pad(raw, (2, 2, 2, 2))  # 16 x 14: GR-ConvNet's sizes are multiples of 4, so 16 x 16 cut back
+    keys = model.nets["place"](model._normalise(F.pad(padded, (0, 2, 0, 0))))[..., :16, :14]
+    window = padded[:, :, 6 : 6 + 5, 4 : 4 + 5]
+    for r in range(4):  # a quarter turn is exact (counter-clockwise from +column towards +row)
+        turned = F.pad(torch.rot90(window, k=-r, dims=(2, 3)), (0, 3, 0, 3))  # 5 x 5 -> 8 x 8, cut back
+        query = model.nets["place_query"](model._normalise(turned))[0, :, :5, :5]
+        torch.testing.assert_close(out[0, r], F.conv2d(keys, query[None])[0, 0], atol=1e-4, rtol=1e-4)
+
+
+def test_a_transport_placenet_is_scored_by_transport_alone_and_its_settings_are_checked():
+    model = PACRoManNet(channels=4, rotations=4, primitives=("pick", "place"), place_crop=3)
+    color, height = _obs(h=12, w=12)
+    assert model.nets["place"].in_channels == model.nets["place_query"].in_channels == 4
+    assert model.nets["place"].heads == 3 and model(color, height, None, ("pick",))["pick"].shape == (1, 4, 12, 12)
+    with pytest.raises(ValueError, match="transport"):
+        model(color, height, None, ("place",))
+    with pytest.raises(ValueError, match="forward"):
+        PACRoManNet(channels=4, rotations=4).transport(color, height, torch.tensor([[1, 1]]))
+    for settings in ({"place_crop": 4}, {"place_crop": -1}, {"place_crop": 3, "place_features": 0},
+                     {"place_crop": 3, "head_init": "zero"}):
+        with pytest.raises(ValueError, match="place_crop"):
+            PACRoManNet(channels=4, rotations=4, **settings)
+    assert PACRoManNet(channels=4, rotations=4, primitives=("pick",), place_crop=3).place_crop == 0, "no PlaceNet"

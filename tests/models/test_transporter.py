@@ -3,7 +3,8 @@ import math
 import pytest
 import torch
 
-from romannet.models.transporter import ResNetFCN, Transporter, correlate
+from romannet.models.transport import correlate
+from romannet.models.transporter import ResNetFCN, Transporter
 
 
 def maps(h=13, w=9, seed=0):

@@ -124,15 +124,16 @@ class DemonstrationPolicy:
 
     def __init__(self, model: Any, imitation: ImitationConfig, kind: Kind, rotations: int,
                  weights: dict[str, torch.Tensor], device: str | torch.device = "auto") -> None:
-        self.model = self.build(model, rotations, kind, resolve_device(device))
+        self.model = self.build(model, rotations, kind, resolve_device(device), imitation)
         self.kind, self.imitation, self.rotations, self.weights = kind, imitation, rotations, weights
         #: The last pick's observation, what its place is conditioned on, and its rotation.
         self.pick: tuple[dict[str, Any], Any, int] | None = None
 
     @staticmethod
-    def build(model: ModelConfig, rotations: int, kind: Kind, device: torch.device) -> torch.nn.Module:
-        """The networks the run learned, on ``device``."""
-        return build_demonstration_model(model, rotations, kind, device)
+    def build(model: ModelConfig, rotations: int, kind: Kind, device: torch.device,
+              imitation: ImitationConfig) -> torch.nn.Module:
+        """The networks the run learned (with ``imitation``'s settings), on ``device``."""
+        return build_demonstration_model(model, rotations, kind, device, imitation)
 
     @classmethod
     def from_run(cls, run_dir: Path, env: gym.Env, imitation: ImitationConfig | None = None,
@@ -188,16 +189,18 @@ class DemonstrationPolicy:
         """PushNet's (R, H, W) logits."""
         return push_maps(self.model, *_batch(observation))[0]
 
-    def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], torch.Tensor]:
-        """The greedy pick (rotation, row, column) and PlaceNet's input from its map."""
+    def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], torch.Tensor | tuple[int, int]]:
+        """The greedy pick (rotation, row, column) and what PlaceNet is conditioned on (``place_input``)."""
         q = pick_maps(self.model, *_batch(observation), self.imitation.rotate_pick)[0]
         pick = self._greedy(q)
         return pick, place_input(q[pick[0]], pick[1:], self.imitation.place_condition)
 
-    def _place(self, observation: dict[str, Any], pick_q: torch.Tensor, pick_rotation: int) -> tuple[int, int, int]:
-        """The greedy place (absolute rotation, row, column) on the pick's observation and map."""
-        rotation, row, col = self._greedy(place_maps(self.model, *_batch(observation), pick_q[None])[0])
-        if not self.imitation.rotate_pick:  # PlaceNet learned the rotation relative to the pick's
+    def _place(self, observation: dict[str, Any], condition: torch.Tensor | tuple[int, int],
+               pick_rotation: int) -> tuple[int, int, int]:
+        """The greedy place (absolute rotation, row, column) on the pick's observation, conditioned on
+        ``condition`` (``place_input``)."""
+        rotation, row, col = self._greedy(place_maps(self.model, *_batch(observation), condition)[0])
+        if self.model.place_crop or not self.imitation.rotate_pick:  # learned relative to the pick's rotation
             rotation = (rotation + pick_rotation) % self.rotations
         return rotation, row, col
 
@@ -214,7 +217,8 @@ class TransporterPolicy(DemonstrationPolicy):
     model_section = ("transporter", TransporterConfig)
 
     @staticmethod
-    def build(model: TransporterConfig, rotations: int, kind: Kind, device: torch.device) -> torch.nn.Module:
+    def build(model: TransporterConfig, rotations: int, kind: Kind, device: torch.device,
+              imitation: ImitationConfig) -> torch.nn.Module:
         return build_transporter(model, rotations, kind, device)
 
     def _push_logits(self, observation: dict[str, Any]) -> torch.Tensor:

@@ -11,7 +11,8 @@ from romannet.typed_config import above, at_least, within
 
 #: How a demonstration-trained network's logits become an action (``ImitationConfig.decision``).
 Decision = Literal["joint", "position-first"]
-PlaceCondition = Literal["pick-map", "pick-cell"]
+#: What PlaceNet sees of the pick (``ImitationConfig.place_condition``).
+PlaceCondition = Literal["pick-map", "pick-cell", "pick-crop"]
 
 #: The ablation switches of the paper's Fig. 4: the reward and the exploration of each method.
 METHODS = ("baseline", "tpg", "pac-romannet")
@@ -200,8 +201,19 @@ class ImitationConfig:
     #: demonstrated pick in a learning step, the decided one when acting. The Ravens oracle picks at a cell drawn
     #: uniformly over the object's visible top, and its place lands the object at the target whatever that
     #: offset, so the place label moves with the demonstrated pick cell; the pick map shows where a pick is
-    #: likely, not where this one was, and leaves that offset (up to half the object) unexplained.
+    #: likely, not where this one was, and leaves that offset (up to half the object) unexplained. "pick-crop"
+    #: (ours, not the paper's) makes PlaceNet a transport: two GR-ConvNets, their features of the whole map
+    #: cross-correlated with those of a ``place_crop_px`` window around the pick turned R ways
+    #: (``PACRoManNet(place_crop=...)``), rotation r the place's yaw relative to the pick's. A GR-ConvNet's output
+    #: cell sees too little of the map to find the pick mark where Ravens places lie (half of block-insertion's
+    #: lie farther from their picks than 95% of its receptive field's weight: docs/findings.md,
+    #: benchmarks/results/receptive-field-ravens-cpu.json); a pick-centred query reads the picked object wherever
+    #: the place is. Its place scores every rotation in each step, whatever ``train_rotations`` says.
     place_condition: PlaceCondition = "pick-map"
+    #: The "pick-crop" PlaceNet's query window, odd cells (33: 0.2 m at the ravens-cpu map's 6.25 mm, as the
+    #: Transporter's ``crop_px``), and its feature channels (the Transporter's 3).
+    place_crop_px: int = 33
+    place_features: int = 3
     #: How a decision turns a network's (R, H, W) logits into its (rotation, row, column): "joint", the highest
     #: logit; "position-first" (default), the cell whose logits summed over the rotations (logsumexp, the cell's
     #: probability under the softmax the loss trains) are highest, then the best rotation at that cell. Decisions
@@ -238,6 +250,9 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.shift_px < 0:
             raise ValueError(f"shift_px must be >= 0, got {self.shift_px}")
+        at_least(self, 1, "place_crop_px", "place_features")
+        if self.place_crop_px % 2 == 0:
+            raise ValueError(f"place_crop_px must be odd (the window's centre is the pick), got {self.place_crop_px}")
         if self.train_rotations < 0:
             raise ValueError(f"train_rotations must be >= 0 (0: all), got {self.train_rotations}")
         if any(k < 1 for k in self.keep_at):
@@ -246,7 +261,8 @@ class ImitationConfig:
 
 #: The ``ImitationConfig`` settings that only PAC-RoManNet's learner reads: the Transporter's learns the pick at yaw
 #: 0 and the place relative to it, scores every rotation at once and conditions the place on its query window.
-PAC_ROMANNET_ONLY_IMITATION = ("rotate_pick", "train_rotations", "correct_sampled_rotations", "place_condition")
+PAC_ROMANNET_ONLY_IMITATION = ("rotate_pick", "train_rotations", "correct_sampled_rotations", "place_condition",
+                               "place_crop_px", "place_features")
 
 
 @dataclass(frozen=True)

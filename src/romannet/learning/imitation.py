@@ -38,7 +38,10 @@ Choices the paper leaves open, made here:
   rescaled to peak 1, in (0, 1] whatever scale the logits drift to (the trial-and-error learner's Q values stay
   in [0, 1] by construction; cross-entropy logits do not). It enters detached, as in every PAC-RoManNet.
   ``place_condition = "pick-cell"`` marks the executed pick's cell instead (``place_input``; see
-  ``ImitationConfig`` for why).
+  ``ImitationConfig`` for why). ``place_condition = "pick-crop"`` (ours, not the paper's) makes PlaceNet a
+  transport of two GR-ConvNets around the pick (``PACRoManNet.transport``): its query window is cut around the
+  demonstrated pick cell in a learning step, the decided one when acting, and it learns the place at its rotation
+  relative to the pick's, ``(r_place - r_pick) mod R``, every rotation each step.
 * PickNet's own previous-action input is zeros (as at the start of a trial): only the place is conditioned.
 * Rotations: ``rotate_pick = True`` (default) scores and labels every rotation of the pick and of the place, with
   absolute rotations. A network scores rotation r on the map turned so that yaw r points along +x, so the answer
@@ -119,12 +122,16 @@ class DemoSample:
     actions: tuple[tuple[int, int, int], ...]
 
 
-def build_model(model: ModelConfig, rotations: int, kind: Kind, device: torch.device | None = None) -> PACRoManNet:
+def build_model(model: ModelConfig, rotations: int, kind: Kind, device: torch.device | None = None,
+                imitation: ImitationConfig | None = None) -> PACRoManNet:
     """The kind's networks (PickNet and PlaceNet, or PushNet), R rotations as the environment's action grid, on
-    ``device`` (default: the CPU; the initial weights are drawn there)."""
+    ``device`` (default: the CPU; the initial weights are drawn there); PlaceNet a transport where ``imitation``'s
+    ``place_condition`` is "pick-crop"."""
+    crop = imitation.place_crop_px if imitation is not None and imitation.place_condition == "pick-crop" else 0
     net = PACRoManNet(channels=model.channels, rotations=rotations, use_prev_q=model.use_prev_q,
                       primitives=NETWORKS[kind], dropout=model.dropout, precision=model.precision,
-                      head_init=model.head_init, channels_last=model.channels_last)
+                      head_init=model.head_init, channels_last=model.channels_last, place_crop=crop,
+                      place_features=imitation.place_features if crop else 3)
     return net if device is None else net.to(device)
 
 
@@ -190,12 +197,15 @@ def pick_cell_mark(shape: tuple[int, int], row: int, col: int, like: Tensor) -> 
     return torch.from_numpy(mark).to(device=like.device, dtype=like.dtype)
 
 
-def place_input(pick_map: Tensor, cell: tuple[int, int], condition: PlaceCondition) -> Tensor:
-    """PlaceNet's (H, W) previous-action input for a pick at ``cell`` (row, column) with PickNet's (H, W) logits
-    ``pick_map`` at the picked rotation (``ImitationConfig.place_condition``): ``pick_q_input(pick_map)`` for
-    "pick-map", ``pick_cell_mark`` at the cell for "pick-cell"."""
+def place_input(pick_map: Tensor, cell: tuple[int, int], condition: PlaceCondition) -> Tensor | tuple[int, int]:
+    """What PlaceNet is conditioned on for a pick at ``cell`` (row, column) with PickNet's (H, W) logits
+    ``pick_map`` at the picked rotation (``ImitationConfig.place_condition``): its (H, W) previous-action input,
+    ``pick_q_input(pick_map)`` for "pick-map", ``pick_cell_mark`` at the cell for "pick-cell"; the cell itself,
+    which the transport's window is cut around, for "pick-crop"."""
     if condition == "pick-map":
         return pick_q_input(pick_map)
+    if condition == "pick-crop":
+        return tuple(cell)
     return pick_cell_mark(tuple(pick_map.shape), *cell, like=pick_map)
 
 
@@ -206,9 +216,13 @@ def pick_maps(model: PACRoManNet, color: Tensor, height: Tensor, rotate_pick: bo
     return model.forward_rotation(color, height, None, "pick", 0)[:, None]
 
 
-def place_maps(model: PACRoManNet, color: Tensor, height: Tensor, pick_q: Tensor) -> Tensor:
-    """PlaceNet's logits (B, R, H, W), conditioned on (B, H, W) ``pick_q_input`` maps."""
-    return model(color, height, pick_q, ("place",))["place"]
+def place_maps(model: PACRoManNet, color: Tensor, height: Tensor, condition: Tensor | tuple[int, int]) -> Tensor:
+    """PlaceNet's logits (B, R, H, W) of one observation ((1, H, W, 3) colour, (1, H, W) height), conditioned on
+    ``place_input``'s (H, W) map, or, for a transport PlaceNet, around its pick cell (row, column), rotation r
+    then relative to the pick's."""
+    if model.place_crop:
+        return model.transport(color, height, torch.tensor([condition]))
+    return model(color, height, condition[None], ("place",))["place"]
 
 
 def push_maps(model: PACRoManNet, color: Tensor, height: Tensor) -> Tensor:
@@ -216,13 +230,17 @@ def push_maps(model: PACRoManNet, color: Tensor, height: Tensor) -> Tensor:
     return model(color, height, None, ("push",))["push"]
 
 
-def labels(sample: DemoSample, rotations: int, rotate_pick: bool) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """The (rotation, row, column) labels of PickNet's and PlaceNet's maps (see the module's rotation choice)."""
-    pick, place = sample.actions
-    if rotate_pick:
-        return pick, place
-    (pick_rotation, *pick_cell), (place_rotation, *place_cell) = pick, place
-    return (0, *pick_cell), ((place_rotation - pick_rotation) % rotations, *place_cell)
+def labels(sample: DemoSample, rotations: int, rotate_pick: bool,
+           relative_place: bool | None = None) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The (rotation, row, column) labels of PickNet's and PlaceNet's maps (see the module's rotation choice): the
+    pick at its rotation with ``rotate_pick``, else at 0; the place at its rotation relative to the pick's,
+    ``(r_place - r_pick) mod R``, with ``relative_place`` (default: ``not rotate_pick``), else at its own."""
+    (pick_rotation, *pick_cell), (place_rotation, *place_cell) = sample.actions
+    if relative_place is None:
+        relative_place = not rotate_pick
+    if relative_place:
+        place_rotation = (place_rotation - pick_rotation) % rotations
+    return (pick_rotation if rotate_pick else 0, *pick_cell), (place_rotation, *place_cell)
 
 
 def _turn(k: int, rotations: int) -> np.ndarray:
@@ -342,7 +360,7 @@ class ImitationTrainer(IterativeRun):
 
     def build_networks(self, model: ModelConfig) -> torch.nn.Module:
         """The kind's networks, on the run's device (a learner of other networks overrides it and ``losses``)."""
-        return build_model(model, self.demos.rotations, self.kind, self.device)
+        return build_model(model, self.demos.rotations, self.kind, self.device, self.imitation)
 
     @property
     def checkpoint_every(self) -> int:
@@ -371,13 +389,17 @@ class ImitationTrainer(IterativeRun):
         color, height = torch.from_numpy(sample.color)[None], torch.from_numpy(sample.height)[None]
         if self.kind == "push":
             return {"push": self.scored_logits("push", color, height, None, sample.actions[0])}
-        pick_label, place_label = labels(sample, self.demos.rotations, self.imitation.rotate_pick)
+        transport = self.model.place_crop > 0
+        pick_label, place_label = labels(sample, self.demos.rotations, self.imitation.rotate_pick,
+                                         relative_place=transport or not self.imitation.rotate_pick)
         if self.imitation.rotate_pick:
             pick = self.scored_logits("pick", color, height, None, pick_label)
         else:
             pick = pick_maps(self.model, color, height, rotate_pick=False)[0], pick_label
         pick_logits, (pick_rotation, *pick_cell) = pick
         condition = place_input(pick_logits[pick_rotation], tuple(pick_cell), self.imitation.place_condition)
+        if transport:  # every rotation at once: the turned windows are small
+            return {"pick": pick, "place": (place_maps(self.model, color, height, condition)[0], place_label)}
         return {"pick": pick, "place": self.scored_logits("place", color, height, condition[None], place_label)}
 
     def scored_logits(self, primitive: str, color: Tensor, height: Tensor, prev_q: Tensor | None,

@@ -61,6 +61,8 @@ from torch import Tensor, nn
 
 from romannet.devices import fetch, to_device
 from romannet.models.grconvnet import GRConvNet
+from romannet.models.rotations import rotate_maps, rotation_angles, rotation_padding, unrotate_maps
+from romannet.models.transport import transport
 from romannet.sim import PRIMITIVES
 from romannet.sim.actions import PixelAction
 
@@ -94,80 +96,6 @@ class ScoredAction(NamedTuple):
     q: float
 
 
-def rotation_angles(rotations: int) -> Tensor:
-    """Gripper yaws ``theta_r = r * 2 pi / R`` in radians, float64 tensor of shape (R,)."""
-    if rotations < 1:
-        raise ValueError(f"rotations must be >= 1, got {rotations}")
-    return torch.arange(rotations, dtype=torch.float64) * (2.0 * math.pi / rotations)
-
-
-def rotation_padding(height: int, width: int) -> int:
-    """Side S of the square a (height x width) map is zero-padded to before rotating.
-
-    The diagonal ``ceil(sqrt(H^2 + W^2))`` rounded up to a multiple of 4 (the GR-ConvNet stride): a square map
-    of side n gets at least ``ceil(n * sqrt(2))``; 224 -> 320.
-    """
-    diag = math.ceil(math.sqrt(height * height + width * width) - 1e-9)
-    return 4 * math.ceil(diag / 4)
-
-
-def _rotation_grid(angles: Tensor, size: tuple[int, int, int, int], inverse: bool) -> Tensor:
-    """Sampling grid for ``grid_sample`` that rotates each (H, W) image about its centre by its angle.
-
-    The forward grid samples the input at ``R(theta) p`` for output pixel offset ``p`` (pixels, relative to
-    the centre, in (column, row) order), so content at direction theta lands on +column; ``inverse`` uses
-    ``R(-theta)``. Normalised coordinates scale columns by 2/W and rows by 2/H, hence the aspect factors.
-    """
-    n, _, h, w = size
-    a = angles.to(torch.float64).reshape(-1)
-    if a.numel() == 1 and n > 1:
-        a = a.expand(n)
-    if a.numel() != n:
-        raise ValueError(f"need one angle per batch element: {a.numel()} angles for a batch of {n}")
-    c, s = torch.cos(a), torch.sin(a)
-    if inverse:
-        s = -s
-    theta = torch.zeros(n, 2, 3, dtype=torch.float64)
-    theta[:, 0, 0] = c
-    theta[:, 0, 1] = -s * (h / w)
-    theta[:, 1, 0] = s * (w / h)
-    theta[:, 1, 1] = c
-    return theta
-
-
-def _sample(x: Tensor, angles: Tensor, inverse: bool, mode: str) -> Tensor:
-    if x.dim() != 4:
-        raise ValueError(f"expected (N, C, H, W), got {tuple(x.shape)}")
-    if not torch.is_tensor(angles):
-        angles = torch.as_tensor(angles, dtype=torch.float64)
-    theta = _rotation_grid(angles.detach().cpu(), tuple(x.shape), inverse)
-    grid = F.affine_grid(to_device(theta, x.device).to(x.dtype), list(x.shape), align_corners=False)
-    return F.grid_sample(x, grid, mode=mode, padding_mode="zeros", align_corners=False)
-
-
-def rotate_maps(x: Tensor, angles: Tensor | Sequence[float] | float, mode: str = "bilinear") -> Tensor:
-    """Rotate maps into the canonical view: content at direction ``angles[n]`` from the centre lands on +x.
-
-    Args:
-        x: (N, C, H, W) float maps in the map frame (columns +x, rows +y).
-        angles: (N,) radians, one per batch element (a single angle is broadcast).
-        mode: ``grid_sample`` interpolation, ``"bilinear"`` or ``"nearest"``.
-
-    Returns:
-        (N, C, H, W): ``out[p] = x[R(theta) p]`` about the image centre, zeros where the source falls outside.
-        No padding is added: pad first (see ``rotation_padding``) to keep the corners.
-    """
-    return _sample(x, torch.as_tensor(angles, dtype=torch.float64), inverse=False, mode=mode)
-
-
-def unrotate_maps(y: Tensor, angles: Tensor | Sequence[float] | float, mode: str = "bilinear") -> Tensor:
-    """Inverse of ``rotate_maps``: bring canonical-view maps (N, C, H, W) back to the map frame.
-
-    ``out[q] = y[R(-theta) q]``; zeros where the source falls outside.
-    """
-    return _sample(y, torch.as_tensor(angles, dtype=torch.float64), inverse=True, mode=mode)
-
-
 class PACRoManNet(nn.Module):
     """The push / pick / place Q networks with rotation handling.
 
@@ -179,6 +107,14 @@ class PACRoManNet(nn.Module):
         primitives: which networks to build, a subset of ``("push", "pick", "place")`` in any order.
         dropout: dropout probability on the GR-ConvNet heads.
         channels_last: NHWC convolutions (faster on CPU, same results within round-off).
+        place_crop: 0 (default, the paper's PlaceNet): the place network is a GR-ConvNet on the rotated views, as
+            every other, conditioned on the pick only through its previous-action input. An odd number of cells:
+            PlaceNet is a transport (``romannet.models.transport``, ``transport``) of two GR-ConvNets of
+            ``place_features`` heads each, "place" over the whole map and "place_query" over a ``place_crop``
+            cells window around the pick, turned R ways; their cross-correlation is its (R, H, W) logits, rotation
+            r the place's yaw relative to the pick's. Both take colour and height alone (4 channels): the window is
+            their view of the pick. Ours, not the paper's (``ImitationConfig.place_condition = "pick-crop"``).
+        place_features: the transport's feature channels (``place_crop`` > 0 only).
         half_turn: the primitives whose R rotations span half a turn, ``theta_r = r * pi / R`` (a parallel-jaw
             pick at theta and at theta + pi is the same grasp: twice the angular resolution for the same cost);
             the others span the whole turn.
@@ -196,7 +132,8 @@ class PACRoManNet(nn.Module):
             benchmarks.timings.precision``); on a GPU, ``python -m benchmarks.timings.gpu`` measures each.
 
     Attributes:
-        nets: ``nn.ModuleDict`` primitive -> ``GRConvNet(in_channels, channels, heads=1)``.
+        nets: ``nn.ModuleDict`` primitive -> ``GRConvNet(in_channels, channels, heads=1)``; with ``place_crop``,
+            "place" and "place_query" -> ``GRConvNet(4, channels, heads=place_features)``.
         in_channels: 5 or 4.
     """
 
@@ -213,6 +150,8 @@ class PACRoManNet(nn.Module):
         head_init: Literal["xavier", "zero"] = "xavier",
         initial_q: float = 0.0,
         half_turn: tuple[str, ...] = (),
+        place_crop: int = 0,
+        place_features: int = 3,
     ) -> None:
         super().__init__()
         if head_init not in ("xavier", "zero"):
@@ -228,14 +167,24 @@ class PACRoManNet(nn.Module):
             raise ValueError(f"primitives must be distinct names from {PRIMITIVES}, got {primitives}")
         if rotations < 1:
             raise ValueError(f"rotations must be >= 1, got {rotations}")
+        if place_crop < 0 or (place_crop and place_crop % 2 == 0) or place_features < 1:
+            raise ValueError(f"place_crop must be 0 or an odd number of cells and place_features >= 1, got "
+                             f"{place_crop} and {place_features}")
+        if place_crop and head_init == "zero":  # zero keys and queries: a correlation with no gradient
+            raise ValueError("a transport PlaceNet (place_crop > 0) needs head_init 'xavier'")
         self.channels = channels
         self.rotations = rotations
         self.use_prev_q = use_prev_q
         self.primitives = primitives
         self.in_channels = 5 if use_prev_q else 4
         self.half_turn = tuple(half_turn)
+        self.place_crop = place_crop if "place" in primitives else 0
         self.nets = nn.ModuleDict()
         for p in primitives:
+            if p == "place" and self.place_crop:
+                for name in ("place", "place_query"):
+                    self.nets[name] = GRConvNet(4, channels, place_features, dropout, channels_last=channels_last)
+                continue
             self.nets[p] = GRConvNet(self.in_channels, channels, 1, dropout, channels_last=channels_last)
             if head_init == "zero":
                 for head in self.nets[p].head_conv:
@@ -332,8 +281,10 @@ class PACRoManNet(nn.Module):
         return back[:, 0, top : top + h, left : left + w].reshape(batch, angles.numel(), h, w)
 
     def _check_primitive(self, primitive: str) -> None:
-        if primitive not in self.nets:
+        if primitive not in self.primitives:
             raise ValueError(f"no {primitive!r} network in this model (built: {self.primitives})")
+        if primitive == "place" and self.place_crop:
+            raise ValueError("this PlaceNet is a transport (place_crop > 0): score its places with transport()")
 
     # ----------------------------------------------------------------------------------------------------
     def forward(
@@ -412,6 +363,20 @@ class PACRoManNet(nn.Module):
         angles = self.angles_of(primitive)[indices]
         x, offsets = self._canonical_inputs(raw, angles)
         return self._run(primitive, x, angles, offsets, (h, w), b)
+
+
+    def transport(self, color: Tensor, height: Tensor, pick: Tensor) -> Tensor:
+        """A transport PlaceNet's logits (B, R, H, W) (``place_crop`` > 0) for the pick cells ``pick`` (B, 2) (row,
+        column): [b, r, i, j] scores placing at cell [i, j] with yaw theta_r relative to the pick's. Same colour and
+        height as ``forward``; no previous-action input. Gradients flow unless called under ``torch.no_grad()``."""
+        if not self.place_crop:
+            raise ValueError("this model's PlaceNet scores rotated views (place_crop = 0): call forward()")
+        raw = self._raw_stack(color, height, None)[:, :4]
+        autocast = PRECISIONS[self.precision]
+        with torch.autocast(raw.device.type, dtype=autocast or torch.bfloat16, enabled=autocast is not None):
+            logits = transport(self.nets["place"], self.nets["place_query"], self._normalise, raw, pick,
+                               self.place_crop, self.rotations, multiple=4)
+        return logits.to(raw.dtype)
 
 
 # --------------------------------------------------------------------------------------------------------

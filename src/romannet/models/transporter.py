@@ -4,12 +4,9 @@ field's standard demonstration learner, here in the same frames as PAC-RoManNet 
 * **Attention**: one fully convolutional ResNet over the unrotated map, one logit per cell (a suction pick's yaw is
   not learned: its rotation is 0), or one per cell and rotation for a network that learns a push (``push``: its
   rotation is the direction it slides).
-* **Transport**: a ``crop x crop`` window of the map centred on the pick cell, turned R ways, goes through the query
-  FCN; the whole map, zero-padded by ``crop // 2`` a side, through the key FCN. Their cross-correlation (the R
-  turned query features as the kernels of one ``conv2d`` over the key features) is the (R, H, W) place logits:
-  ``place[r, i, j] = sum_{f, a, b} key[f, i + a, j + b] * query_r[f, a, b]``, the window of the padded key map
-  centred on cell [i, j] against the pick's surroundings turned by ``theta_r = r * 2 pi / R``. Rotation index r is
-  the place's yaw relative to the pick's.
+* **Transport** (``romannet.models.transport``): the query FCN on a window of the map around the pick cell, turned
+  R ways, cross-correlated with the key FCN's features of the whole map: the (R, H, W) place logits, rotation index
+  r the place's yaw relative to the pick's.
 
 Choices the paper leaves open, made here:
 
@@ -21,33 +18,19 @@ Choices the paper leaves open, made here:
   size at 8x the width, back up by bilinear x2 upsampling to the input's size, and a residual head to the output
   channels (no activation: logits). ``channels`` is the stem's width (the reference: 64). Any H and W: each
   upsampling lands on the size of the matching encoder stage.
-* ``crop`` is odd, so the window has a centre cell (the pick) and the turn (``unrotate_maps``, bilinear, about the
-  window's centre) keeps it in place; the correlation's output is then exactly (H, W). The turned window is cut
-  from a window large enough that no turn brings in cells from outside the map's padding, and the padding reads
-  as an empty black table (colour 0, height 0 m) as PAC-RoManNet's.
-* ``unrotate_maps`` turns the window's content by +theta_r (counter-clockwise from +column towards +row, the sense
-  in which a yaw grows), so query r shows the picked object as it lies after a place at relative rotation r.
 """
 
 from __future__ import annotations
-
-import math
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
 from romannet.devices import to_device
-from romannet.models.pac_romannet import (
-    HEIGHT_OFFSET,
-    HEIGHT_SCALE,
-    IMAGENET_MEAN,
-    IMAGENET_STD,
-    rotation_angles,
-    unrotate_maps,
-)
+from romannet.models.pac_romannet import HEIGHT_OFFSET, HEIGHT_SCALE, IMAGENET_MEAN, IMAGENET_STD
+from romannet.models.transport import transport
 
-__all__ = ["TRANSPORTER_PRIMITIVES", "ResNetFCN", "Transporter", "correlate"]
+__all__ = ["TRANSPORTER_PRIMITIVES", "ResNetFCN", "Transporter"]
 
 #: The networks a Transporter may hold: the pick's attention, the place's transport, a push's attention.
 TRANSPORTER_PRIMITIVES = ("pick", "place", "push")
@@ -94,22 +77,6 @@ class ResNetFCN(nn.Module):
         for block, size in zip(self.up, reversed(sizes), strict=True):
             x = F.interpolate(block(x), size=tuple(size), mode="bilinear", align_corners=False)
         return self.head(x)
-
-
-def correlate(keys: Tensor, queries: Tensor) -> Tensor:
-    """Cross-correlation of each batch element's key features with its R query kernels.
-
-    Args:
-        keys: (B, F, H + k - 1, W + k - 1) key features (the map zero-padded by ``k // 2`` a side, k odd).
-        queries: (B, R, F, k, k) query features, the kernels.
-
-    Returns:
-        (B, R, H, W): ``out[b, r, i, j] = sum_{f, a, b'} keys[b, f, i + a, j + b'] * queries[b, r, f, a, b']``, one
-        grouped ``conv2d`` over the batch.
-    """
-    b, r, f, k, _ = queries.shape
-    out = F.conv2d(keys.reshape(1, b * f, *keys.shape[-2:]), queries.reshape(b * r, f, k, k), groups=b)
-    return out.reshape(b, r, *out.shape[-2:])
 
 
 class Transporter(nn.Module):
@@ -170,18 +137,5 @@ class Transporter(nn.Module):
     def transport(self, color: Tensor, height: Tensor, pick: Tensor) -> Tensor:
         """The place logits (B, R, H, W) given the pick cells ``pick`` (B, 2) (row, column): [b, r, i, j] scores
         placing at cell [i, j] with yaw theta_r relative to the pick's."""
-        raw = self._raw(color, height)
-        b, _, h, w = raw.shape
-        k, half = self.crop, self.crop // 2
-        # a window that keeps the crop's corners inside it at every turn, odd so that the pick is its centre
-        margin = math.ceil(half * (math.sqrt(2) - 1)) + 1
-        big = k + 2 * margin
-        pad = half + margin
-        padded = F.pad(raw, (pad, pad, pad, pad))
-        keys = self.nets["key"](self._normalise(padded[..., margin : pad + h + half, margin : pad + w + half]))
-        cells = [(int(i), int(j)) for i, j in torch.as_tensor(pick).reshape(b, 2).tolist()]
-        windows = torch.stack([padded[n, :, i : i + big, j : j + big] for n, (i, j) in enumerate(cells)])
-        r = self.rotations
-        turned = unrotate_maps(windows.repeat_interleave(r, 0), rotation_angles(r).repeat(b))
-        queries = self.nets["query"](self._normalise(turned[..., margin : margin + k, margin : margin + k]))
-        return correlate(keys, queries.reshape(b, r, *queries.shape[1:]))
+        return transport(self.nets["key"], self.nets["query"], self._normalise, self._raw(color, height), pick,
+                         self.crop, self.rotations)

@@ -113,8 +113,8 @@ class GreedyPolicy:
 
 class DemonstrationPolicy:
     """A demonstration-trained PAC-RoManNet, greedy, one primitive a step. The pick-place kind: with nothing held,
-    PickNet's pick; holding, PlaceNet's place on the observation the pick was chosen from, fed its map. The push
-    kind: PushNet's push."""
+    PickNet's pick; holding, PlaceNet's place on the observation the pick was chosen from, fed its map or its mark
+    (or, a transport PlaceNet, scored around its cell). The push kind: PushNet's push."""
 
     explored = False
     #: The run's configuration section that says its networks, and its type.

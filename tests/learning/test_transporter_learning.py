@@ -64,3 +64,15 @@ def test_the_checkpoints_of_keep_at_are_kept_beside_the_latest(synthetic, learne
     trainer.run(7)
     kept = sorted(p.name for p in (tmp_path / "run" / "checkpoints").glob("ckpt-*"))
     assert kept == [f"ckpt-{k:08d}" for k in (1, 3, 6, 7)], "1 and 3 kept; 6 and 7 the two latest"
+
+
+def test_a_runs_arithmetic_reaches_its_training_and_its_policy(synthetic, tmp_path):
+    demos = make_demos(synthetic, tmp_path / "d", 1)
+    nets = TransporterConfig(channels=4, crop_px=5, precision="bfloat16")
+    config = ImitationConfig(demos=1, iterations=2, learner="transporter")
+    trainer = TransporterTrainer(demos, nets, config, tmp_path / "run", "pick-place")
+    trainer.run(2)
+    saved = {"learner": "demonstrations", "imitation": as_dict(config), "transporter": as_dict(nets)}
+    (tmp_path / "run" / "config.json").write_text(json.dumps(saved))
+    policy = load_run_policy(tmp_path / "run", synthetic[0]())
+    assert trainer.model.precision == policy.model.precision == "bfloat16"

@@ -501,7 +501,8 @@ def test_a_transport_placenet_correlates_its_query_of_the_turned_window_around_t
     for r in range(4):  # a quarter turn is exact (counter-clockwise from +column towards +row)
         turned = F.pad(torch.rot90(window, k=-r, dims=(2, 3)), (0, 3, 0, 3))  # 5 x 5 -> 8 x 8, cut back
         query = model.nets["place_query"](model._normalise(turned))[0, :, :5, :5]
-        torch.testing.assert_close(out[0, r], F.conv2d(keys, query[None])[0, 0], atol=1e-4, rtol=1e-4)
+        direct = F.conv2d(keys, query[None])[0, 0] / math.sqrt(5 * 5 * 2)  # over the products summed
+        torch.testing.assert_close(out[0, r], direct, atol=1e-4, rtol=1e-4)
 
 
 def test_a_transport_placenet_is_scored_by_transport_alone_and_its_settings_are_checked():

@@ -81,3 +81,25 @@ def test_a_pick_at_a_known_cell_is_learned_in_a_few_adam_steps():
         optimizer.step()
     assert int(torch.argmax(model.attention(color, height)[0, 0].reshape(-1))) == label
     assert float(loss.detach()) < math.log(13 * 9)
+
+
+def test_an_unknown_precision_is_refused():
+    with pytest.raises(ValueError, match="precision must be one of"):
+        Transporter(rotations=4, channels=4, crop=5, precision="int8")
+
+
+def test_bfloat16_gives_float32_logits_near_the_float32_ones():
+    torch.manual_seed(0)
+    default = Transporter(rotations=4, channels=4, crop=5, primitives=("pick", "place", "push"))
+    variant = Transporter(rotations=4, channels=4, crop=5, primitives=("pick", "place", "push"), precision="bfloat16")
+    variant.load_state_dict(default.state_dict())
+    color, height = maps(16, 12)
+
+    def logits(model):
+        return (model.attention(color, height), model.transport(color, height, torch.tensor([[3, 7]])),
+                model.attention(color, height, "push"))
+
+    for name, ours, theirs in zip(("pick", "place", "push"), logits(variant), logits(default), strict=True):
+        assert ours.dtype == torch.float32, name
+        assert (ours - theirs).abs().max() <= 0.05 * theirs.abs().max(), name
+        assert not torch.equal(ours, theirs), f"{name}: the arithmetic did change"

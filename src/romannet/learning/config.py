@@ -277,6 +277,11 @@ class TransporterConfig:
     crop_px: int = 33
     #: Channels of the key and query features (the reference: 3).
     features: int = 3
+    #: The FCNs' and the correlation's arithmetic (autocast), as ``ModelConfig.precision``: bfloat16 makes a step
+    #: faster on CPUs with bfloat16 units (``python -m benchmarks.timings.demo_step`` times both); float32 is the
+    #: default. No channels-last option: its steps gained little here, and with bfloat16 it crashed the test
+    #: suite's workers natively (docs/findings.md).
+    precision: Literal["float32", "bfloat16", "float16"] = "float32"
 
     def __post_init__(self) -> None:
         at_least(self, 1, "channels", "crop_px", "features")

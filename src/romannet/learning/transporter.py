@@ -32,7 +32,7 @@ def build_transporter(config: TransporterConfig, rotations: int, kind: Kind,
     """The kind's Transporter networks (the pick's attention and the place's transport, or a push's attention), R
     rotations as the environment's action grid, on ``device`` (default: the CPU; the initial weights are drawn
     there)."""
-    net = Transporter(rotations, config.channels, config.crop_px, config.features, NETWORKS[kind])
+    net = Transporter(rotations, config.channels, config.crop_px, config.features, NETWORKS[kind], config.precision)
     return net if device is None else net.to(device)
 
 

@@ -112,7 +112,10 @@ class PACRoManNet(nn.Module):
             PlaceNet is a transport (``romannet.models.transport``, ``transport``) of two GR-ConvNets of
             ``place_features`` heads each, "place" over the whole map and "place_query" over a ``place_crop``
             cells window around the pick, turned R ways; their cross-correlation is its (R, H, W) logits, rotation
-            r the place's yaw relative to the pick's. Both take colour and height alone (4 channels): the window is
+            r the place's yaw relative to the pick's, divided by sqrt(place_crop^2 * place_features), the number of
+            products each logit sums (as scaled dot-product attention): the GR-ConvNets' batch-normalised features
+            start near unit scale, and unscaled logits started tens of nats apart, so that the first place losses
+            were over a hundred nats and fell slowly. Both take colour and height alone (4 channels): the window is
             their view of the pick. Ours, not the paper's (``ImitationConfig.place_condition = "pick-crop"``).
         place_features: the transport's feature channels (``place_crop`` > 0 only).
         half_turn: the primitives whose R rotations span half a turn, ``theta_r = r * pi / R`` (a parallel-jaw
@@ -376,7 +379,7 @@ class PACRoManNet(nn.Module):
         with torch.autocast(raw.device.type, dtype=autocast or torch.bfloat16, enabled=autocast is not None):
             logits = transport(self.nets["place"], self.nets["place_query"], self._normalise, raw, pick,
                                self.place_crop, self.rotations, multiple=4)
-        return logits.to(raw.dtype)
+        return logits.to(raw.dtype) / math.sqrt(self.place_crop**2 * self.nets["place"].heads)
 
 
 # --------------------------------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from romannet.devices import to_device
-from romannet.models.pac_romannet import HEIGHT_OFFSET, HEIGHT_SCALE, IMAGENET_MEAN, IMAGENET_STD
+from romannet.models.pac_romannet import HEIGHT_OFFSET, HEIGHT_SCALE, IMAGENET_MEAN, IMAGENET_STD, PRECISIONS
 from romannet.models.transport import transport
 
 __all__ = ["TRANSPORTER_PRIMITIVES", "ResNetFCN", "Transporter"]
@@ -90,20 +90,25 @@ class Transporter(nn.Module):
         features: channels of the key and query features (the reference: 3).
         primitives: a subset of ``("pick", "place", "push")``: "pick" builds the attention FCN (1 output), "place"
             the key and query FCNs, "push" an attention FCN with R outputs.
+        precision: the FCNs' and the correlation's arithmetic, ``"float32"``, ``"bfloat16"`` or ``"float16"``
+            (autocast, as ``PACRoManNet``'s ``precision``; float16 is meant for CUDA, whose learners scale the
+            loss); the weights and the returned logits stay float32.
 
     Attributes:
         nets: ``nn.ModuleDict``: "pick", "key" and "query", "push", as built.
     """
 
     def __init__(self, rotations: int, channels: int = 64, crop: int = 33, features: int = 3,
-                 primitives: tuple[str, ...] = ("pick", "place")) -> None:
+                 primitives: tuple[str, ...] = ("pick", "place"), precision: str = "float32") -> None:
         super().__init__()
         if crop < 1 or crop % 2 == 0:
             raise ValueError(f"crop must be an odd number of cells, got {crop}")
         if not primitives or any(p not in TRANSPORTER_PRIMITIVES for p in primitives):
             raise ValueError(f"primitives must be names from {TRANSPORTER_PRIMITIVES}, got {primitives}")
         self.rotations, self.crop, self.primitives = rotations, crop, tuple(primitives)
-        self.precision = "float32"  # the learners' grad scaler reads it (no autocast here)
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+        self.precision = precision  # the learners' grad scaler reads it too
         self.nets = nn.ModuleDict()
         if "pick" in primitives:
             self.nets["pick"] = ResNetFCN(4, 1, channels)
@@ -130,12 +135,22 @@ class Transporter(nn.Module):
     def _normalise(self, raw: Tensor) -> Tensor:
         return torch.cat([(raw[:, :3] - self._mean) / self._std, (raw[:, 3:] - HEIGHT_OFFSET) / HEIGHT_SCALE], 1)
 
+    def _arithmetic(self) -> torch.autocast:
+        """The autocast context of ``precision`` (a disabled one for float32)."""
+        dtype = PRECISIONS[self.precision]
+        return torch.autocast(self.device.type, dtype=dtype or torch.bfloat16, enabled=dtype is not None)
+
     def attention(self, color: Tensor, height: Tensor, primitive: str = "pick") -> Tensor:
-        """The pick's logits (B, 1, H, W), or a push's (B, R, H, W), over the unrotated map."""
-        return self.nets[primitive](self._normalise(self._raw(color, height)))
+        """The pick's logits (B, 1, H, W), or a push's (B, R, H, W), over the unrotated map; float32 whatever the
+        ``precision``."""
+        with self._arithmetic():
+            logits = self.nets[primitive](self._normalise(self._raw(color, height)))
+        return logits.float()
 
     def transport(self, color: Tensor, height: Tensor, pick: Tensor) -> Tensor:
         """The place logits (B, R, H, W) given the pick cells ``pick`` (B, 2) (row, column): [b, r, i, j] scores
-        placing at cell [i, j] with yaw theta_r relative to the pick's."""
-        return transport(self.nets["key"], self.nets["query"], self._normalise, self._raw(color, height), pick,
-                         self.crop, self.rotations)
+        placing at cell [i, j] with yaw theta_r relative to the pick's; float32 whatever the ``precision``."""
+        with self._arithmetic():
+            logits = transport(self.nets["key"], self.nets["query"], self._normalise, self._raw(color, height),
+                               pick, self.crop, self.rotations)
+        return logits.float()

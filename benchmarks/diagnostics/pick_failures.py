@@ -190,9 +190,9 @@ def classify_before(env: ManipulationEnv, observation: dict[str, Any], recorded:
 
 def replay_trial(env: ManipulationEnv, record: TrialRecord) -> TrialReplay:
     """Reset ``env`` to ``record``'s trial and replay its actions, classifying its picks, up to the first action
-    that does not agree with the record. Clutter removal and the arrangements draw their training and test trials
-    alike, so the split (which the record does not keep) is the default one."""
-    observation, _ = reset_trial(env, planned_case(record), record.seed)
+    that does not agree with the record, on the split the record names (the default one for a record that names
+    none: clutter removal and the arrangements draw their training and test trials alike)."""
+    observation, _ = reset_trial(env, planned_case(record), record.seed, record.split or "train")
     replay = TrialReplay()
     for index, recorded in enumerate(record.actions):
         classify_before(env, observation, recorded, replay)

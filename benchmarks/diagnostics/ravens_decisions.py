@@ -14,8 +14,9 @@ objects it would pick (its pending ones); the pick is ``failed`` (nothing held),
 object matched to an allowed target without raising it, or missed: its distance (mm) to the nearest free allowed
 target is counted (``missed_mm_min_and_quartiles``: the least and the quartiles). Places of other objects count as
 ``other_object``. Pushes are counted only; ``mean_reward`` is the trials' mean final progress (the Ravens partial-
-credit total). ``--split`` must be the evaluation's (``romannet evaluate --split``): a split draws its own scenes
-(assembling-kits' test shapes). Writes benchmarks/results/ravens-decisions-NAME.json.
+credit total). Each trial is reset on the split its record names (``romannet evaluate --split``: a split draws its
+own scenes, assembling-kits' test shapes); ``--split`` gives it for records written before trials kept theirs.
+Writes benchmarks/results/ravens-decisions-NAME.json.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ PROGRESS_TOLERANCE = 1e-6
 
 
 def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[str, Any]:
-    """The counts of the module docstring over ``trials`` replayed in ``env`` (a Ravens task's environment)."""
+    """The counts of the module docstring over ``trials`` replayed in ``env`` (a Ravens task's environment), each
+    on its recorded split, or on ``split`` where its record has none."""
     task = env.task
     if not isinstance(task, RavensTask):
         raise SystemExit(f"{task.name} is not a Ravens task: its oracle has no goals to compare picks with")
@@ -49,7 +51,7 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
     missed_mm: list[float] = []
     pushes = diverged = 0
     for trial in trials:
-        reset_trial(env, trial.case, trial.seed, split)
+        reset_trial(env, trial.case, trial.seed, trial.split or split)
         progress = task.progress(env.bench)
         wanted: set[int] = set()
         for record in trial.actions:
@@ -90,9 +92,11 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
 def folder_decisions(folder: Path, split: str, limit: int | None) -> dict[str, Any]:
     """The counts of one evaluation folder's first ``limit`` trials (all with None)."""
     config, trials = read_evaluation(folder)
+    trials = trials[:limit]
+    splits = sorted({trial.split or split for trial in trials})
     env = make_env(config.task, config.sim, config.env)
     try:
-        return {"task": config.task.name, "split": split, **replay_decisions(env, trials[:limit], split)}
+        return {"task": config.task.name, "split": ", ".join(splits), **replay_decisions(env, trials, split)}
     finally:
         env.close()
 
@@ -102,7 +106,7 @@ def main() -> None:
     parser.add_argument("name", help="the record's name: benchmarks/results/ravens-decisions-NAME.json")
     parser.add_argument("folders", nargs="+", type=Path, help="evaluation folders (romannet evaluate --out)")
     parser.add_argument("--split", choices=("train", "test"), default="train",
-                        help="the split the evaluation ran on (romannet evaluate --split)")
+                        help="the split of trials whose records do not name theirs (romannet evaluate --split)")
     parser.add_argument("--trials", type=int, default=None, help="replay only each folder's first N trials")
     args = parser.parse_args()
     folders = {str(folder): folder_decisions(folder, args.split, args.trials) for folder in args.folders}

@@ -652,7 +652,7 @@ def _evaluate(args: argparse.Namespace) -> None:
         trials_path = out / TRIALS_NAME
         plan = trial_plan(cases, args.runs, args.seed, args.seed_step)
         if args.resume:
-            kept = finished_trials(out, config, policy_name, {seed for _, _, seed in plan})
+            kept = finished_trials(out, config, policy_name, {seed for _, _, seed in plan}, args.split)
         else:
             earlier = present(out, EVALUATION_FILES[1:])  # a config.json alone holds no result
             # the default folder (no --out) holds the latest evaluation of its task and policy, replaced as it stands

@@ -45,6 +45,10 @@ def test_evaluate_the_test_split_of_assembling_kits(tmp_path, capsys):
     assert main(["evaluate", "--task", "assembling-kits", "--policy", "oracle", "--runs", "1", "--seed", "1",
                  "--split", "test", "--out", str(tmp_path / "ev"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["mean_reward"] == 1.0, "the oracle solves the unseen shapes too"
+    assert [t.split for t in read_trials(tmp_path / "ev" / "trials.jsonl")] == ["test"], "a replay resets to it"
+    assert main(["evaluate", "--task", "assembling-kits", "--policy", "oracle", "--runs", "2", "--seed", "1",
+                 "--out", str(tmp_path / "ev"), "--json", "--resume"]) == 2, "the train split's trials cannot join"
+    assert "holds trials of the test split, not the train one" in capsys.readouterr().err
     from romannet.config import load_config
     from romannet.envs.policies import make_scripted_policy
     from romannet.evaluation.factory import make_env

@@ -1,4 +1,5 @@
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -45,7 +46,19 @@ def test_jsonl_round_trip_gives_equal_records(tmp_path):
             "step_cap",
             "actions",
             "wall_time_s",
+            "split",
         }
+
+
+def test_a_record_names_its_split_and_one_written_before_it_did_reads_as_none():
+    record = sample_records()[0]
+    data = record.to_json()
+    assert data["split"] is None
+    assert TrialRecord.from_json(data | {"split": "test"}).split == "test"
+    del data["split"]  # a trial file written before records named their split
+    assert TrialRecord.from_json(data) == record
+    with pytest.raises(RomannetError, match="'split' must be one of train, test"):
+        TrialRecord.from_json(data | {"split": "validation"})
 
 
 def test_to_json_from_json_round_trip_and_plain_types():
@@ -186,6 +199,11 @@ def test_a_resumed_evaluation_keeps_the_whole_trials_of_its_configuration_and_po
     with pytest.raises(RomannetError, match="holds a trial of policy 'pac', seed 1001, not of this evaluation"):
         finished_trials(tmp_path, config, "pac", {1000})
     assert finished_trials(tmp_path, config, "pac", {1000, 1001}) == {1000: records[0], 1001: records[1]}
+    assert len(finished_trials(tmp_path, config, "pac", {1000, 1001}, "test")) == 2, "records naming no split"
+    write_trials(tmp_path / "trials.jsonl", [replace(sample_records()[2], split="test")])
+    with pytest.raises(RomannetError, match="holds trials of the test split, not the train one"):
+        finished_trials(tmp_path, config, "pac", {1000, 1001, 1002}, "train")
+    assert len(finished_trials(tmp_path, config, "pac", {1000, 1001, 1002}, "test")) == 3
     assert (tmp_path / "trials.jsonl").read_text().endswith("}\n"), "the line cut off is dropped"
 
 

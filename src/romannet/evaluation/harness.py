@@ -59,7 +59,7 @@ def run_trial(
         task=env.task.name, case=env.case, run=run, seed=seed, policy=policy_name,
         ideal_actions=max(1, env.task.ideal_actions), done=bool(terminated),
         cutoff=bool(info.get("cutoff", False)), step_cap=bool(info.get("step_cap", False)),
-        actions=actions, wall_time_s=time.perf_counter() - start,
+        actions=actions, wall_time_s=time.perf_counter() - start, split=split,
     )
 
 

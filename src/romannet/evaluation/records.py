@@ -79,8 +79,8 @@ def _bool(name: str, value: Any) -> bool:
     return bool(value)
 
 
-def _check_keys(data: Any, names: Iterable[str], where: str) -> None:
-    """Refuse anything but a JSON object with exactly ``names`` as keys."""
+def _check_keys(data: Any, names: Iterable[str], where: str, optional: tuple[str, ...] = ()) -> None:
+    """Refuse anything but a JSON object with exactly ``names`` as keys (those of ``optional`` may be absent)."""
     if not isinstance(data, Mapping):
         raise RomannetError(f"{where}: expected a JSON object, got {type(data).__name__}")
     names = list(names)
@@ -88,7 +88,7 @@ def _check_keys(data: Any, names: Iterable[str], where: str) -> None:
     if unknown:
         listed = ", ".join(_show(key) for key in unknown)
         raise RomannetError(f"{where}: unknown key{'s' if len(unknown) > 1 else ''} {listed}")
-    missing = [name for name in names if name not in data]
+    missing = [name for name in names if name not in data and name not in optional]
     if missing:
         listed = ", ".join(f"'{name}'" for name in missing)
         raise RomannetError(f"{where}: missing key{'s' if len(missing) > 1 else ''} {listed}")
@@ -147,6 +147,8 @@ class ActionRecord:
         return _action_from_json(data, "action record")
 
 
+#: The task variants a trial runs on (``evaluate --split``).
+SPLITS = ("train", "test")
 #: The keys of an action record's JSON form, in the order written.
 ACTION_KEYS = ("primitive", "rotation", "row", "col", *(f.name for f in fields(ActionRecord) if f.name != "action"))
 
@@ -160,7 +162,9 @@ class TrialRecord:
     ideal_actions: this trial's ideal number of actions (clutter and arrangements: the number of objects of
     the case; stacking to height h: 2 (h - 1)). done: the task's goal was reached. cutoff: the trial was
     ended by 10 consecutive failed actions. step_cap: the trial was ended by the step cap. actions: the
-    executed actions, in order. wall_time_s: the trial's wall-clock time in seconds.
+    executed actions, in order. wall_time_s: the trial's wall-clock time in seconds. split: the task's variant
+    the trial ran on, "train" or "test" (``evaluate --split``; a replay must reset to it), None in a record
+    written before the split was recorded (the one key a record may lack).
 
     A trial that reached its goal (done) cannot also have been ended by the cutoff or the step cap.
     """
@@ -176,6 +180,7 @@ class TrialRecord:
     step_cap: bool
     actions: list[ActionRecord]
     wall_time_s: float
+    split: str | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.actions, str | bytes | Mapping) or not isinstance(self.actions, Iterable):
@@ -196,7 +201,10 @@ class TrialRecord:
             "step_cap": _bool("step_cap", self.step_cap),
             "actions": actions,
             "wall_time_s": _float("wall_time_s", self.wall_time_s, 0.0),
+            "split": self.split,
         }
+        if self.split not in (None, *SPLITS):
+            raise RomannetError(f"'split' must be one of {', '.join(SPLITS)}, got {_show(self.split)}")
         if checked["done"] and checked["cutoff"]:
             raise RomannetError("'done' and 'cutoff' are both true: a trial ended by the cutoff did not reach its goal")
         if checked["done"] and checked["step_cap"]:
@@ -232,7 +240,7 @@ def _action_from_json(data: Any, where: str) -> ActionRecord:
 
 
 def _trial_from_json(data: Any, where: str) -> TrialRecord:
-    _check_keys(data, (f.name for f in fields(TrialRecord)), where)
+    _check_keys(data, (f.name for f in fields(TrialRecord)), where, optional=("split",))
     raw_actions = data["actions"]
     if not isinstance(raw_actions, list):
         raise RomannetError(f"{where}: 'actions' must be a list, got {_show(raw_actions)}")
@@ -323,9 +331,11 @@ def planned_case(record: TrialRecord) -> str | None:
     return record.case if record.task == ARRANGEMENTS_TASK else None
 
 
-def finished_trials(out: Path, config: Any, policy: str, seeds: set[int]) -> dict[int, TrialRecord]:
+def finished_trials(out: Path, config: Any, policy: str, seeds: set[int],
+                    split: str | None = None) -> dict[int, TrialRecord]:
     """The finished trial records in ``out`` that ``evaluate --resume`` keeps, by seed: the evaluation there must
-    have had this configuration (``config``, a configuration dataclass) and policy and the plan's seeds. The
+    have had this configuration (``config``, a configuration dataclass) and policy and the plan's seeds, and,
+    where ``split`` is given, that split (a record written before trials recorded theirs is taken as it is). The
     provenance saved beside the configuration is not compared, and keys the saved one lacks take their defaults:
     options added to the package since keep the behaviour from before them (their defaults are that behaviour), so
     an evaluation stopped before an upgrade resumes after it. A last line cut off mid-write is dropped."""
@@ -348,6 +358,10 @@ def finished_trials(out: Path, config: Any, policy: str, seeds: set[int]) -> dic
         if record.policy != policy or record.seed not in seeds:
             raise RomannetError(f"--resume: {trials_path} holds a trial of policy {record.policy!r}, seed "
                                 f"{record.seed}, not of this evaluation; evaluate into another --out")
+        if split is not None and record.split not in (None, split):
+            raise RomannetError(f"--resume: {trials_path} holds trials of the {record.split} split, not the {split} "
+                                "one asked for; evaluate into another --out, or with --split "
+                                f"{record.split}")
     return {record.seed: record for record in records}
 
 

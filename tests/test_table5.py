@@ -125,6 +125,18 @@ def test_a_cell_keeps_its_curve_evaluates_each_point_and_records_its_budget(fake
     assert faked == [] and "done" in capsys.readouterr().out, "a recorded cell is not run again"
 
 
+def test_a_row_of_settings_trains_its_learner_with_them_under_its_own_name(faked, tmp_path):
+    budget = table5.Budget(iterations=3000, minutes=60.0, curve_episodes=20)
+    table5.run_cell("pac-romannet-pick-crop", "block-insertion", 10, budget, ["model.precision=bfloat16"])
+    _, train, *_ = faked
+    assert train[train.index("--learner") + 1] == "pac-romannet"
+    assert _value(train, "--out") == str(table5.RUNS / "pac-romannet-pick-crop" / "block-insertion-demos10")
+    assert train[-6:] == ["--set", "imitation.place_condition=pick-crop", "--set", "model.precision=bfloat16",
+                          "--set", "imitation.keep_at=[1000,2000,3000]"], "the row's settings, then the command's"
+    record = json.loads(table5.record_path("pac-romannet-pick-crop", "block-insertion", 10).read_text())["results"]
+    assert record["learner"] == "pac-romannet-pick-crop" and "model" in record
+
+
 def _cell(learner, task, demos, reached, stopped, folder):
     """A synthetic record of a cell with a 10,000-iteration, 60-minute budget that reached ``reached``."""
     from benchmarks.common import write

@@ -2,15 +2,19 @@
 demonstrations on the Ravens-10 tasks, each cell with its learning curve.
 
     python -m benchmarks.experiments.table5 list
-    python -m benchmarks.experiments.table5 run [--learner pac-romannet|transporter] [--tasks T ...] [--demos 1 10]
+    python -m benchmarks.experiments.table5 run [--learner ROW] [--tasks T ...] [--demos 1 10]
                                                 [--iterations K] [--minutes M] [--curve-episodes E]
                                                 [--set KEY=VALUE ...] [--demo-workers W] [--eval-workers W]
 
 For each task: the oracle's training demonstrations (`romannet demos --task T --episodes N --out demos/T-train`,
 seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's first N episodes; with
-``--demo-workers W`` > 1 the oracle's episodes run in W Ray workers, `--workers W`). Then per cell, learner L,
-task T, N demonstrations: `romannet train-demos --task T --learner L --demos N --iterations K --minutes M --seed 0
---set imitation.keep_at=[...] --out runs/table5/L/T-demosN` (resumed when interrupted), which trains for K
+``--demo-workers W`` > 1 the oracle's episodes run in W Ray workers, `--workers W`). A row of the table
+(``--learner``, ``LEARNERS``) is a learner and the settings that make it: "pac-romannet" and "transporter" as
+their learners default, and "pac-romannet-pick-crop", PAC-RoManNet with its pick-centred PlaceNet
+(``imitation.place_condition=pick-crop``; ours, not the paper's). Then per cell, row L, task T, N demonstrations:
+`romannet train-demos --task T --learner L' --demos N --iterations K --minutes M --seed 0 [--set the row's
+settings] --set imitation.keep_at=[...] --out runs/table5/L/T-demosN` (L' the row's learner; resumed when
+interrupted), which trains for K
 iterations (default 10,000) or M minutes (default 60, the training time summed over resumed parts), whichever
 comes first, and keeps the checkpoints of the learning curve's points, 1,000, 2,000, 5,000 and 10,000 iterations
 up to K, and K. Every curve checkpoint the run kept is then evaluated on the test seeds, `romannet evaluate --task
@@ -52,8 +56,19 @@ from romannet.learning.runs import run_time
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
 DEMOS = (1, 10, 100, 1000)
-#: Each learner (``train-demos --learner``) and the configuration section of its networks.
-LEARNERS = {"pac-romannet": "model", "transporter": "transporter"}
+@dataclass(frozen=True)
+class Row:
+    """A row of the table: the learner that trains its cells (``train-demos --learner``), the configuration
+    section of its networks, and the --set assignments that make it."""
+
+    learner: str
+    networks: str
+    settings: tuple[str, ...] = ()
+
+
+#: The table's rows (``table5 run --learner``), by the name their records and folders carry.
+LEARNERS = {"pac-romannet": Row("pac-romannet", "model"), "transporter": Row("transporter", "transporter"),
+            "pac-romannet-pick-crop": Row("pac-romannet", "model", ("imitation.place_condition=pick-crop",))}
 #: The learning curve's points (training iterations), as far as a cell's budget goes.
 CURVE = (1000, 2000, 5000, 10000)
 ITERATIONS = 10000  # a cell's budget: iterations, and minutes of training, whichever runs out first
@@ -144,15 +159,16 @@ def evaluate_checkpoint(task: str, run: Path, iteration: int, episodes: int, out
 
 
 def applied_imitation(run_config: dict[str, Any], learner: str) -> dict[str, Any]:
-    """The run's saved imitation settings that ``learner`` reads (the Transporter's ignores
+    """The run's saved imitation settings that row ``learner``'s learner reads (the Transporter's ignores
     ``PAC_ROMANNET_ONLY_IMITATION``), so that a record does not list settings that had no effect."""
-    ignored = PAC_ROMANNET_ONLY_IMITATION if learner == "transporter" else ()
+    ignored = PAC_ROMANNET_ONLY_IMITATION if LEARNERS[learner].learner == "transporter" else ()
     return {key: value for key, value in run_config["imitation"].items() if key not in ignored}
 
 
 def run_cell(learner: str, task: str, demos: int, budget: Budget, settings: list[str], demo_workers: int = 1,
              eval_workers: int = 1) -> None:
-    """Train, evaluate and record one cell (``settings``: --set assignments for its training), unless recorded."""
+    """Train, evaluate and record one cell of row ``learner`` (``settings``: --set assignments for its training,
+    after the row's own), unless recorded."""
     record = record_path(learner, task, demos)
     if record.exists():
         print(f"{learner} / {task} / {demos} demos: done")
@@ -163,10 +179,11 @@ def run_cell(learner: str, task: str, demos: int, budget: Budget, settings: list
     demos_s, _ = _timed(demos_command)  # grows a folder that holds fewer episodes; returns at once otherwise
     run = run_dir(learner, task, demos)
     kept = curve_checkpoints(budget.iterations)
-    train_command = ["romannet", "train-demos", "--task", task, "--learner", learner, "--demos", str(demos),
+    row = LEARNERS[learner]
+    train_command = ["romannet", "train-demos", "--task", task, "--learner", row.learner, "--demos", str(demos),
                      "--data", str(data), "--iterations", str(budget.iterations), "--minutes", f"{budget.minutes:g}",
                      "--seed", "0", "--out", str(run),
-                     *(part for setting in settings for part in ("--set", setting)),
+                     *(part for setting in (*row.settings, *settings) for part in ("--set", setting)),
                      "--set", f"imitation.keep_at=[{','.join(map(str, kept))}]"]  # after --set: the curve's own
     train_s = timed_training(train_command, run, budget.iterations)
     reached = checkpoint_iteration(run)
@@ -187,7 +204,7 @@ def run_cell(learner: str, task: str, demos: int, budget: Budget, settings: list
         "evaluation_wall_time_s": round(sum(e["wall_s"] for e in evaluations), 1),
         "evaluation_resumed": any(e["resumed"] for e in evaluations),
         "test_episodes": TEST_EPISODES, "curve_episodes": budget.curve_episodes,
-        LEARNERS[learner]: run_config[LEARNERS[learner]], "imitation": applied_imitation(run_config, learner),
+        row.networks: run_config[row.networks], "imitation": applied_imitation(run_config, learner),
         "mean_reward": last["mean_reward"], "success_rate": last["success_rate"],
         "curve": [{"iteration": e["metrics"]["checkpoint"], "episodes": e["metrics"]["runs"],
                    "mean_reward": e["metrics"]["mean_reward"]} for e in evaluations]}, record.parent)
@@ -202,7 +219,8 @@ def _parser() -> argparse.ArgumentParser:
     commands.add_parser("list", help="the cells and which are recorded")
     run = commands.add_parser("run", help="record, train and evaluate the cells not yet recorded")
     run.add_argument("--learner", choices=list(LEARNERS), default="pac-romannet",
-                     help="the networks that learn (train-demos --learner; default pac-romannet)")
+                     help="the table's row: a learner (train-demos --learner) and its settings (default "
+                     "pac-romannet)")
     run.add_argument("--tasks", nargs="*", choices=TASKS, default=list(TASKS))
     run.add_argument("--demos", nargs="*", type=int, choices=DEMOS, default=[1, 10])
     run.add_argument("--iterations", type=int, default=ITERATIONS,

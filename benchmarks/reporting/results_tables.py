@@ -336,8 +336,11 @@ def group_window(groups: dict[str, list[dict]]) -> int:
     return next(r["results"]["curve_window"] for group in groups.values() for r in group)
 
 
-#: Our Table V rows, a learner each (``table5 run --learner``).
-TABLE_V_LEARNERS = {"pac-romannet": "PAC-RoManNet", "transporter": "Transporter"}
+#: Our Table V rows (``table5 run --learner``): the paper's two learners, then variants of ours.
+TABLE_V_LEARNERS = {"pac-romannet": "PAC-RoManNet", "transporter": "Transporter",
+                    "pac-romannet-pick-crop": "PAC-RoManNet, pick-centred place (ours)"}
+#: The rows whose cells at 1 and 10 demonstrations the table lists while they are missing (the paper's).
+TABLE_V_OWED = ("pac-romannet", "transporter")
 #: How each demonstrations count's curve is drawn in docs/table5-curves.png (the learner gives the colour).
 CURVE_STYLES = {1: "o-", 10: "s--", 100: "^:", 1000: "d-."}
 
@@ -426,7 +429,7 @@ def _table_five() -> list[str]:
                          + " | ".join("-" if r is None else _table_five_cell(r["results"]) for r in cells) + " |")
     if not records:
         return [*lines, "", "No cell recorded yet.", ""]
-    first = [f"{TABLE_V_LEARNERS[learner]} {task}/{n}" for learner in TABLE_V_LEARNERS for task in PAPER_TABLE_V
+    first = [f"{TABLE_V_LEARNERS[learner]} {task}/{n}" for learner in TABLE_V_OWED for task in PAPER_TABLE_V
              for n in (1, 10) if (learner, task, n) not in records]
     if first:
         lines += ["", f"Not yet recorded at 1 and 10 demonstrations ({len(first)} cells, learner task/demos): "

@@ -356,15 +356,16 @@ def test_samples_are_turned_and_shifted_by_default_with_their_labels_on_the_obje
 
 
 # every rotation, a sampled softmax over 2 of 4, and a transport PlaceNet (which learns the place's rotation
-# relative to the pick's and turns it back to an absolute one when acting)
-@pytest.mark.parametrize(("train_rotations", "place_condition"), [(0, "pick-map"), (2, "pick-map"), (0, "pick-crop")])
-def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path,
-                                                                               train_rotations, place_condition):
+# relative to the pick's and turns it back to an absolute one when acting), after a pick at its rotation or at yaw 0
+@pytest.mark.parametrize(("train_rotations", "place_condition", "rotate_pick"), [
+    (0, "pick-map", True), (2, "pick-map", True), (0, "pick-crop", True), (0, "pick-crop", False)])
+def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(synthetic, tmp_path, train_rotations,
+                                                                               place_condition, rotate_pick):
     demos = make_demos(synthetic, tmp_path / "d", 1)
     # unaugmented: the synthetic task's turn differs from seed to seed, so only this seed's pixels can be learned
     config = ImitationConfig(demos=1, iterations=40, learning_rate=0.01, checkpoint_every=100, rotate=False,
                              shift_px=0, train_rotations=train_rotations, place_condition=place_condition,
-                             place_crop_px=5)
+                             place_crop_px=5, rotate_pick=rotate_pick)
     trainer = ImitationTrainer(demos, MODEL, config, tmp_path / "run", "pick-place")
     trainer.run(40)
     losses = [json.loads(line)["loss"] for line in (tmp_path / "run" / LOG_NAME).read_text().splitlines()]
@@ -373,8 +374,11 @@ def test_training_lowers_the_loss_and_the_policy_then_solves_the_demonstration(s
     env = make_env()
     policy = DemonstrationPolicy(MODEL, config, "pick-place", 4, trainer.model.state_dict())
     pick, place = pick_then_place(policy, env)
-    # absolute rotations: the oracle's pick at rotation 1, its place turned by the seed's turn from there
-    assert pick == PixelAction("pick", 1, *env.block) and place == PixelAction("place", (1 + env.turn) % 4, *env.target)
+    # absolute rotations: the oracle's pick at rotation 1 (or the pick at yaw 0), the place turned by the seed's turn
+    # from there
+    rotation = 1 if rotate_pick else 0
+    assert pick == PixelAction("pick", rotation, *env.block)
+    assert place == PixelAction("place", (rotation + env.turn) % 4, *env.target)
     assert env.step(place)[2], "the one demonstration, reproduced"
 
 

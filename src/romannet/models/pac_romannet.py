@@ -89,6 +89,13 @@ HEIGHT_SCALE = 0.03  # metres
 #: The networks' arithmetic (``model.precision``) and the autocast type of each (None: no autocast).
 PRECISIONS: dict[str, torch.dtype | None] = {"float32": None, "bfloat16": torch.bfloat16, "float16": torch.float16}
 
+
+def arithmetic(precision: str, device: torch.device) -> torch.autocast:
+    """The autocast context of a ``PRECISIONS`` name on ``device`` (a disabled one for float32)."""
+    dtype = PRECISIONS[precision]
+    return torch.autocast(device.type, dtype=dtype or torch.bfloat16, enabled=dtype is not None)
+
+
 class ScoredAction(NamedTuple):
     """A pixel action and its Q value (the network's output at its cell of its primitive's map)."""
 
@@ -274,8 +281,7 @@ class PACRoManNet(nn.Module):
         batch: int,
     ) -> Tensor:
         """Net on the canonical stack, rotate back, crop: -> (B, A, H, W)."""
-        autocast = PRECISIONS[self.precision]
-        with torch.autocast(x.device.type, dtype=autocast or torch.bfloat16, enabled=autocast is not None):
+        with arithmetic(self.precision, x.device):
             out = self.nets[primitive](x)  # (B * A, 1, S, S)
         out = out.to(x.dtype)
         back = unrotate_maps(out, angles.repeat(batch), mode="bilinear")
@@ -375,8 +381,7 @@ class PACRoManNet(nn.Module):
         if not self.place_crop:
             raise ValueError("this model's PlaceNet scores rotated views (place_crop = 0): call forward()")
         raw = self._raw_stack(color, height, None)[:, :4]
-        autocast = PRECISIONS[self.precision]
-        with torch.autocast(raw.device.type, dtype=autocast or torch.bfloat16, enabled=autocast is not None):
+        with arithmetic(self.precision, raw.device):
             logits = transport(self.nets["place"], self.nets["place_query"], self._normalise, raw, pick,
                                self.place_crop, self.rotations, multiple=4)
         return logits.to(raw.dtype) / math.sqrt(self.place_crop**2 * self.nets["place"].heads)

@@ -27,7 +27,14 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from romannet.devices import to_device
-from romannet.models.pac_romannet import HEIGHT_OFFSET, HEIGHT_SCALE, IMAGENET_MEAN, IMAGENET_STD, PRECISIONS
+from romannet.models.pac_romannet import (
+    HEIGHT_OFFSET,
+    HEIGHT_SCALE,
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    PRECISIONS,
+    arithmetic,
+)
 from romannet.models.transport import transport
 
 __all__ = ["TRANSPORTER_PRIMITIVES", "ResNetFCN", "Transporter"]
@@ -135,22 +142,17 @@ class Transporter(nn.Module):
     def _normalise(self, raw: Tensor) -> Tensor:
         return torch.cat([(raw[:, :3] - self._mean) / self._std, (raw[:, 3:] - HEIGHT_OFFSET) / HEIGHT_SCALE], 1)
 
-    def _arithmetic(self) -> torch.autocast:
-        """The autocast context of ``precision`` (a disabled one for float32)."""
-        dtype = PRECISIONS[self.precision]
-        return torch.autocast(self.device.type, dtype=dtype or torch.bfloat16, enabled=dtype is not None)
-
     def attention(self, color: Tensor, height: Tensor, primitive: str = "pick") -> Tensor:
         """The pick's logits (B, 1, H, W), or a push's (B, R, H, W), over the unrotated map; float32 whatever the
         ``precision``."""
-        with self._arithmetic():
+        with arithmetic(self.precision, self.device):
             logits = self.nets[primitive](self._normalise(self._raw(color, height)))
         return logits.float()
 
     def transport(self, color: Tensor, height: Tensor, pick: Tensor) -> Tensor:
         """The place logits (B, R, H, W) given the pick cells ``pick`` (B, 2) (row, column): [b, r, i, j] scores
         placing at cell [i, j] with yaw theta_r relative to the pick's; float32 whatever the ``precision``."""
-        with self._arithmetic():
+        with arithmetic(self.precision, self.device):
             logits = transport(self.nets["key"], self.nets["query"], self._normalise, self._raw(color, height),
                                pick, self.crop, self.rotations)
         return logits.float()

@@ -131,8 +131,9 @@ def test_a_row_of_settings_trains_its_learner_with_them_under_its_own_name(faked
     _, train, *_ = faked
     assert train[train.index("--learner") + 1] == "pac-romannet"
     assert _value(train, "--out") == str(table5.RUNS / "pac-romannet-pick-crop" / "block-insertion-demos10")
-    assert train[-6:] == ["--set", "imitation.place_condition=pick-crop", "--set", "model.precision=bfloat16",
-                          "--set", "imitation.keep_at=[1000,2000,3000]"], "the row's settings, then the command's"
+    assert train[-8:] == ["--set", "imitation.place_condition=pick-crop", "--set", "imitation.rotate_pick=false",
+                          "--set", "model.precision=bfloat16", "--set", "imitation.keep_at=[1000,2000,3000]"], \
+        "the row's settings, then the command's"
     record = json.loads(table5.record_path("pac-romannet-pick-crop", "block-insertion", 10).read_text())["results"]
     assert record["learner"] == "pac-romannet-pick-crop" and "model" in record
 

@@ -11,7 +11,10 @@ seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's fi
 ``--demo-workers W`` > 1 the oracle's episodes run in W Ray workers, `--workers W`). A row of the table
 (``--learner``, ``LEARNERS``) is a learner and the settings that make it: "pac-romannet" and "transporter" as
 their learners default, and "pac-romannet-pick-crop", PAC-RoManNet with its pick-centred PlaceNet
-(``imitation.place_condition=pick-crop``; ours, not the paper's). Then per cell, row L, task T, N demonstrations:
+(``imitation.place_condition=pick-crop``; ours, not the paper's) after a pick at yaw 0
+(``imitation.rotate_pick=false``, as the Transporter's attention: the place's rotation is learned relative to the
+pick's, so the pick's yaw adds nothing; docs/findings.md gives the probe that chose it). Then per cell, row L,
+task T, N demonstrations:
 `romannet train-demos --task T --learner L' --demos N --iterations K --minutes M --seed 0 [--set the row's
 settings] --set imitation.keep_at=[...] --out runs/table5/L/T-demosN` (L' the row's learner; resumed when
 interrupted), which trains for K
@@ -68,7 +71,8 @@ class Row:
 
 #: The table's rows (``table5 run --learner``), by the name their records and folders carry.
 LEARNERS = {"pac-romannet": Row("pac-romannet", "model"), "transporter": Row("transporter", "transporter"),
-            "pac-romannet-pick-crop": Row("pac-romannet", "model", ("imitation.place_condition=pick-crop",))}
+            "pac-romannet-pick-crop": Row("pac-romannet", "model",
+                                          ("imitation.place_condition=pick-crop", "imitation.rotate_pick=false"))}
 #: The learning curve's points (training iterations), as far as a cell's budget goes.
 CURVE = (1000, 2000, 5000, 10000)
 ITERATIONS = 10000  # a cell's budget: iterations, and minutes of training, whichever runs out first

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -110,34 +111,48 @@ def checkpoint_losses(trainer: ImitationTrainer, iteration: int, trained: list[t
     return entry
 
 
-def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str, Any]:
-    """The trained and held-out losses of the run's checkpoints at ``iterations`` (None: the latest)."""
-    config = load_config(str(run_dir / "config.json"))
-    trainer = heldout_trainer(run_dir, config)
+def trained_and_heldout(trainer: ImitationTrainer, heldout: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """The (episode, step) samples of the demonstrations the run learned (the folder's first ``imitation.demos``)
+    and of the ``heldout`` after them."""
     trained_count = trainer.imitation.demos
     if len(trainer.demos) < trained_count + heldout:
         raise RomannetError(f"{trainer.demos.folder} holds {len(trainer.demos)} demonstrations, fewer than the "
                             f"{trained_count} learned plus {heldout} held out: record more with `romannet demos "
                             f"--episodes {trained_count + heldout}`")
     steps = demo_steps(trainer.demos, trained_count + heldout, trainer.kind)
-    trained = [(k, t) for k, t in steps if k < trained_count]
     held = [(k, t) for k, t in steps if k >= trained_count]
     if not held:
         raise RomannetError(f"the {heldout} held-out demonstrations of {trainer.demos.folder} hold no sample")
+    return [(k, t) for k, t in steps if k < trained_count], held
+
+
+def checkpoints(trainer: ImitationTrainer, run_dir: Path, iterations: list[int | None]) -> Iterator[int]:
+    """Load each checkpoint of ``iterations`` (None: the latest) into the trainer's networks, in decision mode, and
+    yield its iteration."""
     decision_mode(trainer.model, trainer.imitation.decision_norm)
-    checkpoints = []
     for iteration in iterations:
         checkpoint = load_checkpoint(run_dir, expected_model=trainer.model.state_dict(), iteration=iteration)
         trainer.model.load_state_dict(checkpoint.model)
-        checkpoints.append(checkpoint_losses(trainer, checkpoint.iteration, trained, held))
-    return {"run": str(run_dir), "data": str(trainer.demos.folder), "trained_demos": trained_count,
+        yield checkpoint.iteration
+
+
+def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str, Any]:
+    """The trained and held-out losses of the run's checkpoints at ``iterations`` (None: the latest)."""
+    config = load_config(str(run_dir / "config.json"))
+    trainer = heldout_trainer(run_dir, config)
+    trained, held = trained_and_heldout(trainer, heldout)
+    return {"run": str(run_dir), "data": str(trainer.demos.folder), "trained_demos": trainer.imitation.demos,
             "heldout_demos": heldout, "trained_samples": len(trained), "heldout_samples": len(held),
             "train_rotations": config.imitation.train_rotations,
-            "checkpoints": checkpoints}
+            "checkpoints": [checkpoint_losses(trainer, iteration, trained, held)
+                            for iteration in checkpoints(trainer, run_dir, iterations)]}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def diagnostic_main(description: str, score: Callable[[Path, int, list[int | None]], dict[str, Any]],
+                    prefix: str) -> None:
+    """The command line of a diagnostic of RUN's checkpoints on its learned and held-out demonstrations: ``score``
+    (run, held out, iterations)'s results written as benchmarks/results/PREFIX-NAME.json."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("run", type=Path)
     parser.add_argument("--heldout", type=int, default=20, help="demonstrations held out (the folder's next M)")
     parser.add_argument("--checkpoint", type=int, action="append", help="a kept checkpoint's iteration")
@@ -149,8 +164,8 @@ def main() -> None:
         results = score(args.run, args.heldout, args.checkpoint or [None])
     except RomannetError as exc:
         raise SystemExit(f"error: {exc}") from None
-    print(write(f"heldout-loss-{args.name or args.run.name}", results))
+    print(write(f"{prefix}-{args.name or args.run.name}", results))
 
 
 if __name__ == "__main__":
-    main()
+    diagnostic_main(__doc__.splitlines()[0], score, "heldout-loss")

@@ -1,5 +1,6 @@
 import math
 
+import numpy as np
 import pytest
 
 from romannet.sim.actions import ActionGrid
@@ -17,7 +18,7 @@ def test_the_optimal_moves():
 def test_three_disks_stacked_on_the_first_of_three_rods(bench, episode):
     task = episode("towers-of-hanoi", 0)
     assert task.progress(bench) == 0.0
-    assert sorted(f.shape.name for f in bench.scene.fixtures) == ["hanoi-base", "rod", "rod", "rod"]
+    assert sorted(f.shape.name for f in bench.scene.fixtures) == ["hanoi-base"] * 3 + ["rod"] * 3
     disks = bench.scene.objects
     assert [disk.shape.size[0] / 2 for disk in disks] == pytest.approx(DISK_RADII)
     first = task.rods[0]
@@ -27,6 +28,21 @@ def test_three_disks_stacked_on_the_first_of_three_rods(bench, episode):
     assert math.dist((task.rods[0].x, task.rods[0].y), (task.rods[2].x, task.rods[2].y)) == pytest.approx(0.24)
     assert len(task.goals) == 7 and all(goal.reward == pytest.approx(1 / 7) for goal in task.goals)
     assert task.ideal_actions == 14 and task.max_steps == 14
+
+
+def test_the_camera_tells_the_first_rod_from_the_third(bench, episode):
+    """Turned half a turn, a stand of one colour would swap its first and third rods unseen (the module's
+    docstring): the base's squares under them must look different in the colour map."""
+    task = episode("towers-of-hanoi", 4)
+    color = bench.observe().color.astype(float)
+
+    def seen(rod):  # the mean colour of the base's square around ``rod``, outside the largest disk
+        around = [rod.compose(dx, dy) for dx in (-0.05, 0.05) for dy in (-0.05, 0.05)]
+        return np.mean([color[bench.grid.cell_of(point.x, point.y)] for point in around], axis=0)
+
+    first, second, third = (seen(rod) for rod in task.rods)
+    assert np.abs(first - third).max() > 60, "0-255 levels"
+    assert np.abs(first - second).max() > 30 and np.abs(second - third).max() > 30
 
 
 def test_moves_count_in_the_optimal_order_and_stay_counted(bench, episode, teleport):

@@ -2,6 +2,13 @@
 of outer radius 0.03, 0.035 and 0.04 m across flats, 0.015 m thick) stacked on the first rod, the largest at
 the bottom; move the tower to the third rod, never a disk onto a smaller one.
 
+The base is three 0.12 m squares, one under each rod, light brown under the first, brown under the second and dark
+brown under the third (Ravens's stand). The stand's yaw is drawn over the whole turn, and a stand of one colour
+looks the same turned half a turn, with its first and third rods swapped: the state before the 2nd move (the two
+larger disks on the first rod, the smallest on the third) would then look like the state before the 7th (the
+smallest on the first, the two larger on the third), which call for different moves. Only the colours tell the
+rods' order.
+
 Credit (Ravens's): the 7 moves of the optimal solution, one after the other, 1/7 each; a move counts once its
 disk's centre is within 0.01 m in xy of its rod (a disk around a rod always is: the hole leaves 7 mm of play).
 14 pick-and-place pairs at most. The oracle makes the optimal moves, picking each disk beside its rod.
@@ -21,6 +28,9 @@ from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Targe
 from romannet.tasks.ravens.objects import ring_shape
 
 _BASE = (0.12, 0.36, 0.01)  # m: x, y, thickness (Ravens's stand)
+#: The base's squares' colours, under the first, second and third rod (Ravens's stand's light brown, brown and dark
+#: brown): the rods' order, seen (module docstring).
+SECTION_COLORS = ((0.92, 0.69, 0.56), COLORS["brown"], (0.31, 0.23, 0.19))
 _ROD_SPACING = 0.12  # m along the base's y axis
 _ROD_RADIUS = 0.005  # m
 _ROD_LENGTH = 0.055  # m above the base: 1 cm over the full tower
@@ -28,12 +38,13 @@ _HOLE = 0.012  # m from a disk's centre to its hole's side (across flats)
 _DISK_THICKNESS = 0.015  # m
 #: Outer radii (m, across flats), smallest disk first.
 DISK_RADII = (0.03, 0.035, 0.04)
-_DISK_COLORS = ("red", "yellow", "blue")
+#: The disks' colours (``COLORS`` names), smallest disk first.
+DISK_COLORS = ("red", "yellow", "blue")
 #: Picks stay this far (m) from every rod's axis and from the disk's centre: the cup comes down beside the rod
 #: now, and beside the next rod when the grid lands the disk there a few millimetres off.
 _CUP_CLEARANCE = SuctionCup.radius + _ROD_RADIUS + 0.005
 
-BASE = box_shape("hanoi-base", *_BASE)
+SECTION = box_shape("hanoi-base", _BASE[0], _ROD_SPACING, _BASE[2])  # one rod's square of the base
 ROD = Shape("rod", (2 * _ROD_RADIUS, 2 * _ROD_RADIUS, _ROD_LENGTH),
             (Part("cylinder", radius=_ROD_RADIUS, length=_ROD_LENGTH),))
 DISKS = tuple(ring_shape(f"disk-{k}", _HOLE, radius - _HOLE, _DISK_THICKNESS) for k, radius in enumerate(DISK_RADII))
@@ -64,14 +75,14 @@ class TowersOfHanoi(RavensTask):
         if stand is None:
             raise NoRoom(f"{self.name}: no room for the stand")
         scene = bench.scene
-        scene.add_fixture(BASE, (stand.x, stand.y, 0.0), (0.0, 0.0, stand.yaw), COLORS["brown"])
         self.rods = [stand.compose(0.0, (k - 1) * _ROD_SPACING) for k in range(3)]
-        for rod in self.rods:
+        for rod, color in zip(self.rods, SECTION_COLORS, strict=True):
+            scene.add_fixture(SECTION, (rod.x, rod.y, 0.0), (0.0, 0.0, stand.yaw), color)
             scene.add_fixture(ROD, (rod.x, rod.y, _BASE[2]), (0.0, 0.0, 0.0), COLORS["grey"])
         first = self.rods[0]
         disks = [scene.spawn(shape, (first.x, first.y, _BASE[2] + (len(DISKS) - 1 - k) * _DISK_THICKNESS),
                              (0.0, 0.0, stand.yaw), COLORS[color])
-                 for k, (shape, color) in enumerate(zip(DISKS, _DISK_COLORS, strict=True))]
+                 for k, (shape, color) in enumerate(zip(DISKS, DISK_COLORS, strict=True))]
         moves = hanoi_moves(len(disks), 0, 1, 2)
         return [PoseGoal([disks[disk]], [self.rods[rod]], reward=1 / len(moves), symmetry=0.0) for disk, rod in moves]
 

@@ -1,0 +1,94 @@
+"""Which disk a demonstration-trained towers-of-hanoi run's pick takes at each move of the optimal sequence, on the
+demonstrations it learned and on held-out ones: whether the pick network tells the seven states apart.
+
+    python -m benchmarks.diagnostics.hanoi_picks RUN [--heldout M] [--checkpoint I ...] [--name NAME]
+
+RUN is a `romannet train-demos --task towers-of-hanoi` folder (either learner); the demonstrations and the held-out
+set are ``heldout_loss``'s (the folder's first ``imitation.demos`` episodes, then its next M, default 20). The
+oracle's demonstrations make the optimal moves, so a demonstration's k-th pick is move k of 7. For every checkpoint
+asked for (default: the latest), each pick sample (unaugmented; dropout off, batch norm as
+``imitation.decision_norm``) is scored by the run's pick network, and its cells are named by the colour the
+colour map shows there, above the base: a disk's (``DISK_COLORS``, the nearest within ``COLOR_TOLERANCE``) or
+none. Per split and move:
+the samples, the disk the move needs (the label cell's), how many greedy picks (the run's decision,
+``greedy_cell``) fall on it, and the softmax's mass on each disk's cells and elsewhere (summed over rotations).
+Two moves whose masses match although they need different disks are states the network cannot tell apart.
+Writes benchmarks/results/hanoi-picks-NAME.json. Training seeds only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from benchmarks.diagnostics.heldout_loss import checkpoints, diagnostic_main, heldout_trainer, trained_and_heldout
+from romannet.config import load_config
+from romannet.errors import RomannetError
+from romannet.learning.imitation import ImitationTrainer, demo_sample, greedy_cell
+from romannet.sim.shapes import COLORS
+from romannet.tasks.ravens.towers_of_hanoi import DISK_COLORS
+
+#: A cell is a disk's when it lies above the stand's base (0.01 m; a disk's top is at 0.025 m or more) and its colour
+#: (0-1 RGB) lies this close to the disk's, nearest first. The table's grey lies within it of the blue disk's, hence
+#: the height; the rods' grey lies beyond it, and so do the blurred edges, by a few cells' worth of mass.
+COLOR_TOLERANCE = 0.35
+DISK_LEVEL = 0.015  # m
+NONE = "none"
+
+
+def disk_cells(color: np.ndarray, height: np.ndarray) -> np.ndarray:
+    """(H, W) index into ``DISK_COLORS`` of each cell of the (H, W, 3) uint8 ``color`` and (H, W) ``height`` (m)
+    maps, len(DISK_COLORS) for a cell of no disk."""
+    palette = np.array([COLORS[name] for name in DISK_COLORS])
+    distance = np.linalg.norm(color.astype(np.float64)[:, :, None, :] / 255.0 - palette, axis=-1)
+    disk = (distance.min(-1) < COLOR_TOLERANCE) & (height > DISK_LEVEL)
+    return np.where(disk, distance.argmin(-1), len(DISK_COLORS))
+
+
+def move_scores(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> list[dict[str, Any]]:
+    """Per move (1, 2, ...) of the samples at ``steps``: their count, the disk each needs, the greedy picks on it
+    and the mean softmax mass per disk name (and ``NONE``)."""
+    names = (*DISK_COLORS, NONE)
+    moves: dict[int, dict[str, Any]] = {}
+    seen: dict[int, int] = {}
+    with torch.no_grad():
+        for k, t in steps:
+            move = seen[k] = seen.get(k, 0) + 1
+            sample = demo_sample(trainer.demos.episode(k), t, trainer.kind)
+            logits, (_, row, col) = trainer.labelled_logits(sample)["pick"]
+            _, picked_row, picked_col = greedy_cell(logits, trainer.imitation.decision)
+            mass = torch.softmax(logits.float().reshape(-1), 0).reshape(logits.shape).sum(0).numpy()
+            cells = disk_cells(sample.color, sample.height)
+            entry = moves.setdefault(move, {"move": move, "samples": 0, "needed": {}, "on_needed_disk": 0,
+                                            "mass": dict.fromkeys(names, 0.0)})
+            needed = names[cells[row, col]]
+            entry["samples"] += 1
+            entry["needed"][needed] = entry["needed"].get(needed, 0) + 1
+            entry["on_needed_disk"] += int(names[cells[picked_row, picked_col]] == needed)
+            for index, name in enumerate(names):
+                entry["mass"][name] += float(mass[cells == index].sum())
+    for entry in moves.values():
+        entry["mass"] = {name: round(total / entry["samples"], 4) for name, total in entry["mass"].items()}
+    return [moves[move] for move in sorted(moves)]
+
+
+def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str, Any]:
+    """The run's checkpoints at ``iterations`` (None: the latest), each scored per move on the trained and the
+    held-out demonstrations."""
+    config = load_config(str(run_dir / "config.json"))
+    if config.task.name != "towers-of-hanoi":
+        raise RomannetError(f"{run_dir} learned {config.task.name}, not towers-of-hanoi")
+    trainer = heldout_trainer(run_dir, config)
+    trained, held = trained_and_heldout(trainer, heldout)
+    return {"run": str(run_dir), "data": str(trainer.demos.folder), "learner": config.imitation.learner,
+            "trained_demos": trainer.imitation.demos, "heldout_demos": heldout,
+            "checkpoints": [{"iteration": iteration, "trained": move_scores(trainer, trained),
+                             "heldout": move_scores(trainer, held)}
+                            for iteration in checkpoints(trainer, run_dir, iterations)]}
+
+
+if __name__ == "__main__":
+    diagnostic_main(__doc__.splitlines()[0], score, "hanoi-picks")

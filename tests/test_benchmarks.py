@@ -207,6 +207,9 @@ def test_the_demo_step_benchmark_times_both_learners_at_a_tiny_size(tmp_path):
     assert results["pac-romannet-bfloat16"]["precision"] == "bfloat16"
     assert results["every_rotation_over_pac_romannet_bfloat16"] > 0
     assert results["pac-romannet-pick-crop"]["place_condition"] == "pick-crop"
+    assert results["pac-romannet-pick-crop"]["rotate_pick"]
+    assert not results["pac-romannet-pick-crop-yaw0"]["rotate_pick"]
+    assert results["pac_romannet_over_pick_crop_yaw0"] > 0
     assert results["transporter-bfloat16"]["precision"] == "bfloat16"
     assert results["pac_romannet_over_pick_crop"] > 0 and results["transporter_over_transporter_bfloat16"] > 0
 

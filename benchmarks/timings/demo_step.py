@@ -7,13 +7,14 @@ temporary folder, then times ``--steps`` training steps (after 2 warm-up steps) 
 fresh run folder, the same settings otherwise: PAC-RoManNet's (PickNet and PlaceNet) as the preset sets it,
 PAC-RoManNet's scoring every rotation in each step (``imitation.train_rotations = 0``, the step before that option),
 the preset's in bfloat16 (``model.precision``: faster only where the machine record's ``bfloat16_units`` is true),
-the preset's with the pick-centred PlaceNet (``imitation.place_condition = "pick-crop"``), and the Transporter
+the preset's with the pick-centred PlaceNet (``imitation.place_condition = "pick-crop"``), that one after a pick
+at yaw 0 (``imitation.rotate_pick = false``, Table V's pick-centred row), and the Transporter
 learner (``--learner transporter``), also in bfloat16 (``transporter.precision``). Writes
 benchmarks/results/demo-step.json: per learner the median and mean seconds per step and the median seconds of each
 phase of a step (drawing a sample, forward, backward, optimiser), the every-rotation step's over the preset's (how
 many times faster the preset's step is) and over the preset's in bfloat16, the preset's over the pick-centred
-one's, the Transporter's over the preset's, and the Transporter's over its bfloat16 one's. ``--tiny`` (a narrow network
-on a coarse map, 2 steps) checks the script in the test suite; ``--out`` writes the record elsewhere.
+one's and over the row's, the Transporter's over the preset's, and the Transporter's over its bfloat16 one's.
+``--tiny`` (a narrow network on a coarse map, 2 steps) checks the script in the test suite; ``--out`` writes the record elsewhere.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ LEARNERS = {"pac-romannet": ("pac-romannet", []),
             "pac-romannet-every-rotation": ("pac-romannet", ["imitation.train_rotations=0"]),
             "pac-romannet-bfloat16": ("pac-romannet", ["model.precision=bfloat16"]),
             "pac-romannet-pick-crop": ("pac-romannet", ["imitation.place_condition=pick-crop"]),
+            "pac-romannet-pick-crop-yaw0": ("pac-romannet", ["imitation.place_condition=pick-crop",
+                                                             "imitation.rotate_pick=false"]),
             "transporter": ("transporter", []),
             "transporter-bfloat16": ("transporter", ["transporter.precision=bfloat16"])}
 TINY = ["model.channels=4", "transporter.channels=4", "transporter.crop_px=9", "imitation.place_crop_px=9",
@@ -100,7 +103,7 @@ def measure(task: str, episodes: int, steps: int, overrides: list[str], work: Pa
         results[name] = {"steps": steps, "median_s": statistics.median(seconds), "mean_s": statistics.fmean(seconds),
                          "train_rotations": imitation.train_rotations,
                          "precision": (config.transporter if learner == "transporter" else config.model).precision,
-                         "place_condition": imitation.place_condition,
+                         "place_condition": imitation.place_condition, "rotate_pick": imitation.rotate_pick,
                          "phases_s": phase_seconds(trainer, steps)}
     preset = results["pac-romannet"]["median_s"]
     results["every_rotation_over_pac_romannet"] = results["pac-romannet-every-rotation"]["median_s"] / preset
@@ -108,6 +111,7 @@ def measure(task: str, episodes: int, steps: int, overrides: list[str], work: Pa
     results["every_rotation_over_pac_romannet_bfloat16"] = (results["pac-romannet-every-rotation"]["median_s"]
                                                             / results["pac-romannet-bfloat16"]["median_s"])
     results["pac_romannet_over_pick_crop"] = preset / results["pac-romannet-pick-crop"]["median_s"]
+    results["pac_romannet_over_pick_crop_yaw0"] = preset / results["pac-romannet-pick-crop-yaw0"]["median_s"]
     results["transporter_over_transporter_bfloat16"] = (results["transporter"]["median_s"]
                                                         / results["transporter-bfloat16"]["median_s"])
     return results

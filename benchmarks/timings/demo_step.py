@@ -14,7 +14,8 @@ benchmarks/results/demo-step.json: per learner the median and mean seconds per s
 phase of a step (drawing a sample, forward, backward, optimiser), the every-rotation step's over the preset's (how
 many times faster the preset's step is) and over the preset's in bfloat16, the preset's over the pick-centred
 one's and over the row's, the Transporter's over the preset's, and the Transporter's over its bfloat16 one's.
-``--tiny`` (a narrow network on a coarse map, 2 steps) checks the script in the test suite; ``--out`` writes the record elsewhere.
+``--tiny`` (a narrow network on a coarse map, 2 steps) checks the script in the test suite; ``--out`` writes the
+record elsewhere.
 """
 
 from __future__ import annotations

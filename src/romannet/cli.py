@@ -473,6 +473,7 @@ def _demos(args: argparse.Namespace) -> None:
     from romannet.files import locked_folder
     from romannet.learning.demos import DemoFolder, record_demos, record_demos_parallel
     from romannet.progress import ProgressBar
+    from romannet.tasks import TASKS
     from romannet.typed_config import as_dict
 
     parallel = _parallel(args)
@@ -482,7 +483,7 @@ def _demos(args: argparse.Namespace) -> None:
         _check_kind(out, "demonstrations")
         env = _make_env(config)
         demos = DemoFolder.create_or_continue(out, config.task.name, args.split, as_dict(config), env,
-                                              as_dict(RunConfig()))
+                                              as_dict(RunConfig()), TASKS[config.task.name].revision)
         _save_config(config, out / "config.json", args, history=True)
         already = len(demos)
         with ProgressBar(f"{config.task.name} demos", args.episodes, already, unit="episodes", per="min") as bar:
@@ -518,6 +519,7 @@ def _train_demos(args: argparse.Namespace) -> None:
     config = replace(config, imitation=replace(config.imitation, data=str(data)))
     imitation = config.imitation
     demos = DemoFolder.open(data)
+    demos.check_revision(TASKS[config.task.name].revision)
     demos.check_config(as_dict(config), as_dict(RunConfig()))
     kind = task_kind(TASKS[config.task.name].primitives)
     out = args.out or Path("runs") / f"{config.task.name}-demos{imitation.demos}-seed{imitation.seed}"

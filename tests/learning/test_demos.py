@@ -177,3 +177,40 @@ def test_a_key_added_since_the_recording_counts_as_recorded_with_its_default(tmp
         "env.pick_span", "full", "half")
     assert first_difference(recorded, {"env": {"rotations": 4, "pick_span": "full"}}, defaults) == (
         "env.rotations", 8, 4)
+
+
+def test_demonstrations_of_another_revision_of_their_task_are_refused_in_one_line(synthetic, tmp_path):
+    make_env, oracle = synthetic
+    env = make_env("total_reward")
+    demos = DemoFolder.create_or_continue(tmp_path / "d", "synthetic", "train", CONFIG, env, revision=2)
+    record_demos(env, oracle(env), demos, 1)
+    DemoFolder.open(tmp_path / "d").check_revision(2)
+    for attempt in (lambda: DemoFolder.open(tmp_path / "d").check_revision(3),
+                    lambda: DemoFolder.create_or_continue(tmp_path / "d", "synthetic", "train", CONFIG, env,
+                                                          revision=3)):
+        with pytest.raises(RomannetError) as error:
+            attempt()
+        message = str(error.value)
+        assert "\n" not in message
+        assert "recorded with revision 2 of 'synthetic', this romannet draws revision 3" in message
+    assert len(DemoFolder.open(tmp_path / "d")) == 1, "nothing recorded is lost"
+    index = json.loads((tmp_path / "d" / INDEX).read_text())
+    del index["task_revision"]  # a folder recorded before revisions were
+    (tmp_path / "d" / INDEX).write_text(json.dumps(index))
+    DemoFolder.open(tmp_path / "d").check_revision(1)
+
+
+def test_train_demos_refuses_a_towers_of_hanoi_recording_of_the_one_colour_stand(tmp_path, capsys):
+    from romannet.cli import main
+    from romannet.tasks import TASKS
+
+    data = tmp_path / "demos"
+    assert TASKS["towers-of-hanoi"].revision == 2
+    assert main(["demos", "--task", "towers-of-hanoi", "--episodes", "1", "--out", str(data)]) == 0
+    index = json.loads((data / INDEX).read_text())
+    assert index["task_revision"] == 2
+    (data / INDEX).write_text(json.dumps({**index, "task_revision": 1}))
+    code = main(["train-demos", "--task", "towers-of-hanoi", "--learner", "transporter", "--demos", "1", "--data",
+                 str(data), "--iterations", "1", "--out", str(tmp_path / "run"), "--set", "transporter.channels=4"])
+    assert code != 0 and not (tmp_path / "run").exists()
+    assert "recorded with revision 1 of 'towers-of-hanoi', this romannet draws revision 2" in capsys.readouterr().err

@@ -15,7 +15,8 @@ An action is (primitive, rotation, row, column), as every task's environment tak
 [3, R, H, W]): primitive indexes ("push", "pick", "place"), the gripper's yaw is theta = rotation * 2 pi / R, and
 a pick and its place are two steps (the paper's tasks and the Ravens tasks alike).
 
-``index.json`` holds ``format``; ``task``; ``split`` ("train": seeds 0, 2, 4, ...; "test": 1, 3, 5, ..., the
+``index.json`` holds ``format``; ``task``; ``task_revision`` (the task's ``Task.revision`` when recorded; a folder
+without it counts as revision 1); ``split`` ("train": seeds 0, 2, 4, ...; "test": 1, 3, 5, ..., the
 Ravens protocol; each episode is reset with ``options={"mode": split}``, which the Ravens tasks read);
 ``keep_above`` (0.99); ``map_shape`` [H, W]; ``rotations`` R; ``config`` (the resolved configuration sections
 that shape the episodes: everything but the learners' sections); ``episodes``, the kept ones in order, each
@@ -34,8 +35,9 @@ that of a one-process recording, byte for byte (episodes the workers finished be
 dropped).
 
 Recording again into the same folder continues after the last seed tried (an interrupted recording loses at most
-the episodes in progress); a folder of another task, split or configuration is refused, and so is one of another
-format (e.g. ``romannet-demos/1``, whose index also named an action layout), with the advice to record it again.
+the episodes in progress); a folder of another task, task revision, split or configuration is refused (training
+from one of another revision too), and so is one of another format (e.g. ``romannet-demos/1``, whose index also
+named an action layout), with the advice to record it again.
 Reading checks each episode's size and sha256 against the index when it is loaded: a missing, truncated or
 corrupt file is reported in one line, never skipped.
 """
@@ -220,23 +222,34 @@ class DemoFolder:
             raise RomannetError(f"the demonstrations in {self.folder} were recorded with {key}={json.dumps(was)}, "
                                 f"this run has {json.dumps(now)}: use the same --preset, task flags and --set")
 
+    def check_revision(self, revision: int) -> None:
+        """Refuse demonstrations recorded with another revision of their task (``Task.revision``: its scene or its
+        oracle changed since, so the recording shows another task); a folder from before revisions were recorded
+        counts as revision 1."""
+        recorded = int(self.index.get("task_revision", 1))
+        if recorded != revision:
+            raise RomannetError(f"the demonstrations in {self.folder} were recorded with revision {recorded} of "
+                                f"'{self.index['task']}', this romannet draws revision {revision} (its scene or "
+                                "oracle changed): record them again with `romannet demos` into another --out")
+
     # -- recording -------------------------------------------------------------------------------------------
 
     @classmethod
     def create_or_continue(cls, folder: Path, task: str, split: str, config: Mapping[str, Any],
-                           env: gym.Env, defaults: Mapping[str, Any] | None = None) -> DemoFolder:
-        """The folder to record into: a new one, or one of the same task, split and configuration (``defaults``:
-        as ``check_config``'s)."""
+                           env: gym.Env, defaults: Mapping[str, Any] | None = None, revision: int = 1) -> DemoFolder:
+        """The folder to record into: a new one, or one of the same task, revision (``Task.revision``), split and
+        configuration (``defaults``: as ``check_config``'s)."""
         if (Path(folder) / INDEX).exists():
             demos = cls.open(folder)
             if demos.index["task"] != task or demos.index["split"] != split:
                 raise RomannetError(f"{folder} holds {demos.index['split']} demonstrations of "
                                     f"'{demos.index['task']}': use another --out")
+            demos.check_revision(revision)
             demos.check_config(config, defaults)
             demos.check_files(len(demos))
             return demos
         split_seed(split, 0)  # refuses an unknown split before anything is written
-        index = {"format": FORMAT, "task": task, "split": split, "keep_above": KEEP_ABOVE,
+        index = {"format": FORMAT, "task": task, "task_revision": revision, "split": split, "keep_above": KEEP_ABOVE,
                  "map_shape": [int(v) for v in env.observation_space["height"].shape],
                  "rotations": action_rotations(env.action_space),
                  "config": episode_config(config), "episodes": [], "rejected": []}

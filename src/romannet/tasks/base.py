@@ -61,6 +61,9 @@ class Task:
     #: Whether the task judges from what the bench observes and the primitives' outcomes alone, never from the
     #: simulator's state, so that it runs on a real robot's bench as well (``romannet robot``; see sim/bench.py).
     on_robot: bool = False
+    #: Raised by one whenever a change to the task's scene or oracle changes what a recorded demonstration shows;
+    #: demonstrations recorded with another revision are refused (``DemoFolder.check_revision``).
+    revision: int = 1
 
     def set_mode(self, mode: str) -> None:
         """Draw the next trials from split ``mode`` ("train" or "test"). Only a task whose splits differ reads it

@@ -65,6 +65,7 @@ class TowersOfHanoi(RavensTask):
 
     name = "towers-of-hanoi"
     max_steps = 14
+    revision = 2  # 2: the stand's three colours
 
     def __init__(self) -> None:
         super().__init__()

@@ -138,6 +138,23 @@ def test_a_row_of_settings_trains_its_learner_with_them_under_its_own_name(faked
     assert record["learner"] == "pac-romannet-pick-crop" and "model" in record
 
 
+def test_a_push_task_of_a_row_that_changes_only_the_pick_and_place_is_the_paper_rows_cell(faked, tmp_path, capsys):
+    assert table5.cell_row("pac-romannet-pick-crop", "sweeping-piles") == "pac-romannet"
+    assert table5.cell_row("pac-romannet-pick-crop", "block-insertion") == "pac-romannet-pick-crop"
+    assert table5.cell_row("transporter", "sweeping-piles") == "transporter"
+    budget = table5.Budget(iterations=3000, minutes=60.0, curve_episodes=20)
+    table5.run_cell("pac-romannet-pick-crop", "sweeping-piles", 10, budget, [])
+    train = next(command for command in faked if command[1] == "train-demos")
+    assert _value(train, "--out") == str(table5.RUNS / "pac-romannet" / "sweeping-piles-demos10")
+    assert "imitation.place_condition=pick-crop" not in train, "the paper row's run"
+    assert table5.record_path("pac-romannet", "sweeping-piles", 10).exists()
+    assert not table5.record_path("pac-romannet-pick-crop", "sweeping-piles", 10).exists()
+    assert "a push task, whose cell is pac-romannet's" in capsys.readouterr().out
+    faked.clear()
+    table5.run_cell("pac-romannet", "sweeping-piles", 10, budget, [])
+    assert faked == [], "run once for both rows"
+
+
 def _cell(learner, task, demos, reached, stopped, folder):
     """A synthetic record of a cell with a 10,000-iteration, 60-minute budget that reached ``reached``."""
     from benchmarks.common import write
@@ -180,3 +197,9 @@ def test_table_five_has_a_row_per_learner_with_each_cells_budget_and_draws_the_c
     assert "`romannet evaluate --checkpoint 2500`" in provenance[0], "the last checkpoint's evaluation"
     missing = next(line for line in lines if line.startswith("Not yet recorded at 1 and 10"))
     assert "PAC-RoManNet block-insertion/10" in missing and "Transporter block-insertion/10" not in missing
+    _cell("pac-romannet", "sweeping-piles", 10, 5000, True, tmp_path)
+    _cell("pac-romannet-pick-crop", "block-insertion", 10, 9000, False, tmp_path)
+    lines = results_tables._table_five()
+    assert ("| sweeping-piles | **romannet PAC-RoManNet, pick-centred place (ours), ravens-cpu** | - | 25.0 (5000 it., "
+            "60-min cap; PAC-RoManNet's: a push task) | - | - |") in lines
+    assert sum(line.startswith("- PAC-RoManNet") and "sweeping-piles" in line for line in lines) == 1, "once"

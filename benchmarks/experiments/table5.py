@@ -13,7 +13,8 @@ seeds 0, 2, 4, ...; grown as the cells need them, each cell uses the folder's fi
 their learners default, and "pac-romannet-pick-crop", PAC-RoManNet with its pick-centred PlaceNet
 (``imitation.place_condition=pick-crop``; ours, not the paper's) after a pick at yaw 0
 (``imitation.rotate_pick=false``, as the Transporter's attention: the place's rotation is learned relative to the
-pick's, so the pick's yaw adds nothing; docs/findings.md gives the probe that chose it). Then per cell, row L,
+pick's, so the pick's yaw adds nothing; docs/findings.md gives the probe that chose it); on sweeping-piles, a push
+task, neither setting applies, and its cell is the "pac-romannet" row's (``Row.push_row``). Then per cell, row L,
 task T, N demonstrations:
 `romannet train-demos --task T --learner L' --demos N --iterations K --minutes M --seed 0 [--set the row's
 settings] --set imitation.keep_at=[...] --out runs/table5/L/T-demosN` (L' the row's learner; resumed when
@@ -54,7 +55,9 @@ from benchmarks.common import RESULTS, timed_training, write
 from romannet.files import whole_lines
 from romannet.learning.checkpoint import checkpoint_iteration
 from romannet.learning.config import PAC_ROMANNET_ONLY_IMITATION
+from romannet.learning.imitation import task_kind
 from romannet.learning.runs import run_time
+from romannet.tasks import TASKS as TASK_CLASSES
 
 TASKS = ("align-box-corner", "assembling-kits", "block-insertion", "manipulating-rope", "packing-boxes",
          "palletizing-boxes", "place-red-in-green", "stack-block-pyramid", "sweeping-piles", "towers-of-hanoi")
@@ -62,17 +65,20 @@ DEMOS = (1, 10, 100, 1000)
 @dataclass(frozen=True)
 class Row:
     """A row of the table: the learner that trains its cells (``train-demos --learner``), the configuration
-    section of its networks, and the --set assignments that make it."""
+    section of its networks, the --set assignments that make it, and the row whose cells a push task's are
+    (``push_row``: where the settings change only the pick-and-place networks, a push task trains the same run)."""
 
     learner: str
     networks: str
     settings: tuple[str, ...] = ()
+    push_row: str | None = None
 
 
 #: The table's rows (``table5 run --learner``), by the name their records and folders carry.
 LEARNERS = {"pac-romannet": Row("pac-romannet", "model"), "transporter": Row("transporter", "transporter"),
             "pac-romannet-pick-crop": Row("pac-romannet", "model",
-                                          ("imitation.place_condition=pick-crop", "imitation.rotate_pick=false"))}
+                                          ("imitation.place_condition=pick-crop", "imitation.rotate_pick=false"),
+                                          push_row="pac-romannet")}
 #: The learning curve's points (training iterations), as far as a cell's budget goes.
 CURVE = (1000, 2000, 5000, 10000)
 ITERATIONS = 10000  # a cell's budget: iterations, and minutes of training, whichever runs out first
@@ -90,6 +96,13 @@ class Budget:
     iterations: int
     minutes: float
     curve_episodes: int
+
+
+def cell_row(learner: str, task: str) -> str:
+    """The row whose cell row ``learner``'s on ``task`` is: its ``push_row`` on a push task, where it has one,
+    else itself."""
+    push_row = LEARNERS[learner].push_row
+    return push_row if push_row is not None and task_kind(TASK_CLASSES[task].primitives) == "push" else learner
 
 
 def record_path(learner: str, task: str, demos: int) -> Path:
@@ -172,7 +185,10 @@ def applied_imitation(run_config: dict[str, Any], learner: str) -> dict[str, Any
 def run_cell(learner: str, task: str, demos: int, budget: Budget, settings: list[str], demo_workers: int = 1,
              eval_workers: int = 1) -> None:
     """Train, evaluate and record one cell of row ``learner`` (``settings``: --set assignments for its training,
-    after the row's own), unless recorded."""
+    after the row's own), unless recorded; a push task's cell of a row with a ``push_row`` is that row's."""
+    if (owner := cell_row(learner, task)) != learner:
+        print(f"{learner} / {task}: a push task, whose cell is {owner}'s (the same run)", flush=True)
+        learner = owner
     record = record_path(learner, task, demos)
     if record.exists():
         print(f"{learner} / {task} / {demos} demos: done")

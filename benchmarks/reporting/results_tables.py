@@ -346,18 +346,25 @@ CURVE_STYLES = {1: "o-", 10: "s--", 100: "^:", 1000: "d-."}
 
 
 def _table_five_records() -> dict[tuple[str, str, int], dict]:
-    """(learner, task, demonstrations) -> record, of the Table V cells recorded so far (table5-LEARNER-T-N.json)."""
-    paths = {(learner, task, n): table5.record_path(learner, task, n)
+    """(learner, task, demonstrations) -> record, of the Table V cells recorded so far (table5-LEARNER-T-N.json; a
+    row's push task's, its ``push_row``'s)."""
+    paths = {(learner, task, n): table5.record_path(table5.cell_row(learner, task), task, n)
              for learner in TABLE_V_LEARNERS for task in PAPER_TABLE_V for n in table5.DEMOS}
     return {cell: json.loads(path.read_text()) for cell, path in paths.items() if path.exists()}
 
 
-def _table_five_cell(results: dict) -> str:
+def _own_cells(records: dict[tuple[str, str, int], dict]) -> dict[tuple[str, str, int], dict]:
+    """The cells of ``records`` whose row trained them, each run once (not a row's push task's, its
+    ``push_row``'s)."""
+    return {cell: record for cell, record in records.items() if table5.cell_row(cell[0], cell[1]) == cell[0]}
+
+
+def _table_five_cell(results: dict, shared: str = "") -> str:
     """A cell of ours: the last checkpoint's mean test reward (%) and the budget it had, the iterations it reached
-    and, when the time cap stopped it, the cap."""
+    and, when the time cap stopped it, the cap (``shared``: whose cell it is, where another row's)."""
     budget = results["budget"]
     cap = f", {budget['minutes']:g}-min cap" if budget["stopped_by_time"] else ""
-    return f"{100 * results['mean_reward']:.1f} ({budget['iterations_reached']} it.{cap})"
+    return f"{100 * results['mean_reward']:.1f} ({budget['iterations_reached']} it.{cap}{shared})"
 
 
 def _table_five_provenance(cell: tuple[str, str, int], record: dict) -> str:
@@ -425,8 +432,11 @@ def _table_five() -> list[str]:
         lines.append(f"| {task} | Transporter (paper) | " + " | ".join(str(v) for v in transporter) + " |")
         for learner in learners:
             cells = [records.get((learner, task, n)) for n in table5.DEMOS]
+            owner = table5.cell_row(learner, task)
+            shared = "" if owner == learner else f"; {TABLE_V_LEARNERS[owner]}'s: a push task"
             lines.append(f"| {task} | **romannet {TABLE_V_LEARNERS[learner]}, ravens-cpu** | "
-                         + " | ".join("-" if r is None else _table_five_cell(r["results"]) for r in cells) + " |")
+                         + " | ".join("-" if r is None else _table_five_cell(r["results"], shared) for r in cells)
+                         + " |")
     if not records:
         return [*lines, "", "No cell recorded yet.", ""]
     first = [f"{TABLE_V_LEARNERS[learner]} {task}/{n}" for learner in TABLE_V_OWED for task in PAPER_TABLE_V
@@ -434,13 +444,13 @@ def _table_five() -> list[str]:
     if first:
         lines += ["", f"Not yet recorded at 1 and 10 demonstrations ({len(first)} cells, learner task/demos): "
                   + ", ".join(first) + "."]
-    plot = _table_five_plot(records)
+    plot = _table_five_plot(_own_cells(records))
     lines += ["", f"![Table V learning curves]({plot.name})", "",
               "The learning curves: each cell's mean test reward at its kept checkpoints (1,000, 2,000, 5,000 and "
               "10,000 iterations, as far as its budget went, and the one it stopped at), the last one on the 100 "
               "test episodes of the table, the earlier ones on the first few of them (the record's "
               "`curve_episodes`)."]
-    return [*lines, "", *(_table_five_provenance(cell, record) for cell, record in records.items()), ""]
+    return [*lines, "", *(_table_five_provenance(cell, record) for cell, record in _own_cells(records).items()), ""]
 
 
 def _compute() -> list[str]:

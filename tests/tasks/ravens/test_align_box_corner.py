@@ -2,6 +2,7 @@ import math
 
 import pytest
 
+from romannet.sim.actions import ActionGrid
 from romannet.tasks.ravens.align_box_corner import BOX_SIZE
 from romannet.tasks.ravens.base import planar_pose
 
@@ -55,6 +56,26 @@ def test_the_marker_is_only_drawn(bench, episode, teleport):
     bench.scene.settle()
     position, _ = bench.scene.pose(box)
     assert position[2] == pytest.approx(z / 2, abs=4e-4), "on the table, not on the 1 mm marker"
+
+
+def test_the_marker_arms_are_ravens_and_the_goal_a_half_turn_symmetric(bench, episode):
+    task = episode("align-box-corner", 0)
+    (marker,) = bench.scene.fixtures
+    assert marker.shape.size[:2] == pytest.approx((0.055, 0.055)), "50 mm along each edge and the corner's 5 mm"
+    assert task.goals[0].symmetry_of(task.goals[0].objects[0]) == pytest.approx(math.pi)
+
+
+def test_the_oracle_picks_a_box_and_the_box_turned_half_a_turn_at_the_same_rotation(bench, episode, teleport):
+    grid = ActionGrid(18, bench.grid)
+    task = episode("align-box-corner", 3)
+    (box,) = bench.scene.objects
+    pose = planar_pose(bench, box)
+    turns = []
+    for extra in (0.0, math.pi):
+        teleport(box, pose.x, pose.y, box.shape.size[2] / 2, pose.yaw + extra)
+        bench.scene.settle()
+        turns.append(task.oracle(bench, grid.snap).theta)
+    assert turns[0] == pytest.approx(turns[1]) and 0.0 <= turns[0] < math.pi
 
 
 def test_the_oracle_puts_the_box_in_the_corner(oracle_episode):

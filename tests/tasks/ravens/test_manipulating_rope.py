@@ -4,7 +4,8 @@ import numpy as np
 import pybullet
 import pytest
 
-from romannet.tasks.ravens.manipulating_rope import BEADS, SIDE, SPACING, TOLERANCE, rope_points
+from romannet.sim.shapes import COLORS
+from romannet.tasks.ravens.manipulating_rope import BEADS, END_BEAD_COLOR, SIDE, SPACING, TOLERANCE, rope_points
 
 
 def bead_positions(bench, task):
@@ -33,6 +34,8 @@ def test_a_rope_of_20_beads_lies_bent_on_the_table_with_no_credit_beside_a_drawn
         assert pybullet.getContactPoints(bodyA=square.body, physicsClientId=bench.scene.client) == ()
         beads = bead_positions(bench, task)
         assert len(beads) == BEADS and {bead.shape.size for bead in task.goals[0].objects} == {(0.01, 0.01, 0.01)}
+        colors = [bead.color for bead in task.goals[0].objects]
+        assert colors[0] == colors[-1] == END_BEAD_COLOR and set(colors[1:-1]) == {COLORS["red"]}, "ends show"
         assert np.all(np.abs(beads[:, 2] - 0.005) < 1e-3), "every bead rests on the table"
         gaps = np.linalg.norm(np.diff(beads[:, :2], axis=0), axis=1)
         assert gaps == pytest.approx(np.full(BEADS - 1, SPACING), abs=1e-3)

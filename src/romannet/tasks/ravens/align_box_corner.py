@@ -5,6 +5,13 @@ The marker's frame is the box's first valid pose: the box centred on it at its y
 the marker's corner. Four poses fit (Ravens's): that one and the same turned half a turn, and the box turned a
 quarter (or three quarters) of a turn, shifted so that the same corner meets the marker. Binary credit: the box
 within 0.01 m and 15 degrees of any of the four. 3 pick-and-place pairs at most.
+
+A box is the same box turned half a turn, and ours is one colour, so the goal's symmetry is half a turn (Ravens
+keeps a whole turn and lists both halves among the four poses): the oracle then picks with the cup at the box's
+yaw modulo half a turn, the same rotation for two scenes that look the same, and puts it down at whichever of the
+two halves lies nearer. With a whole turn, look-alike scenes were picked at rotations half a turn apart, and a
+place that reads only where the pick was (PAC-RoManNet's pick-cell mark) could not tell which of the two mirrored
+place cells the held box needs.
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Targe
 #: Box sides drawn uniformly in these ranges (m): x, y, z.
 BOX_SIZE = ((0.05, 0.15), (0.05, 0.15), (0.01, 0.06))
 _ARM_WIDTH = 0.005  # m: the marker's lines
-_ARM_LENGTH = 0.025  # m each arm runs along the box's edge from the corner; shorter than the box's least side
+_ARM_LENGTH = 0.05  # m each arm runs along the box's edge from the corner (Ravens's: 55 mm with the corner square)
 _MARKER_THICKNESS = 0.001  # m: flat on the table, drawn only (it does not collide)
 
 
@@ -61,6 +68,7 @@ class AlignBoxCorner(RavensTask):
 
     name = "align-box-corner"
     max_steps = 3
+    revision = 2  # 2: half a turn of symmetry, Ravens's marker arms
 
     def build(self, bench: Workbench) -> list[Goal]:
         x, y, z = (float(bench.rng.uniform(low, high)) for low, high in BOX_SIZE)
@@ -72,4 +80,4 @@ class AlignBoxCorner(RavensTask):
                                          COLORS["green"])
         # Ravens's marker is only drawn: a box that lands a few millimetres over a line must not tilt on it.
         pybullet.setCollisionFilterGroupMask(marker.body, -1, 0, 0, physicsClientId=bench.scene.client)
-        return [PoseGoal([box], valid_poses(corner, x, y), reward=1.0)]
+        return [PoseGoal([box], valid_poses(corner, x, y), reward=1.0, symmetry=math.pi)]

@@ -6,6 +6,9 @@ between them; the square's side is 2 x 0.005 x 20 x sqrt(2) = 0.283 m and the be
 0.0141 m, apart, so that the straight rope spans the open side; a bead's place is the middle of its twentieth of
 that side. The suction cup drags the rope by the bead it holds (see :mod:`romannet.sim.workbench`).
 
+Colours (Ravens's): the beads red but the two ends, which stay white (PyBullet's default colour, left unchanged
+in Ravens) and so show where the rope ends; the oracle always moves an end bead.
+
 Spawn: the square (drawn only: it collides with nothing) at a random free pose; the rope laid on the table as an
 arc bent by 180 to 270 degrees either way, at a random free pose clear of the square by more than the tolerance
 (no credit at the start).
@@ -36,6 +39,7 @@ from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Targe
 
 BEADS = 20
 BEAD = box_shape("bead", 0.01, 0.01, 0.01)
+END_BEAD_COLOR = (1.0, 1.0, 1.0)  # the two ends' (white); the others are red
 SIDE = 2 * 0.005 * BEADS * math.sqrt(2)  # m: the square's side
 SPACING = SIDE / BEADS  # m between neighbouring beads' centres
 TOLERANCE = 0.02  # m
@@ -72,6 +76,7 @@ class ManipulatingRope(RavensTask):
 
     name = "manipulating-rope"
     max_steps = 20
+    revision = 2  # 2: Ravens's colours, white ends on a red rope
 
     def build(self, bench: Workbench) -> list[Goal]:
         self._tow: tuple[np.ndarray, int, list[np.ndarray]] | None = None  # the oracle's plan, once an episode
@@ -88,9 +93,10 @@ class ManipulatingRope(RavensTask):
         if pose is None:
             raise NoRoom(f"{self.name}: no room for the rope")
         beads = []
-        for x, y in points:
+        for k, (x, y) in enumerate(points):
             where = pose.compose(float(x), float(y))
-            beads.append(bench.scene.spawn(BEAD, (where.x, where.y, 0.0), (0.0, 0.0, pose.yaw), COLORS["blue"]))
+            color = END_BEAD_COLOR if k in (0, BEADS - 1) else COLORS["red"]
+            beads.append(bench.scene.spawn(BEAD, (where.x, where.y, 0.0), (0.0, 0.0, pose.yaw), color))
         for a, b in itertools.pairwise(beads):
             middle = (bench.scene.pose(a)[0] + bench.scene.pose(b)[0]) / 2
             bench.scene.join(a, b, tuple(float(v) for v in middle), _JOINT_FORCE)

@@ -64,6 +64,14 @@ def connect(gui: bool) -> int:
     return client
 
 
+def _orientation_and_lowest(shape: Shape, rpy: Vec3) -> tuple[tuple[float, ...], float]:
+    """The quaternion (xyzw) of ``rpy`` (rad), and the height (m) of ``shape``'s lowest point below its origin
+    turned so."""
+    orientation = pybullet.getQuaternionFromEuler(rpy)
+    rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+    return orientation, float((shape.points @ rotation.T)[:, 2].min())
+
+
 class Scene:
     """The table, the workspace, the blocks and the fixtures of one PyBullet physics client."""
 
@@ -137,11 +145,18 @@ class Scene:
             pybullet.setCollisionFilterGroupMask(fixture.body, -1, 0, 0, physicsClientId=self.client)
         return fixture
 
+    def move(self, obj: SceneObject, position: Vec3, rpy: Vec3 = (0.0, 0.0, 0.0)) -> None:
+        """Put a block at rest at a new pose, as :meth:`spawn` places one: ``position`` (x, y, height of its lowest
+        point above the table) in metres, ``rpy`` radians."""
+        orientation, lowest = _orientation_and_lowest(obj.shape, rpy)
+        c = self.client
+        pybullet.resetBasePositionAndOrientation(obj.body, (position[0], position[1], position[2] - lowest),
+                                                 orientation, physicsClientId=c)
+        pybullet.resetBaseVelocity(obj.body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=c)
+
     def _add(self, shape: Shape, position: Vec3, rpy: Vec3, rgb: Vec3, fixture: bool) -> SceneObject:
         c = self.client
-        orientation = pybullet.getQuaternionFromEuler(rpy)
-        rotation = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
-        lowest = float((shape.points @ rotation.T)[:, 2].min())
+        orientation, lowest = _orientation_and_lowest(shape, rpy)
         collision, visual = self._shape_ids(shape)
         body = pybullet.createMultiBody(
             0.0 if fixture else shape.mass,

@@ -176,6 +176,13 @@ class Workbench:
         self._observation = None
         return placed
 
+    def move(self, obj: SceneObject, x: float, y: float, yaw: float) -> None:
+        """Put a block down on the table at (``x``, ``y``) (m), turned ``yaw`` (rad), and let the scene settle (a
+        task's supply of objects: Ravens's palletizing-boxes)."""
+        self.scene.move(obj, (x, y, 0.0), (0.0, 0.0, yaw))
+        self.scene.settle()
+        self._observation = None
+
     def load_case(self, case: ArrangementCase) -> list[SceneObject]:
         """Place the objects of an arrangement case exactly, then let the scene settle."""
         spawned = [

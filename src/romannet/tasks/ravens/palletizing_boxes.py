@@ -1,6 +1,10 @@
-"""palletizing-boxes: a pallet (0.30 x 0.25 m, a fixture) at one end of the workspace and 18 boxes
-(0.09 x 0.0567 x 0.0567 m, Ravens's) lying apart over the other end; stack them on the pallet, 3 layers of 6
-boxes 2.5 cm apart, each layer turned a quarter turn from the one below.
+"""palletizing-boxes: a pallet (0.30 x 0.25 m, a fixture) at a fixed place on the workspace's +y half and 18 boxes
+(0.09 x 0.0567 x 0.0567 m, Ravens's) that come one at a time; stack them on the pallet, 3 layers of 6 boxes 2.5 cm
+apart, each layer turned a quarter turn from the one below.
+
+Ravens's supply: a box appears at a fixed spot of the -y half, at a random yaw, whenever no box lies on that half
+(at the start, and after any place or push that leaves the half empty), until all 18 have come. The boxes still to come
+wait on the table beyond the workspace's +x edge, outside the map and the action grid.
 
 Credit: the fraction of the boxes' volume (their sample points) over the pallet, whatever the stack looks like
 (Ravens's zone goal). 30 pick-and-place pairs at most. The oracle fills the stack's places in order, bottom
@@ -11,11 +15,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from romannet.sim.scene import SceneObject
 from romannet.sim.shapes import COLORS, box_shape
-from romannet.sim.workbench import Workbench
+from romannet.sim.workbench import Outcome, Workbench
+from romannet.tasks.base import Judgement
 from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, Target, ZoneGoal
 
 PALLET_SIZE = (0.30, 0.25)  # m, x and y in the pallet's frame
@@ -29,11 +32,12 @@ _ACROSS, _ALONG = 2, 3  # boxes of a layer: 2 along their long side, 3 along the
 _LAYERS = 3
 PALLET = box_shape("pallet", *PALLET_SIZE, _PALLET_HEIGHT)
 BOXES = _ACROSS * _ALONG * _LAYERS
-_PALLET_REACH = math.hypot(*PALLET_SIZE) / 2  # m: the pallet's footprint at any yaw
-_CELL = 0.115  # m: the boxes start one to a cell of a grid this fine (wider than a box's diagonal, 0.107 m)
-_CELLS = (4, 5)  # cells of that grid along x and y, at the far end from the pallet
-_EDGE = 0.01  # m between the grid and the workspace's edges
-_JITTER = 0.004  # m: a box starts this far at most from its cell's centre
+#: Ravens's poses from the workspace's centre (m): the pallet's, unturned, and the spot where each box appears.
+PALLET_OFFSET, SUPPLY_OFFSET = (0.0, 0.25), (0.0, -0.25)
+#: The waiting boxes' spots beyond the workspace's +x edge (m: the first column's distance from it, the columns'
+#: and the rows' spacing), long side along x, clear of the edge and of each other, and on the Ravens workspace's
+#: table (which reaches 0.276 m beyond the edge).
+_WAIT_FROM_EDGE, _WAIT_COLUMNS, _WAIT_ROWS = 0.07, 0.12, 0.11
 _FILLED = 0.02  # m in xy and in height: a box this near a place fills it (for the oracle)
 _BROWNS = ("brown", "orange", "yellow")
 
@@ -57,38 +61,59 @@ def stack_places(pallet: Target) -> list[tuple[Target, float]]:
 
 
 class PalletizingBoxes(RavensTask):
-    """18 boxes stacked on a pallet in transposed layers."""
+    """18 boxes, supplied one at a time, stacked on a pallet in transposed layers."""
 
     name = "palletizing-boxes"
     max_steps = 30
+    revision = 2  # 2: Ravens's fixed pallet and one box at a time
 
     def build(self, bench: Workbench) -> list[Goal]:
-        rng = bench.rng
-        side = 1.0 if rng.random() < 0.5 else -1.0  # the pallet at the +y or the -y end
         workspace = bench.config.workspace
-        centre_x = workspace.center[0] + float(rng.uniform(-0.05, 0.05))
-        pallet = Target(centre_x, side * (workspace.y[1] - _PALLET_REACH), float(rng.uniform(0.0, 2 * math.pi)))
+        cx, cy = workspace.center
+        pallet = Target(cx + PALLET_OFFSET[0], cy + PALLET_OFFSET[1], 0.0)
+        self.supply = Target(cx + SUPPLY_OFFSET[0], cy + SUPPLY_OFFSET[1])
         bench.scene.add_fixture(PALLET, (pallet.x, pallet.y, 0.0), (0.0, 0.0, pallet.yaw), COLORS["grey"])
-        cells = [(workspace.x[0] + _EDGE + (i + 0.5) * _CELL, -side * (workspace.y[1] - _EDGE - (j + 0.5) * _CELL))
-                 for i in range(_CELLS[0]) for j in range(_CELLS[1])]
-        self.boxes: list[SceneObject] = []
-        for k, cell in enumerate(rng.permutation(len(cells))[:BOXES]):
-            x, y = np.array(cells[int(cell)]) + rng.uniform(-_JITTER, _JITTER, size=2)
-            yaw = float(rng.uniform(0.0, math.pi))
-            self.boxes.append(bench.scene.spawn(BOX, (float(x), float(y), 0.0), (0.0, 0.0, yaw),
-                                                COLORS[_BROWNS[k % len(_BROWNS)]]))
+        rows = -(-BOXES // 2)
+        spots = [(workspace.x[1] + _WAIT_FROM_EDGE + column * _WAIT_COLUMNS, cy + (row - (rows - 1) / 2) * _WAIT_ROWS)
+                 for row in range(rows) for column in range(2)]
+        self.boxes: list[SceneObject] = [bench.scene.spawn(BOX, (x, y, 0.0), (0.0, 0.0, 0.0),
+                                                           COLORS[_BROWNS[k % len(_BROWNS)]])
+                                         for k, (x, y) in enumerate(spots[:BOXES])]
+        self._waiting = list(self.boxes)
+        self._supply_box(bench)
         self.places = stack_places(pallet)
         return [ZoneGoal(self.boxes, [place for place, _ in self.places], reward=1.0, symmetry=math.pi,
                          zone=pallet, size=PALLET_SIZE)]
 
+    def judge(self, bench: Workbench, outcome: Outcome) -> Judgement:
+        """The base's judgement, then, with nothing held (Ravens's step is a pick and its place), the next box
+        brought where none is left on the supply's half."""
+        judgement = super().judge(bench, outcome)
+        if not judgement.done and bench.held_object() is None:
+            self._supply_box(bench)
+        return judgement
+
     def oracle_goal(self, bench: Workbench) -> Goal:
-        """The first empty place of the stack, for any box not in a place (the held one included)."""
-        filled = [any(self._fills(bench, box, place, z) for box in self.boxes) for place, z in self.places]
-        loose = [box for box in self.boxes if not any(self._fills(bench, box, place, z) for place, z in self.places)]
+        """The first empty place of the stack, for any box come and not in a place (the held one included)."""
+        come = [box for box in self.boxes if box not in self._waiting]
+        filled = [any(self._fills(bench, box, place, z) for box in come) for place, z in self.places]
+        loose = [box for box in come if not any(self._fills(bench, box, place, z) for place, z in self.places)]
         empty = [place for (place, _), full in zip(self.places, filled, strict=True) if not full]
         if not loose or not empty:
             return super().oracle_goal(bench)
         return PoseGoal(loose, [empty[0]], reward=1.0, symmetry=math.pi)
+
+    def _supply_box(self, bench: Workbench) -> None:
+        """Bring the next waiting box to the supply spot at a random yaw if no box lies on the supply's half of the
+        workspace (Ravens's rule)."""
+        if not self._waiting:
+            return
+        centre_y = bench.config.workspace.center[1]
+        for box in self.boxes:
+            if box not in self._waiting and bench.scene.in_workspace(box) and bench.scene.pose(box)[0][1] < centre_y:
+                return
+        box = self._waiting.pop(0)
+        bench.move(box, self.supply.x, self.supply.y, float(bench.rng.uniform(0.0, 2 * math.pi)))
 
     def _fills(self, bench: Workbench, box: SceneObject, place: Target, z: float) -> bool:
         position, _ = bench.scene.pose(box)

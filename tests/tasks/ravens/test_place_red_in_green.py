@@ -9,7 +9,7 @@ from romannet.tasks.ravens.place_red_in_green import DISTRACTORS
 
 def test_episodes_have_1_to_3_green_bowls_as_many_red_blocks_at_most_and_distractors(bench):
     task = make_task("place-red-in-green")
-    counts = set()
+    counts, confusers = set(), 0
     for seed in range(6):
         bench.reset(seed)
         assert task.reset(bench) == "place-red-in-green" and task.progress(bench) == 0.0
@@ -21,11 +21,14 @@ def test_episodes_have_1_to_3_green_bowls_as_many_red_blocks_at_most_and_distrac
         assert all(obj.shape.size == (0.04, 0.04, 0.04) for obj in bench.scene.objects)
         distractors = len(bench.scene.objects) + len(bench.scene.fixtures) - len(bowls) - len(blocks)
         assert distractors <= DISTRACTORS
-        assert all(o in blocks or o.color not in (COLORS["red"], COLORS["green"])
-                   for o in bench.scene.objects + bench.scene.fixtures if o not in bowls)
+        assert all(o in blocks or o.color != COLORS["red"] for o in bench.scene.objects), "no red distractor block"
+        assert all(f in bowls or f.color != COLORS["green"] for f in bench.scene.fixtures), "nor green bowl"
+        confusers += sum(o.color == COLORS["green"] for o in bench.scene.objects)
+        confusers += sum(f.color == COLORS["red"] for f in bench.scene.fixtures)
         assert task.ideal_actions == 2 * len(blocks)
         counts.add((len(bowls), len(blocks)))
     assert len(counts) > 1
+    assert confusers > 0, "Ravens's distractors: green blocks and red bowls"
 
 
 def test_a_red_block_counts_inside_a_green_bowl_whatever_its_yaw(bench):

@@ -1,5 +1,6 @@
 """place-red-in-green: 1-3 green bowls (fixtures), 1 to as many red blocks (4 cm) as bowls, and up to 10
-distractors (blocks and bowls of the other colours); put every red block in a different green bowl.
+distractors (Ravens's: blocks of any colour but red, green ones too, and bowls of any colour but green, red ones
+too); put every red block in a different green bowl.
 
 Credit: 1 / n per red block inside a green bowl, whatever its yaw: its centre within 0.05 m in xy of the
 bowl's centre (Ravens's tolerance for this task; the bowl's wall keeps a block that close). 10 pick-and-place
@@ -15,7 +16,8 @@ from romannet.tasks.ravens.objects import BLOCK, BOWL
 
 #: Distractors tried; one that finds no room is left out.
 DISTRACTORS = 10
-_DISTRACTOR_COLORS = tuple(name for name in COLORS if name not in ("red", "green"))
+_DISTRACTOR_BLOCK_COLORS = tuple(name for name in COLORS if name != "red")
+_DISTRACTOR_BOWL_COLORS = tuple(name for name in COLORS if name != "green")
 _IN_BOWL = 0.05  # m
 
 
@@ -24,6 +26,7 @@ class PlaceRedInGreen(RavensTask):
 
     name = "place-red-in-green"
     max_steps = 10
+    revision = 2  # 2: Ravens's distractor colours (green blocks and red bowls among them)
 
     def build(self, bench: Workbench) -> list[Goal]:
         rng = bench.rng
@@ -34,8 +37,10 @@ class PlaceRedInGreen(RavensTask):
         if None in bowls or None in blocks:
             raise NoRoom(f"{self.name}: no room for the bowls and blocks")
         for _ in range(DISTRACTORS):
-            color = COLORS[_DISTRACTOR_COLORS[int(rng.integers(len(_DISTRACTOR_COLORS)))]]
-            if rng.random() < 0.5:
+            is_block = rng.random() < 0.5
+            names = _DISTRACTOR_BLOCK_COLORS if is_block else _DISTRACTOR_BOWL_COLORS
+            color = COLORS[names[int(rng.integers(len(names)))]]
+            if is_block:
                 self.add_object(bench, BLOCK, color)
             else:
                 self.add_fixture(bench, BOWL, color)

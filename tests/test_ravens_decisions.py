@@ -16,8 +16,8 @@ from romannet.tasks.ravens.base import planar_pose
 SEED = 4
 
 
-class DistractorPolicy:
-    """Picks a block no goal wants (a distractor) and puts it down at the workspace's centre, then repeats."""
+class ScriptedPolicy:
+    """A policy of these tests: greedy, no state between trials; ``act`` is each one's own."""
 
     explored = False
 
@@ -26,6 +26,10 @@ class DistractorPolicy:
 
     def reset(self, seed: int) -> None:
         """No state between trials."""
+
+
+class DistractorPolicy(ScriptedPolicy):
+    """Picks a block no goal wants (a distractor) and puts it down at the workspace's centre, then repeats."""
 
     def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
         env, grid = self.env, self.env.action_grid
@@ -67,3 +71,24 @@ def test_a_replay_that_departs_from_its_record_counts_as_diverged(env):
     first = dataclasses.replace(trial.actions[0], success=not trial.actions[0].success)
     counts = replay_decisions(env, [dataclasses.replace(trial, actions=[first, *trial.actions[1:]])], "train")
     assert counts["diverged"] == 1 and sum(counts["picks"].values()) == 0
+
+
+class BesideTheBlockPolicy(ScriptedPolicy):
+    """Picks on the table 5 cm from a red block's centre, every time: the pick holds nothing and the state stays."""
+
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
+        block = self.env.task.goals[0].objects[0]
+        pose = planar_pose(self.env.bench, block)
+        grid = self.env.action_grid
+        return grid.nearest(grid.snap(WorldAction("pick", pose.x + 0.05, pose.y, 0.0)))
+
+
+def test_failed_picks_count_their_distance_from_the_oracles_cells_and_their_repeats(env):
+    trial = run_trial(env, BesideTheBlockPolicy(env), None, 0, SEED, "beside")
+    failed = dataclasses.replace(trial, actions=[a for a in trial.actions if not a.success][:3])
+    assert len(failed.actions) == 3 and all(a.action.primitive == "pick" for a in failed.actions)
+    counts = replay_decisions(env, [failed], "train")
+    assert counts["diverged"] == 0 and counts["picks"]["failed"] == 3
+    assert counts["repeated_failed_picks"] == 2, "the same point twice more"
+    low, *quartiles = counts["failed_pick_mm_from_oracle_cells_min_and_quartiles"]
+    assert 20 < low < 50 and quartiles == [low] * 3, "5 cm from the block's centre, a 4 cm block: 3 cm off its top"

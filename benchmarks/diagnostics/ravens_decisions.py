@@ -10,7 +10,11 @@ A trial's recorded actions, replayed from its reset, meet the states its policy 
 action's sub-task success and task progress are checked against the record, and a trial whose replay departs from it
 counts as ``diverged`` from that action on. Before each pick, the oracle's current goal (``oracle_goal``) names the
 objects it would pick (its pending ones); the pick is ``failed`` (nothing held), of an ``oracle_object`` or of an
-``other_object``. Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
+``other_object``. A failed pick's distance (mm) to the nearest cell centre where the oracle would pick one of
+those objects (``RavensTask.pick_cells``) is counted (``failed_pick_mm_from_oracle_cells_min_and_quartiles``: a few
+mm is a pick just off where the gripper holds, as a towers-of-hanoi pick whose cup meets the rod), and a failed pick
+at the point of the failed pick just before it counts as ``repeated_failed_picks`` (a state that did not change gets
+the same decision). Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
 object matched to an allowed target without raising it, or missed: its distance (mm) to the nearest free allowed
 target is counted (``missed_mm_min_and_quartiles``: the least and the quartiles). Places of other objects count as
 ``other_object``. Pushes are counted only; ``mean_reward`` is the trials' mean final progress (the Ravens partial-
@@ -49,17 +53,21 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
     picks = {"failed": 0, "oracle_object": 0, "other_object": 0}
     places = {"raised": 0, "at_target": 0, "missed": 0, "other_object": 0}
     missed_mm: list[float] = []
-    pushes = diverged = 0
+    failed_pick_mm: list[float] = []
+    pushes = diverged = repeated = 0
     for trial in trials:
         reset_trial(env, trial.case, trial.seed, trial.split or split)
         progress = task.progress(env.bench)
         wanted: set[int] = set()
+        last_failed: tuple[float, float] | None = None
         for record in trial.actions:
             bench = env.bench
             held = bench.held_object()
             goal = task.oracle_goal(bench)
             if record.action.primitive == "pick":
-                wanted = {obj.body for obj, _, _ in goal.pending(bench)}
+                pending = [obj for obj, _, _ in goal.pending(bench)]
+                wanted = {obj.body for obj in pending}
+                oracle_cells = [task.pick_cells(bench, obj) for obj in pending]
             _, _, _, _, info = env.step(record.action)
             if (bool(info["sub_task_success"]) != record.success
                     or abs(float(info["progress"]) - record.progress) > PROGRESS_TOLERANCE):
@@ -70,6 +78,14 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
             elif record.action.primitive == "pick":
                 taken = bench.held_object()
                 picks["failed" if taken is None else "oracle_object" if taken.body in wanted else "other_object"] += 1
+                point = (record.x, record.y)
+                if taken is None:
+                    repeated += point == last_failed
+                    cells = np.concatenate([np.zeros((0, 2), int), *oracle_cells])
+                    if len(cells):
+                        xs, ys = bench.grid.cell_center(cells[:, 0], cells[:, 1])
+                        failed_pick_mm.append(1000 * float(np.hypot(xs - point[0], ys - point[1]).min()))
+                last_failed = point if taken is None else None
             elif held is not None:
                 if held.body not in wanted:
                     places["other_object"] += 1
@@ -83,10 +99,15 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
                     else:
                         places["at_target"] += 1
             progress = record.progress
-    spread = np.percentile(missed_mm, [0, 25, 50, 75]).round(1).tolist() if missed_mm else None
     return {"trials": len(trials), "mean_reward": mean_reward(trials) if trials else None,
-            "diverged": diverged, "picks": picks, "places": places, "missed_mm_min_and_quartiles": spread,
-            "pushes": pushes}
+            "diverged": diverged, "picks": picks, "places": places,
+            "missed_mm_min_and_quartiles": _min_and_quartiles(missed_mm),
+            "failed_pick_mm_from_oracle_cells_min_and_quartiles": _min_and_quartiles(failed_pick_mm),
+            "repeated_failed_picks": int(repeated), "pushes": pushes}
+
+
+def _min_and_quartiles(values: list[float]) -> list[float] | None:
+    return np.percentile(values, [0, 25, 50, 75]).round(1).tolist() if values else None
 
 
 def folder_decisions(folder: Path, split: str, limit: int | None) -> dict[str, Any]:

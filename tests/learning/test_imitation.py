@@ -1,6 +1,7 @@
 import itertools
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -413,6 +414,28 @@ def test_the_policy_picks_then_places_on_the_pre_pick_observation(synthetic, tmp
     observation, _, _, _, info = env.step(np.array([1, 0, *env.block]))
     place = policy.act(observation, info)
     assert place.primitive == "place" and policy.pick is None and seen["color"] is not observation["color"]
+
+
+def test_with_failure_memory_a_pick_that_held_nothing_is_not_chosen_again_until_one_holds(synthetic):
+    make_env, _ = synthetic
+    env = make_env()
+    with pytest.raises(RomannetError, match="needs the map's resolution"):
+        DemonstrationPolicy(MODEL, ImitationConfig(failure_memory=True), "pick-place", 4, {})
+    imitation = ImitationConfig(rotate_pick=False, failure_memory=True, memory_radius_m=0.02)
+    policy = DemonstrationPolicy(MODEL, imitation, "pick-place", 4, {}, resolution=0.01)  # 2 cells
+    policy.weights = policy.model.state_dict()
+    policy.reset(0)
+    observation, info = env.reset(seed=0)
+    picks = [policy.act(observation, info) for _ in range(3)]  # nothing held: the same state each time
+    assert all(pick.primitive == "pick" for pick in picks)
+    cells = [(pick.row, pick.col) for pick in picks]
+    assert all(math.dist(a, b) > 2 for k, a in enumerate(cells) for b in cells[:k]), "each away from the failed"
+    held, _, _, _, info = env.step(np.array([1, 0, *env.block]))
+    assert policy.act(held, info).primitive == "place" and policy.failed == [], "forgotten once a pick holds"
+    plain = DemonstrationPolicy(MODEL, replace(imitation, failure_memory=False), "pick-place", 4, {})
+    plain.weights = policy.weights
+    plain.reset(0)
+    assert len({(p.row, p.col) for p in (plain.act(observation, info) for _ in range(3))}) == 1, "else repeated"
 
 
 def test_the_push_kind_learns_the_demonstrations_pushes(synthetic_push, tmp_path):

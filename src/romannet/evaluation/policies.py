@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 
-from romannet.devices import resolve_device
+from romannet.devices import resolve_device, to_device
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
@@ -111,6 +112,10 @@ class GreedyPolicy:
             self.learning_step.learn(pending.color, pending.height, pending.prev_q, pending.action, label)
 
 
+#: The ``ImitationConfig`` settings an evaluation decides with, whatever the run's saved ones say.
+DECISION_SETTINGS = ("decision", "decision_norm", "failure_memory", "memory_radius_m")
+
+
 class DemonstrationPolicy:
     """A demonstration-trained PAC-RoManNet, greedy, one primitive a step. The pick-place kind: with nothing held,
     PickNet's pick; holding, PlaceNet's place on the observation the pick was chosen from, fed its map or its mark
@@ -123,11 +128,16 @@ class DemonstrationPolicy:
     iteration: int | None = None
 
     def __init__(self, model: Any, imitation: ImitationConfig, kind: Kind, rotations: int,
-                 weights: dict[str, torch.Tensor], device: str | torch.device = "auto") -> None:
+                 weights: dict[str, torch.Tensor], device: str | torch.device = "auto",
+                 resolution: float | None = None) -> None:
+        if imitation.failure_memory and resolution is None:
+            raise RomannetError("imitation.failure_memory needs the map's resolution (metres a cell)")
         self.model = self.build(model, rotations, kind, resolve_device(device), imitation)
         self.kind, self.imitation, self.rotations, self.weights = kind, imitation, rotations, weights
-        #: The last pick's observation, what its place is conditioned on, and its rotation.
-        self.pick: tuple[dict[str, Any], Any, int] | None = None
+        self.resolution = resolution
+        #: The last pick's observation, what its place is conditioned on, its rotation and its cell.
+        self.pick: tuple[dict[str, Any], Any, int, tuple[int, int]] | None = None
+        self.failed: list[tuple[int, int]] = []  # cells of the picks that held nothing since the last that held
 
     @staticmethod
     def build(model: ModelConfig, rotations: int, kind: Kind, device: torch.device,
@@ -142,12 +152,12 @@ class DemonstrationPolicy:
         """The latest checkpoint of a ``train-demos`` run's folder, or its kept one of ``iteration`` (its
         config.json, or ``saved`` when already read), on ``device``; R from the environment's actions, the kind
         from its task's primitives, which must be the kind the run learned. ``imitation``: the settings it decides
-        with, of which only ``decision`` and ``decision_norm`` are taken (the rest is what the run learned); None:
-        the run's own."""
+        with, of which only the ``DECISION_SETTINGS`` are taken (the rest is what the run learned); None: the run's
+        own."""
         saved = read_run_config(run_dir) if saved is None else saved
         learned_settings = _section(saved, "imitation", ImitationConfig)
         imitation = learned_settings if imitation is None else replace(
-            learned_settings, decision=imitation.decision, decision_norm=imitation.decision_norm)
+            learned_settings, **{name: getattr(imitation, name) for name in DECISION_SETTINGS})
         primitives = env.unwrapped.task.primitives
         kind = task_kind(primitives)
         checkpoint = load_checkpoint(run_dir, iteration=iteration)
@@ -157,7 +167,7 @@ class DemonstrationPolicy:
                                 f"primitives ({', '.join(primitives)}) call for the {kind} kind: evaluate it on a "
                                 "task of its own kind")
         policy = cls(_section(saved, *cls.model_section), imitation, kind, action_rotations(env.action_space),
-                     checkpoint.model, device)
+                     checkpoint.model, device, _map_resolution(env))
         problem = model_difference(checkpoint.model, policy.model.state_dict())
         if problem is not None:
             raise RomannetError(f"the checkpoint in {run_dir} was saved for a different model: {problem}")
@@ -165,9 +175,9 @@ class DemonstrationPolicy:
         return policy
 
     def reset(self, seed: int) -> None:
-        """Restore the trained weights and forget the last pick."""
+        """Restore the trained weights and forget the last pick and the failed ones."""
         self.model.load_state_dict(self.weights)
-        self.pick = None
+        self.pick, self.failed = None, []
 
     def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
         mode = self.model.training
@@ -176,14 +186,31 @@ class DemonstrationPolicy:
             if self.kind == "push":
                 action = PixelAction("push", *self._greedy(self._push_logits(observation)))
             elif observation["holding"] and self.pick is not None:
-                seen, condition, pick_rotation = self.pick
-                action, self.pick = PixelAction("place", *self._place(seen, condition, pick_rotation)), None
+                seen, condition, pick_rotation, _ = self.pick
+                action = PixelAction("place", *self._place(seen, condition, pick_rotation))
+                self.pick, self.failed = None, []
             else:
+                if self.pick is not None and self.imitation.failure_memory:  # the last pick held nothing
+                    self.failed.append(tuple(self.pick[3]))
                 pick, condition = self._pick(observation)
-                self.pick = (observation, condition, pick[0])
+                self.pick = (observation, condition, pick[0], pick[1:])
                 action = PixelAction("pick", *pick)
         self.model.train(mode)
         return action
+
+    def _remembered(self, logits: torch.Tensor) -> torch.Tensor:
+        """(R, H, W) pick ``logits`` with -inf within ``memory_radius_m`` of each failed pick's cell, at every
+        rotation, unless that would leave no cell (``ImitationConfig.failure_memory``)."""
+        if not self.failed:
+            return logits
+        radius = self.imitation.memory_radius_m / self.resolution
+        rows, cols = np.ogrid[: logits.shape[-2], : logits.shape[-1]]
+        barred = np.zeros(logits.shape[-2:], dtype=bool)
+        for row, col in self.failed:
+            barred |= (rows - row) ** 2 + (cols - col) ** 2 <= radius**2
+        if barred.all():
+            return logits
+        return logits.masked_fill(to_device(barred, logits.device)[None], float("-inf"))
 
     def _push_logits(self, observation: dict[str, Any]) -> torch.Tensor:
         """PushNet's (R, H, W) logits."""
@@ -192,7 +219,7 @@ class DemonstrationPolicy:
     def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], torch.Tensor | tuple[int, int]]:
         """The greedy pick (rotation, row, column) and what PlaceNet is conditioned on (``place_input``)."""
         q = pick_maps(self.model, *_batch(observation), self.imitation.rotate_pick)[0]
-        pick = self._greedy(q)
+        pick = self._greedy(self._remembered(q))
         return pick, place_input(q[pick[0]], pick[1:], self.imitation.place_condition)
 
     def _place(self, observation: dict[str, Any], condition: torch.Tensor | tuple[int, int],
@@ -226,13 +253,19 @@ class TransporterPolicy(DemonstrationPolicy):
 
     def _pick(self, observation: dict[str, Any]) -> tuple[tuple[int, int, int], tuple[int, int]]:
         """The greedy pick (0, row, column) and its cell, which the place's query window is cut around."""
-        pick = self._greedy(self.model.attention(*_batch(observation))[0])
+        pick = self._greedy(self._remembered(self.model.attention(*_batch(observation))[0]))
         return pick, pick[1:]
 
     def _place(self, observation: dict[str, Any], cell: tuple[int, int], pick_rotation: int) -> tuple[int, int, int]:
         """The greedy place (absolute rotation, row, column) around the picked cell."""
         rotation, row, col = self._greedy(place_logits(self.model, *_batch(observation), cell))
         return (rotation + pick_rotation) % self.rotations, row, col
+
+
+def _map_resolution(env: gym.Env) -> float | None:
+    """The environment's map resolution (metres a cell), None for one without an action grid (a test's)."""
+    grid = getattr(env.unwrapped, "action_grid", None)
+    return None if grid is None else grid.grid.resolution
 
 
 def load_run_policy(run_dir: Path, env: ManipulationEnv, learning: LearningConfig | None = None,

@@ -235,6 +235,13 @@ class ImitationConfig:
     keep_at: tuple[int, ...] = ()
     #: Batch norm at decisions, as ``LearningConfig.decision_norm``.
     decision_norm: Literal["batch", "running"] = "batch"
+    #: At decisions (evaluations: a decision setting, taken from the evaluation's configuration, as ``decision``),
+    #: a pick that held nothing is not chosen again, nor any pick within ``memory_radius_m`` of it at any rotation,
+    #: until a pick holds: the state did not change, and the greedy choice would repeat the failure until the step
+    #: cap (towers-of-hanoi: a pick whose cup comes down on the rod; docs/findings.md). As
+    #: ``LearningConfig.failure_memory``; ours, not the paper's nor Ravens's. Off by default.
+    failure_memory: bool = False
+    memory_radius_m: float = 0.02
     #: Which networks learn: "pac-romannet" (PickNet and PlaceNet, or PushNet; ``model``) or "transporter", the
     #: Transporter Networks baseline (``transporter``; romannet/learning/transporter.py), with the same data,
     #: loss, optimiser, batches and augmentation; it learns the pick at yaw 0 and the place's rotation relative to
@@ -257,6 +264,7 @@ class ImitationConfig:
             raise ValueError(f"train_rotations must be >= 0 (0: all), got {self.train_rotations}")
         if any(k < 1 for k in self.keep_at):
             raise ValueError(f"keep_at must hold iterations >= 1, got {list(self.keep_at)}")
+        at_least(self, 0.0, "memory_radius_m")
 
 
 #: The ``ImitationConfig`` settings that only PAC-RoManNet's learner reads: the Transporter's learns the pick at yaw

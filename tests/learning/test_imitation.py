@@ -500,6 +500,9 @@ def test_an_evaluation_may_decide_by_another_rule_than_the_run_saved(synthetic, 
         assert policy.imitation.rotate_pick, "what the run learned stays the run's"
         policy.reset(0)
         assert policy.act(observation, info).cell == pick
+    remembering = RunConfig(imitation=ImitationConfig(failure_memory=True, memory_radius_m=0.5))
+    with pytest.raises(RomannetError, match="needs the map's resolution"):  # the synthetic task has no action grid
+        make_policy(str(run), env, remembering)
 
 
 def test_an_evaluation_takes_the_weights_of_the_kept_checkpoint_it_names(synthetic, tmp_path):

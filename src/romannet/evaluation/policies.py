@@ -19,14 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import torch
 
-from romannet.devices import resolve_device, to_device
+from romannet.devices import resolve_device
 from romannet.envs.manipulation import ManipulationEnv
 from romannet.envs.policies import Policy
 from romannet.errors import RomannetError
-from romannet.learning.agent import Agent, Pending, build_model, decision_mode
+from romannet.learning.agent import Agent, Pending, build_model, decision_mode, forget_failures
 from romannet.learning.checkpoint import load_checkpoint, model_difference
 from romannet.learning.config import ImitationConfig, LearningConfig, ModelConfig, TransporterConfig
 from romannet.learning.demos import action_rotations
@@ -203,14 +202,9 @@ class DemonstrationPolicy:
         rotation, unless that would leave no cell (``ImitationConfig.failure_memory``)."""
         if not self.failed:
             return logits
-        radius = self.imitation.memory_radius_m / self.resolution
-        rows, cols = np.ogrid[: logits.shape[-2], : logits.shape[-1]]
-        barred = np.zeros(logits.shape[-2:], dtype=bool)
-        for row, col in self.failed:
-            barred |= (rows - row) ** 2 + (cols - col) ** 2 <= radius**2
-        if barred.all():
-            return logits
-        return logits.masked_fill(to_device(barred, logits.device)[None], float("-inf"))
+        failed = [PixelAction("pick", rotation, row, col) for row, col in self.failed
+                  for rotation in range(logits.shape[0])]
+        return forget_failures({"pick": logits}, failed, self.imitation.memory_radius_m / self.resolution)["pick"]
 
     def _push_logits(self, observation: dict[str, Any]) -> torch.Tensor:
         """PushNet's (R, H, W) logits."""

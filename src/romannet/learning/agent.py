@@ -176,7 +176,7 @@ def masked(q_maps: dict[str, torch.Tensor], mask: np.ndarray) -> dict[str, torch
 
 
 def forget_failures(q_maps: dict[str, torch.Tensor], failed: list[PixelAction],
-                    radius_cells: int) -> dict[str, torch.Tensor]:
+                    radius_cells: float) -> dict[str, torch.Tensor]:
     """The Q maps {primitive: (R, H, W)} with -inf at the cells within ``radius_cells`` of each failed action, at its
     primitive and rotation; a primitive whose every choice that would leave keeps its maps as they are."""
     out = dict(q_maps)

@@ -95,7 +95,7 @@ class PalletizingBoxes(RavensTask):
 
     def oracle_goal(self, bench: Workbench) -> Goal:
         """The first empty place of the stack, for any box come and not in a place (the held one included)."""
-        come = [box for box in self.boxes if box not in self._waiting]
+        come = self._come()
         filled = [any(self._fills(bench, box, place, z) for box in come) for place, z in self.places]
         loose = [box for box in come if not any(self._fills(bench, box, place, z) for place, z in self.places)]
         empty = [place for (place, _), full in zip(self.places, filled, strict=True) if not full]
@@ -109,11 +109,14 @@ class PalletizingBoxes(RavensTask):
         if not self._waiting:
             return
         centre_y = bench.config.workspace.center[1]
-        for box in self.boxes:
-            if box not in self._waiting and bench.scene.in_workspace(box) and bench.scene.pose(box)[0][1] < centre_y:
-                return
+        if any(bench.scene.in_workspace(box) and bench.scene.pose(box)[0][1] < centre_y for box in self._come()):
+            return
         box = self._waiting.pop(0)
         bench.move(box, self.supply.x, self.supply.y, float(bench.rng.uniform(0.0, 2 * math.pi)))
+
+    def _come(self) -> list[SceneObject]:
+        """The boxes brought to the supply spot so far."""
+        return [box for box in self.boxes if box not in self._waiting]
 
     def _fills(self, bench: Workbench, box: SceneObject, place: Target, z: float) -> bool:
         position, _ = bench.scene.pose(box)

@@ -39,6 +39,12 @@ def test_the_pick_clearance_is_off_for_a_gripper_without_jaws_and_refused_when_a
         load_config("cpu", ["learning.pick_clearance_margin_m=-0.01"])
 
 
+def test_a_suction_tip_wider_than_the_cup_is_refused():
+    assert load_config("ravens-cpu", ["sim.suction_tip_radius=0.001"]).sim.suction_tip_radius == 0.001
+    with pytest.raises(RomannetError, match=r"sim.suction_tip_radius = 0.02: .* at most the cup's 0.012 m"):
+        load_config("ravens-cpu", ["sim.suction_tip_radius=0.02"])
+
+
 def test_a_preset_file_with_an_unknown_key_is_refused(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_text("[sim.camera]\nwidht = 3\n")

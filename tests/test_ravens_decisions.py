@@ -92,3 +92,5 @@ def test_failed_picks_count_their_distance_from_the_oracles_cells_and_their_repe
     assert counts["repeated_failed_picks"] == 2, "the same point twice more"
     low, *quartiles = counts["failed_pick_mm_from_oracle_cells_min_and_quartiles"]
     assert 20 < low < 50 and quartiles == [low] * 3, "5 cm from the block's centre, a 4 cm block: 3 cm off its top"
+    centre_low, *centre_quartiles = counts["failed_pick_mm_from_oracle_objects_min_and_quartiles"]
+    assert 45 < centre_low < 55 and centre_quartiles == [centre_low] * 3, "5 cm, snapped to the action grid"

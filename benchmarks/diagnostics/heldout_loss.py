@@ -2,7 +2,7 @@
 did: a smoother signal than 30 episodes' success for choosing a learner's settings, and the measure of
 over-fitting (the gap between the two) and under-fitting (both high).
 
-    python -m benchmarks.diagnostics.heldout_loss RUN [--heldout M] [--checkpoint I ...] [--name NAME]
+    python -m benchmarks.diagnostics.heldout_loss RUN [--heldout M] [--checkpoint I [--checkpoint J ...]] [--name NAME]
 
 RUN is a `romannet train-demos` folder; its saved configuration names the learner, the networks and the
 demonstrations folder (``imitation.data``), whose first ``imitation.demos`` episodes it learned from. The held-out

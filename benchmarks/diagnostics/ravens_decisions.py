@@ -12,7 +12,9 @@ counts as ``diverged`` from that action on. Before each pick, the oracle's curre
 objects it would pick (its pending ones); the pick is ``failed`` (nothing held), of an ``oracle_object`` or of an
 ``other_object``. A failed pick's distance (mm) to the nearest cell centre where the oracle would pick one of
 those objects (``RavensTask.pick_cells``) is counted (``failed_pick_mm_from_oracle_cells_min_and_quartiles``: a few
-mm is a pick just off where the gripper holds, as a towers-of-hanoi pick whose cup meets the rod), and a failed pick
+mm is a pick just off where the gripper holds, as a towers-of-hanoi pick whose cup meets the rod), so is its
+distance to the nearest of those objects' centres (``failed_pick_mm_from_oracle_objects_min_and_quartiles``: about 0 is
+a pick at the middle of the object, a towers-of-hanoi disk's hole with its rod), and a failed pick
 at the point of the failed pick just before it counts as ``repeated_failed_picks`` (a state that did not change gets
 the same decision). Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
 object matched to an allowed target without raising it, or missed: its distance (mm) to the nearest free allowed
@@ -38,7 +40,7 @@ from romannet.evaluation.factory import make_env
 from romannet.evaluation.harness import reset_trial
 from romannet.evaluation.metrics import mean_reward
 from romannet.evaluation.records import TrialRecord
-from romannet.tasks.ravens.base import RavensTask
+from romannet.tasks.ravens.base import RavensTask, planar_pose
 
 #: Progress read back differently from the record by more than this counts as a departure from it.
 PROGRESS_TOLERANCE = 1e-6
@@ -54,6 +56,7 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
     places = {"raised": 0, "at_target": 0, "missed": 0, "other_object": 0}
     missed_mm: list[float] = []
     failed_pick_mm: list[float] = []
+    failed_pick_centre_mm: list[float] = []
     pushes = diverged = repeated = 0
     for trial in trials:
         reset_trial(env, trial.case, trial.seed, trial.split or split)
@@ -68,6 +71,7 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
                 pending = [obj for obj, _, _ in goal.pending(bench)]
                 wanted = {obj.body for obj in pending}
                 oracle_cells = [task.pick_cells(bench, obj) for obj in pending]
+                centres = [planar_pose(bench, obj) for obj in pending]
             _, _, _, _, info = env.step(record.action)
             if (bool(info["sub_task_success"]) != record.success
                     or abs(float(info["progress"]) - record.progress) > PROGRESS_TOLERANCE):
@@ -85,6 +89,9 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
                     if len(cells):
                         xs, ys = bench.grid.cell_center(cells[:, 0], cells[:, 1])
                         failed_pick_mm.append(1000 * float(np.hypot(xs - point[0], ys - point[1]).min()))
+                    if centres:
+                        failed_pick_centre_mm.append(
+                            1000 * min(float(np.hypot(c.x - point[0], c.y - point[1])) for c in centres))
                 last_failed = point if taken is None else None
             elif held is not None:
                 if held.body not in wanted:
@@ -103,6 +110,7 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
             "diverged": diverged, "picks": picks, "places": places,
             "missed_mm_min_and_quartiles": _min_and_quartiles(missed_mm),
             "failed_pick_mm_from_oracle_cells_min_and_quartiles": _min_and_quartiles(failed_pick_mm),
+            "failed_pick_mm_from_oracle_objects_min_and_quartiles": _min_and_quartiles(failed_pick_centre_mm),
             "repeated_failed_picks": int(repeated), "pushes": pushes}
 
 

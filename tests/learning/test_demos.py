@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from romannet.learning.demos import (
     INDEX,
     DemoFolder,
     action_rotations,
+    episode_config,
     record_demos,
     split_seed,
     total_reward,
@@ -177,6 +179,22 @@ def test_a_key_added_since_the_recording_counts_as_recorded_with_its_default(tmp
         "env.pick_span", "full", "half")
     assert first_difference(recorded, {"env": {"rotations": 4, "pick_span": "full"}}, defaults) == (
         "env.rotations", 8, 4)
+
+
+@pytest.mark.parametrize(("task", "refused"), [("towers-of-hanoi", True), ("sweeping-piles", False)])
+def test_a_recording_made_before_ravens_suction_tip_is_refused_unless_its_task_has_no_suction(task, refused):
+    """A folder recorded before ``sim.suction_tip_radius`` existed gripped with the cup, the key's default."""
+    from romannet.config import RunConfig, load_config
+    from romannet.typed_config import as_dict
+
+    config = as_dict(load_config("ravens-cpu", [f"task.name='{task}'"]))
+    recorded = {**config, "sim": {k: v for k, v in config["sim"].items() if k != "suction_tip_radius"}}
+    demos = DemoFolder(Path("d"), {"config": episode_config(recorded)})
+    if refused:
+        with pytest.raises(RomannetError, match="recorded with sim.suction_tip_radius=0.012, this run has 0.001"):
+            demos.check_config(config, as_dict(RunConfig()))
+    else:
+        demos.check_config(config, as_dict(RunConfig()))
 
 
 def test_demonstrations_of_another_revision_of_their_task_are_refused_in_one_line(synthetic, tmp_path):

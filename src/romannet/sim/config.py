@@ -140,6 +140,12 @@ class PhysicsConfig:
         at_least(self, 1, "solver_iterations", "max_settle_steps")
 
 
+#: m: the suction cup's radius (its tip's, unless ``WorkbenchConfig.suction_tip_radius`` puts a thinner one under it).
+SUCTION_CUP_RADIUS = 0.012
+#: m: Ravens's suction tip (``suction-head.urdf``: the tip's collision is a cylinder of this radius, 28 mm long).
+RAVENS_SUCTION_TIP_RADIUS = 0.001
+
+
 @dataclass(frozen=True)
 class WorkbenchConfig:
     """Everything the simulated workbench needs."""
@@ -151,11 +157,22 @@ class WorkbenchConfig:
     #: The end effector: the paper's parallel-jaw gripper, Ravens's suction cup, or Ravens's spatula (a flat
     #: blade that only pushes: sweeping-piles).
     gripper: Literal["parallel-jaw", "suction", "spatula"] = "parallel-jaw"
+    #: m: the radius of the suction gripper's tip, the part that comes down on an object. The default is the cup
+    #: itself (a 12 mm radius: the paper's real-world bin picking); Ravens's suction ends in a thin tip 28 mm long
+    #: under the cup (``RAVENS_SUCTION_TIP_RADIUS``, the Ravens workbench's), which picks an object right beside
+    #: something taller where the cup comes down on that (towers-of-hanoi's disks around their rods).
+    suction_tip_radius: float = SUCTION_CUP_RADIUS
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.suction_tip_radius <= SUCTION_CUP_RADIUS:
+            raise RomannetError(f"sim.suction_tip_radius = {self.suction_tip_radius}: a tip under the cup has a "
+                                f"radius above 0 and at most the cup's {SUCTION_CUP_RADIUS} m")
 
 
 #: The Ravens workbench (Zeng et al. 2020): workspace x 0.25..0.75 m, y -0.5..0.5 m; three 640 x 480 RGB-D
 #: cameras with fx = fy = 450 (front, left and right, each 0.75 m above the table, looking down at the
-#: workspace at Ravens's angles); a 0.003125 m / px height map (320 rows along y x 160 columns along x); suction.
+#: workspace at Ravens's angles); a 0.003125 m / px height map (320 rows along y x 160 columns along x); suction
+#: through Ravens's thin tip.
 RAVENS_WORKBENCH = WorkbenchConfig(
     workspace=WorkspaceConfig(x=(0.25, 0.75), y=(-0.5, 0.5)),
     camera=CameraConfig(
@@ -169,4 +186,5 @@ RAVENS_WORKBENCH = WorkbenchConfig(
     heightmap=HeightmapConfig(resolution=0.003125),
     physics=PhysicsConfig(check_spin=False),
     gripper="suction",
+    suction_tip_radius=RAVENS_SUCTION_TIP_RADIUS,
 )

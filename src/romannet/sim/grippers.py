@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pybullet
 
-from romannet.sim.config import PhysicsConfig
+from romannet.sim.config import SUCTION_CUP_RADIUS, PhysicsConfig
 from romannet.sim.scene import Scene, SceneObject
 
 #: Where the idle gripper waits: outside the camera's view frustum.
@@ -316,22 +316,44 @@ class ParallelJawGripper(FloatingGripper):
 
 
 class SuctionCup(FloatingGripper):
-    """A suction cup: it holds the block its tip touches (a fixed constraint), the way Ravens models suction."""
+    """A suction cup: it holds the block its tip touches (a fixed constraint), the way Ravens models suction.
 
-    radius = 0.012
-    length = 0.06
-    tool_offset = (0.0, 0.0, -0.03)
+    The cup is a cylinder of ``radius``; a ``tip_radius`` below it puts a thinner tip, ``tip_length`` long, under
+    the cup (Ravens's suction tip), which then comes down on objects first.
+    """
+
+    radius = SUCTION_CUP_RADIUS
+    length = 0.06  # m: the cup's
+    tip_length = 0.028  # m: a thinner tip's (Ravens's)
+
+    def __init__(self, scene: Scene, tip_radius: float = SUCTION_CUP_RADIUS) -> None:
+        self.tip_radius = tip_radius
+        self.below_cup = self.tip_length if tip_radius < self.radius else 0.0  # m of tip under the cup's face
+        self.tool_offset = (0.0, 0.0, -self.length / 2 - self.below_cup)
+        super().__init__(scene)
 
     def _build(self) -> int:
         c = self.client
-        collision = pybullet.createCollisionShape(
-            pybullet.GEOM_CYLINDER, radius=self.radius, height=self.length, physicsClientId=c
-        )
-        visual = pybullet.createVisualShape(
-            pybullet.GEOM_CYLINDER, radius=self.radius, length=self.length, rgbaColor=(0.2, 0.2, 0.2, 1),
-            physicsClientId=c,
-        )
+        if self.below_cup == 0.0:
+            collision = pybullet.createCollisionShape(
+                pybullet.GEOM_CYLINDER, radius=self.radius, height=self.length, physicsClientId=c
+            )
+            visual = pybullet.createVisualShape(
+                pybullet.GEOM_CYLINDER, radius=self.radius, length=self.length, physicsClientId=c
+            )
+        else:
+            radii, lengths = [self.radius, self.tip_radius], [self.length, self.below_cup]
+            centres = [(0.0, 0.0, 0.0), (0.0, 0.0, -(self.length + self.below_cup) / 2)]
+            collision = pybullet.createCollisionShapeArray(
+                [pybullet.GEOM_CYLINDER] * 2, radii=radii, lengths=lengths, collisionFramePositions=centres,
+                physicsClientId=c,
+            )
+            visual = pybullet.createVisualShapeArray(
+                [pybullet.GEOM_CYLINDER] * 2, radii=radii, lengths=lengths, visualFramePositions=centres,
+                physicsClientId=c,
+            )
         body = pybullet.createMultiBody(0.2, collision, visual, PARK_POSITION, physicsClientId=c)
+        pybullet.changeVisualShape(body, -1, rgbaColor=(0.2, 0.2, 0.2, 1), physicsClientId=c)
         pybullet.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=c)
         return body
 

@@ -147,8 +147,10 @@ class Workbench:
         """Empty the scene and make the gripper again, the seed's random draws going on from where they are (a
         task lays out its scene again this way when a layout leaves no room)."""
         self.scene.reset()
-        grippers = {"parallel-jaw": ParallelJawGripper, "suction": SuctionCup, "spatula": Spatula}
-        self.gripper = grippers[self.config.gripper](self.scene)
+        if self.config.gripper == "suction":
+            self.gripper = SuctionCup(self.scene, self.config.suction_tip_radius)
+        else:
+            self.gripper = {"parallel-jaw": ParallelJawGripper, "spatula": Spatula}[self.config.gripper](self.scene)
         self._observation: Observation | None = None
 
     def close(self) -> None:

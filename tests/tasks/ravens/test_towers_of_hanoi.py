@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -5,7 +6,8 @@ import pytest
 
 from romannet.sim.actions import ActionGrid
 from romannet.sim.grippers import SuctionCup
-from romannet.sim.workbench import Outcome
+from romannet.sim.workbench import Outcome, Workbench
+from romannet.tasks import make_task
 from romannet.tasks.ravens.base import planar_pose
 from romannet.tasks.ravens.towers_of_hanoi import DISK_RADII, hanoi_moves
 
@@ -101,3 +103,16 @@ def test_the_oracle_puts_each_disk_down_unturned_on_the_action_grid(bench, episo
             # cell happens to snap nearest
             assert abs(math.remainder(planar_pose(bench, disk).yaw - before, 2 * math.pi)) < math.radians(5)
     assert task.progress(bench) == pytest.approx(1.0), "every move lands on its rod from the grid's cells"
+
+
+@pytest.mark.parametrize(("tip_radius", "holds"), [(SuctionCup.radius, False), (0.001, True)])
+def test_only_ravens_thin_suction_tip_picks_the_smallest_disk_beside_its_rod(ravens_sim, tip_radius, holds):
+    """14 mm from the first rod's axis, on the top disk of the tower: the cup (12 mm radius) comes down on the rod,
+    Ravens's 1 mm tip on the disk."""
+    with Workbench(dataclasses.replace(ravens_sim, suction_tip_radius=tip_radius), seed=0) as bench:
+        task = make_task("towers-of-hanoi")
+        task.reset(bench)
+        rod = task.rods[0]
+        outcome = bench.pick(rod.x + 0.014, rod.y, 0.0)
+        assert outcome.success is holds
+        assert (bench.held_object() is bench.scene.objects[0]) is holds, "the smallest disk, or nothing"

@@ -22,7 +22,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from romannet.sim.config import RAVENS_WORKBENCH
+from romannet.sim.config import RAVENS_WORKBENCH, SUCTION_CUP_RADIUS
 from romannet.sim.shapes import COLORS, box_shape
 from romannet.sim.workbench import PUSH_LENGTH, Workbench
 from romannet.tasks.base import Snap, WorldAction
@@ -48,7 +48,9 @@ class SweepingPiles(RavensTask):
 
     name = "sweeping-piles"
     primitives = ("push",)
-    default_workbench = replace(RAVENS_WORKBENCH, gripper="spatula")
+    #: No suction here: the suction tip setting stays the default, so that it neither reads as this task's nor
+    #: sets its recordings apart from those made before the Ravens workbench took Ravens's tip.
+    default_workbench = replace(RAVENS_WORKBENCH, gripper="spatula", suction_tip_radius=SUCTION_CUP_RADIUS)
     max_steps = 20
 
     def __init__(self) -> None:

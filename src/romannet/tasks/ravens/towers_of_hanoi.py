@@ -40,8 +40,10 @@ _DISK_THICKNESS = 0.015  # m
 DISK_RADII = (0.03, 0.035, 0.04)
 #: The disks' colours (``COLORS`` names), smallest disk first.
 DISK_COLORS = ("red", "yellow", "blue")
-#: Picks stay this far (m) from every rod's axis and from the disk's centre: the cup comes down beside the rod
-#: now, and beside the next rod when the grid lands the disk there a few millimetres off.
+#: Picks stay this far (m) from every rod's axis and from the disk's centre: the whole cup comes down beside the rod
+#: now, and beside the next rod when the grid lands the disk there a few millimetres off. A thin suction tip (the
+#: Ravens workbench's) holds nearer the rod too, but where the rod stands more than the tip's length above the disk
+#: (a disk alone on its rod) the cup above the tip meets the rod's top.
 _CUP_CLEARANCE = SuctionCup.radius + _ROD_RADIUS + 0.005
 
 SECTION = box_shape("hanoi-base", _BASE[0], _ROD_SPACING, _BASE[2])  # one rod's square of the base

@@ -35,6 +35,14 @@ def test_cells_are_named_by_the_disk_colour_they_show_above_the_base():
     assert hanoi_picks.disk_cells(color, height).tolist() == [[3, 1, 3], [3, 3, 0]]
 
 
+def test_the_rods_axes_are_the_centres_of_the_cells_above_the_full_tower():
+    height = np.full((6, 8), 0.025, dtype=np.float32)
+    height[1:3, 1:3] = 0.065  # a rod over four cells
+    height[4, 6] = 0.065  # one over one
+    height[4, 2] = 0.055  # the full tower's top
+    assert hanoi_picks.rod_axes(height).tolist() == [[1.5, 1.5], [4.0, 6.0]]
+
+
 def test_each_move_names_the_disk_the_optimal_sequence_moves(run):
     results = hanoi_picks.score(run, 1, [None])
     (checkpoint,) = results["checkpoints"]
@@ -47,6 +55,9 @@ def test_each_move_names_the_disk_the_optimal_sequence_moves(run):
         for m in moves:
             assert 0 <= m["on_needed_disk"] <= m["samples"] == 1
             assert sum(m["mass"].values()) == pytest.approx(1.0, abs=1e-3)
+            # the oracle's picks keep 22 mm from every rod's axis, on disks of radius 30 to 40 mm
+            assert 22 <= m["label_mm_from_rod"] <= 40, "the label's distance from the nearest rod's axis"
+            assert m["greedy_mm_from_rod"] is not None
 
 
 def test_too_few_demonstrations_for_the_held_out_set_are_refused(run):

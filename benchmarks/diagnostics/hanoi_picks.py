@@ -11,7 +11,12 @@ asked for (default: the latest), each pick sample (unaugmented; dropout off, bat
 colour map shows there, above the base: a disk's (``DISK_COLORS``, the nearest within ``COLOR_TOLERANCE``) or
 none. Per split and move:
 the samples, the disk the move needs (the label cell's), how many greedy picks (the run's decision,
-``greedy_cell``) fall on it, and the softmax's mass on each disk's cells and elsewhere (summed over rotations).
+``greedy_cell``) fall on it, the softmax's mass on each disk's cells and elsewhere (summed over rotations), and the
+median distance (mm) of the greedy pick and of the label from the nearest rod's axis (``greedy_mm_from_rod``,
+``label_mm_from_rod``; a rod is a group of cells higher than ``ROD_LEVEL``, its axis their centre): the oracle
+picks 22 mm or more from every rod's axis, and a pick nearer lets the cup meet the rod, or the cup above Ravens's
+thin tip where the rod stands more than the tip's length above the disk, a disk alone on its rod (moves 3, 4, 6
+and 7).
 Two moves whose masses match although they need different disks are states the network cannot tell apart.
 Writes benchmarks/results/hanoi-picks-NAME.json. Training seeds only.
 """
@@ -23,6 +28,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from scipy import ndimage
 
 from benchmarks.diagnostics.heldout_loss import checkpoints, diagnostic_main, heldout_trainer, trained_and_heldout
 from romannet.config import load_config
@@ -37,6 +43,7 @@ from romannet.tasks.ravens.towers_of_hanoi import DISK_COLORS
 COLOR_TOLERANCE = 0.35
 DISK_LEVEL = 0.015  # m
 NONE = "none"
+ROD_LEVEL = 0.06  # m: above the full tower's top (0.055 m), below the rods' tops (0.065 m)
 
 
 def disk_cells(color: np.ndarray, height: np.ndarray) -> np.ndarray:
@@ -48,12 +55,22 @@ def disk_cells(color: np.ndarray, height: np.ndarray) -> np.ndarray:
     return np.where(disk, distance.argmin(-1), len(DISK_COLORS))
 
 
-def move_scores(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> list[dict[str, Any]]:
-    """Per move (1, 2, ...) of the samples at ``steps``: their count, the disk each needs, the greedy picks on it
-    and the mean softmax mass per disk name (and ``NONE``)."""
+def rod_axes(height: np.ndarray) -> np.ndarray:
+    """(K, 2) the (row, col) centres of the groups of cells of the (H, W) ``height`` map (m) above ``ROD_LEVEL``:
+    the rods' axes."""
+    groups, count = ndimage.label(height > ROD_LEVEL)
+    return np.array(ndimage.center_of_mass(height > ROD_LEVEL, groups, range(1, count + 1))).reshape(-1, 2)
+
+
+def move_scores(trainer: ImitationTrainer, steps: list[tuple[int, int]], cell_m: float) -> list[dict[str, Any]]:
+    """Per move (1, 2, ...) of the samples at ``steps``: their count, the disk each needs, the greedy picks on it,
+    the mean softmax mass per disk name (and ``NONE``) and the greedy pick's and the label's median distance from
+    the nearest rod's axis (``cell_m``: the map's cell size, m)."""
     names = (*DISK_COLORS, NONE)
+    cell_mm = 1000 * cell_m
     moves: dict[int, dict[str, Any]] = {}
     seen: dict[int, int] = {}
+    from_rod: dict[int, dict[str, list[float]]] = {}
     with torch.no_grad():
         for k, t in steps:
             move = seen[k] = seen.get(k, 0) + 1
@@ -68,10 +85,18 @@ def move_scores(trainer: ImitationTrainer, steps: list[tuple[int, int]]) -> list
             entry["samples"] += 1
             entry["needed"][needed] = entry["needed"].get(needed, 0) + 1
             entry["on_needed_disk"] += int(names[cells[picked_row, picked_col]] == needed)
+            axes = rod_axes(sample.height)
+            if len(axes):
+                distances = from_rod.setdefault(move, {"greedy": [], "label": []})
+                for who, cell in (("greedy", (picked_row, picked_col)), ("label", (row, col))):
+                    distances[who].append(cell_mm * float(np.hypot(*(axes - cell).T).min()))
             for index, name in enumerate(names):
                 entry["mass"][name] += float(mass[cells == index].sum())
-    for entry in moves.values():
+    for move, entry in moves.items():
         entry["mass"] = {name: round(total / entry["samples"], 4) for name, total in entry["mass"].items()}
+        for who in ("greedy", "label"):
+            values = from_rod.get(move, {}).get(who)
+            entry[f"{who}_mm_from_rod"] = round(float(np.median(values)), 1) if values else None
     return [moves[move] for move in sorted(moves)]
 
 
@@ -85,8 +110,9 @@ def score(run_dir: Path, heldout: int, iterations: list[int | None]) -> dict[str
     trained, held = trained_and_heldout(trainer, heldout)
     return {"run": str(run_dir), "data": str(trainer.demos.folder), "learner": config.imitation.learner,
             "trained_demos": trainer.imitation.demos, "heldout_demos": heldout,
-            "checkpoints": [{"iteration": iteration, "trained": move_scores(trainer, trained),
-                             "heldout": move_scores(trainer, held)}
+            "checkpoints": [{"iteration": iteration,
+                             "trained": move_scores(trainer, trained, config.sim.heightmap.resolution),
+                             "heldout": move_scores(trainer, held, config.sim.heightmap.resolution)}
                             for iteration in checkpoints(trainer, run_dir, iterations)]}
 
 

@@ -239,7 +239,9 @@ class ImitationConfig:
     #: a pick that held nothing is not chosen again, nor any pick within ``memory_radius_m`` of it at any rotation,
     #: until a pick holds: the state did not change, and the greedy choice would repeat the failure until the step
     #: cap (towers-of-hanoi: a pick whose cup comes down on the rod; docs/findings.md). As
-    #: ``LearningConfig.failure_memory``; ours, not the paper's nor Ravens's. Off by default.
+    #: ``LearningConfig.failure_memory``; ours, not the paper's nor Ravens's. Off by default, though it doubled a
+    #: towers-of-hanoi Transporter's mean reward on training seeds: Table V's rows keep the paper's and Ravens's
+    #: decision rule, so that our Transporter stays a check against the paper's (docs/findings.md).
     failure_memory: bool = False
     memory_radius_m: float = 0.02
     #: Which networks learn: "pac-romannet" (PickNet and PlaceNet, or PushNet; ``model``) or "transporter", the

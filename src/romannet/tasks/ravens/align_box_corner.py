@@ -4,7 +4,8 @@ drawn on the table; slide the box into the corner, two of its edges along the ma
 The marker's frame is the box's first valid pose: the box centred on it at its yaw, the box's (+x, +y) corner in
 the marker's corner. Four poses fit (Ravens's): that one and the same turned half a turn, and the box turned a
 quarter (or three quarters) of a turn, shifted so that the same corner meets the marker. Binary credit: the box
-within 0.01 m and 15 degrees of any of the four. 3 pick-and-place pairs at most.
+within 0.01 m and 15 degrees of any of the four. 3 pick-and-place pairs at most. As in Ravens, the marker is pure
+green and the box brown at a random shade.
 
 A box is the same box turned half a turn, and ours is one colour, so the goal's symmetry is half a turn (Ravens
 keeps a whole turn and lists both halves among the four poses): the oracle then picks with the cup at the box's
@@ -30,6 +31,9 @@ BOX_SIZE = ((0.05, 0.15), (0.05, 0.15), (0.01, 0.06))
 _ARM_WIDTH = 0.005  # m: the marker's lines
 _ARM_LENGTH = 0.05  # m each arm runs along the box's edge from the corner (Ravens's: 55 mm with the corner square)
 _MARKER_THICKNESS = 0.001  # m: flat on the table, drawn only (it does not collide)
+MARKER_COLOR = (0.0, 1.0, 0.0)  # Ravens's (``corner-template.urdf``): pure green, brighter than the palette's
+#: The box's brown is the palette's times a shade drawn in this range, as Ravens's ``color_random_brown``.
+BOX_SHADES = (0.5, 1.5)
 
 
 def corner_marker(x: float, y: float) -> Shape:
@@ -68,16 +72,17 @@ class AlignBoxCorner(RavensTask):
 
     name = "align-box-corner"
     max_steps = 3
-    revision = 2  # 2: half a turn of symmetry, Ravens's marker arms
+    revision = 3  # 2: half a turn of symmetry, Ravens's marker arms; 3: Ravens's marker green and box browns
 
     def build(self, bench: Workbench) -> list[Goal]:
         x, y, z = (float(bench.rng.uniform(low, high)) for low, high in BOX_SIZE)
+        shade = float(bench.rng.uniform(*BOX_SHADES))
         corner = self.free_pose(bench, _reach(x, y))
-        box = self.add_object(bench, box_shape("box", x, y, z), COLORS["brown"])
+        box = self.add_object(bench, box_shape("box", x, y, z), tuple(shade * c for c in COLORS["brown"]))
         if corner is None or box is None:
             raise NoRoom(f"{self.name}: no room for the corner and the box")
         marker = bench.scene.add_fixture(corner_marker(x, y), (corner.x, corner.y, 0.0), (0.0, 0.0, corner.yaw),
-                                         COLORS["green"])
+                                         MARKER_COLOR)
         # Ravens's marker is only drawn: a box that lands a few millimetres over a line must not tilt on it.
         pybullet.setCollisionFilterGroupMask(marker.body, -1, 0, 0, physicsClientId=bench.scene.client)
         return [PoseGoal([box], valid_poses(corner, x, y), reward=1.0, symmetry=math.pi)]

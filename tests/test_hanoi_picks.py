@@ -26,11 +26,13 @@ def run(tmp_path_factory):
 
 def test_cells_are_named_by_the_disk_colour_they_show_above_the_base():
     color = np.zeros((2, 3, 3), dtype=np.uint8)
-    color[:] = np.round(np.array(COLORS["grey"]) * 255)  # the rods'
+    color[:] = np.round(np.array(COLORS["grey"]) * 255)
     height = np.full((2, 3), 0.025, dtype=np.float32)
+    color[0, 0] = np.round(np.array(COLORS["brown"]) * 255)  # a rod's top: near the red disk's colour
+    height[0, 0] = 0.065
     color[0, 1] = np.round(np.array(COLORS["yellow"]) * 255)
     color[1, 2] = np.round(np.array(COLORS["red"]) * 255 * 0.9)  # a shaded red
-    color[1, 0] = np.round(np.array(COLORS["blue"]) * 255)
+    color[1, 0] = np.round(np.array(COLORS["green"]) * 255)
     height[1, 0] = 0.0  # on the table: not a disk
     assert hanoi_picks.disk_cells(color, height).tolist() == [[3, 1, 3], [3, 3, 0]]
 

@@ -8,8 +8,8 @@ set are ``heldout_loss``'s (the folder's first ``imitation.demos`` episodes, the
 oracle's demonstrations make the optimal moves, so a demonstration's k-th pick is move k of 7. For every checkpoint
 asked for (default: the latest), each pick sample (unaugmented; dropout off, batch norm as
 ``imitation.decision_norm``) is scored by the run's pick network, and its cells are named by the colour the
-colour map shows there, above the base: a disk's (``DISK_COLORS``, the nearest within ``COLOR_TOLERANCE``) or
-none. Per split and move:
+colour map shows there, above the base and below the rods' tops: a disk's (``DISK_COLORS``, the nearest within
+``COLOR_TOLERANCE``) or none. Per split and move:
 the samples, the disk the move needs (the label cell's), how many greedy picks (the run's decision,
 ``greedy_cell``) fall on it, the softmax's mass on each disk's cells and elsewhere (summed over rotations), and the
 median distance (mm) of the greedy pick and of the label from the nearest rod's axis (``greedy_mm_from_rod``,
@@ -37,9 +37,9 @@ from romannet.learning.imitation import ImitationTrainer, demo_sample, greedy_ce
 from romannet.sim.shapes import COLORS
 from romannet.tasks.ravens.towers_of_hanoi import DISK_COLORS
 
-#: A cell is a disk's when it lies above the stand's base (0.01 m; a disk's top is at 0.025 m or more) and its colour
-#: (0-1 RGB) lies this close to the disk's, nearest first. The table's grey lies within it of the blue disk's, hence
-#: the height; the rods' grey lies beyond it, and so do the blurred edges, by a few cells' worth of mass.
+#: A cell is a disk's when it lies above the stand's base (0.01 m; a disk's top is at 0.025 m or more) and below the
+#: rods' tops, and its colour (0-1 RGB) lies this close to the disk's, nearest first. The rods' brown lies within it
+#: of the red disk's, hence the height; the blurred edges lie beyond it, by a few cells' worth of mass.
 COLOR_TOLERANCE = 0.35
 DISK_LEVEL = 0.015  # m
 NONE = "none"
@@ -51,7 +51,7 @@ def disk_cells(color: np.ndarray, height: np.ndarray) -> np.ndarray:
     maps, len(DISK_COLORS) for a cell of no disk."""
     palette = np.array([COLORS[name] for name in DISK_COLORS])
     distance = np.linalg.norm(color.astype(np.float64)[:, :, None, :] / 255.0 - palette, axis=-1)
-    disk = (distance.min(-1) < COLOR_TOLERANCE) & (height > DISK_LEVEL)
+    disk = (distance.min(-1) < COLOR_TOLERANCE) & (height > DISK_LEVEL) & (height < ROD_LEVEL)
     return np.where(disk, distance.argmin(-1), len(DISK_COLORS))
 
 

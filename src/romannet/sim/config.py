@@ -21,15 +21,20 @@ from romannet.typed_config import above, at_least
 
 @dataclass(frozen=True)
 class WorkspaceConfig:
-    """The rectangle of the table the robot works in and the height map covers: x and y ranges in metres."""
+    """The rectangle of the table the robot works in and the height map covers: x and y ranges in metres, and the
+    colour the simulated cameras see it in."""
 
     x: tuple[float, float] = (-0.224, 0.224)
     y: tuple[float, float] = (-0.224, 0.224)
+    #: RGB in [0, 1]: a mid grey (the Ravens workbench's is Ravens's dark grey, ``RAVENS_WORKSPACE_COLOR``).
+    color: tuple[float, float, float] = (0.55, 0.55, 0.57)
 
     def __post_init__(self) -> None:
         for name, (low, high) in (("x", self.x), ("y", self.y)):
             if not (math.isfinite(low) and math.isfinite(high) and low < high):
                 raise RomannetError(f"workspace {name} range [{low}, {high}] m is not an increasing finite range")
+        if len(self.color) != 3 or not all(0.0 <= channel <= 1.0 for channel in self.color):
+            raise RomannetError(f"sim.workspace.color = {list(self.color)}: three channels (RGB), each in [0, 1]")
 
     @property
     def center(self) -> tuple[float, float]:
@@ -144,6 +149,8 @@ class PhysicsConfig:
 SUCTION_CUP_RADIUS = 0.012
 #: m: Ravens's suction tip (``suction-head.urdf``: the tip's collision is a cylinder of this radius, 28 mm long).
 RAVENS_SUCTION_TIP_RADIUS = 0.001
+#: Ravens's workspace (``ur5/workspace.urdf``): dark grey.
+RAVENS_WORKSPACE_COLOR = (0.2, 0.2, 0.2)
 
 
 @dataclass(frozen=True)
@@ -172,9 +179,9 @@ class WorkbenchConfig:
 #: The Ravens workbench (Zeng et al. 2020): workspace x 0.25..0.75 m, y -0.5..0.5 m; three 640 x 480 RGB-D
 #: cameras with fx = fy = 450 (front, left and right, each 0.75 m above the table, looking down at the
 #: workspace at Ravens's angles); a 0.003125 m / px height map (320 rows along y x 160 columns along x); suction
-#: through Ravens's thin tip.
+#: through Ravens's thin tip; Ravens's dark grey workspace.
 RAVENS_WORKBENCH = WorkbenchConfig(
-    workspace=WorkspaceConfig(x=(0.25, 0.75), y=(-0.5, 0.5)),
+    workspace=WorkspaceConfig(x=(0.25, 0.75), y=(-0.5, 0.5), color=RAVENS_WORKSPACE_COLOR),
     camera=CameraConfig(
         width=640, height=480, fx=450.0, fy=450.0,
         position=(1.0, 0.0, 0.75), target=(0.25, 0.0, 0.0), up=(0.0, 0.0, 1.0),

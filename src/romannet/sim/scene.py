@@ -22,7 +22,6 @@ from romannet.sim.shapes import PALETTE, SHAPE_NAMES, SHAPES, Shape, flat_shaded
 
 _TABLE_MARGIN = 0.276  # the table reaches this far beyond the workspace (the paper's: a 1 m x 1 m slab)
 _TABLE_COLOR = (0.30, 0.30, 0.32, 1.0)
-_WORKSPACE_COLOR = (0.55, 0.55, 0.57, 1.0)
 _DROP_HEIGHT = 0.15  # lowest point of a dropped object above the table (m)
 _DROP_MARGIN = 0.1  # dropped objects land inside the workspace shrunk by this much a side (m)
 _SCATTER_MARGIN = 0.05  # scattered blocks have their centres inside the workspace shrunk by this much a side (m)
@@ -115,7 +114,7 @@ class Scene:
         marker = pybullet.createVisualShape(
             pybullet.GEOM_BOX,
             halfExtents=(hx, hy, 0.0001),
-            rgbaColor=_WORKSPACE_COLOR,
+            rgbaColor=(*self.workspace.color, 1.0),
             physicsClientId=c,
         )
         pybullet.createMultiBody(0, -1, marker, (cx, cy, -0.0001), physicsClientId=c)

@@ -24,14 +24,13 @@ import pybullet
 
 from romannet.sim.shapes import COLORS, Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Target
+from romannet.tasks.ravens.base import RAVENS_GREEN, Goal, NoRoom, PoseGoal, RavensTask, Target
 
 #: Box sides drawn uniformly in these ranges (m): x, y, z.
 BOX_SIZE = ((0.05, 0.15), (0.05, 0.15), (0.01, 0.06))
 _ARM_WIDTH = 0.005  # m: the marker's lines
 _ARM_LENGTH = 0.05  # m each arm runs along the box's edge from the corner (Ravens's: 55 mm with the corner square)
 _MARKER_THICKNESS = 0.001  # m: flat on the table, drawn only (it does not collide)
-MARKER_COLOR = (0.0, 1.0, 0.0)  # Ravens's (``corner-template.urdf``): pure green, brighter than the palette's
 #: The box's brown is the palette's times a shade drawn in this range, as Ravens's ``color_random_brown``.
 BOX_SHADES = (0.5, 1.5)
 
@@ -82,7 +81,7 @@ class AlignBoxCorner(RavensTask):
         if corner is None or box is None:
             raise NoRoom(f"{self.name}: no room for the corner and the box")
         marker = bench.scene.add_fixture(corner_marker(x, y), (corner.x, corner.y, 0.0), (0.0, 0.0, corner.yaw),
-                                         MARKER_COLOR)
+                                         RAVENS_GREEN)
         # Ravens's marker is only drawn: a box that lands a few millimetres over a line must not tilt on it.
         pybullet.setCollisionFilterGroupMask(marker.body, -1, 0, 0, physicsClientId=bench.scene.client)
         return [PoseGoal([box], valid_poses(corner, x, y), reward=1.0, symmetry=math.pi)]

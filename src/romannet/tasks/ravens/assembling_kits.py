@@ -31,7 +31,7 @@ _SLOT_THICKNESS = 0.002  # m: the drawn outlines
 #: Ravens's slots on the board (m, the board's frame): 3 along the back row, 2 along the front.
 SLOTS = ((-0.09, 0.045), (0.0, 0.045), (0.09, 0.045), (-0.045, -0.045), (0.045, -0.045))
 _SHAPE_COLORS = ("purple", "blue", "green", "yellow", "red")
-_BOARD_COLOR = (0.85, 0.85, 0.85)
+_BOARD_COLOR = COLORS["brown"]  # Ravens's kit.urdf
 _SLOT_COLOR = (0.25, 0.25, 0.25)
 _STROKE = 0.016  # m: the width of the letters' and frames' strokes
 _W = _STROKE
@@ -114,6 +114,7 @@ class AssemblingKits(RavensTask):
 
     name = "assembling-kits"
     max_steps = 10
+    revision = 2  # 2: Ravens's brown board
 
     def build(self, bench: Workbench) -> list[Goal]:
         rng = bench.rng

@@ -53,6 +53,9 @@ SUCCESS_THRESHOLD = 0.99
 GOAL_MET_TOLERANCE = 0.01
 _FREE_POSE_TRIES = 200  # random poses tried before a spawn is called impossible
 _LAYOUT_TRIES = 10  # layouts drawn for an episode before its scene is called impossible
+#: Ravens's pure green, of its drawn markers (``corner-template.urdf``, ``square-template.urdf``): brighter than the
+#: palette's green.
+RAVENS_GREEN = (0.0, 1.0, 0.0)
 _SPAWN_GAP = 0.01  # m between the footprints of spawned things
 _VISIBLE_HEIGHT = 0.01  # m: a cell shows an object when the map is within this of the object's top
 _VISIBLE_MARGIN = 0.004  # m: picks stay this far inside the object's outline

@@ -67,9 +67,10 @@ class BlockInsertion(RavensTask):
 
     name = "block-insertion"
     max_steps = 3
+    revision = 2  # 2: Ravens's grey fixture
 
     def build(self, bench: Workbench) -> list[Goal]:
-        fixture = self.add_fixture(bench, FIXTURE, COLORS["green"])
+        fixture = self.add_fixture(bench, FIXTURE, COLORS["grey"])  # Ravens's fixture.urdf grey
         block = self.add_object(bench, ELL, COLORS["red"])
         if fixture is None or block is None:
             raise NoRoom(f"{self.name}: no room for the fixture and the block")

@@ -35,7 +35,16 @@ import numpy as np
 from romannet.sim.shapes import COLORS, Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
 from romannet.tasks.base import Snap, WorldAction
-from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Target, footprint_radius, planar_pose
+from romannet.tasks.ravens.base import (
+    RAVENS_GREEN,
+    Goal,
+    NoRoom,
+    PoseGoal,
+    RavensTask,
+    Target,
+    footprint_radius,
+    planar_pose,
+)
 
 BEADS = 20
 BEAD = box_shape("bead", 0.01, 0.01, 0.01)
@@ -43,7 +52,7 @@ END_BEAD_COLOR = (1.0, 1.0, 1.0)  # the two ends' (white); the others are red
 SIDE = 2 * 0.005 * BEADS * math.sqrt(2)  # m: the square's side
 SPACING = SIDE / BEADS  # m between neighbouring beads' centres
 TOLERANCE = 0.02  # m
-_LINE = 0.005  # m: the width of the outline's lines
+_LINE = 0.01  # m: the width of the outline's lines (Ravens's)
 _LINE_THICKNESS = 0.001  # m
 _JOINT_FORCE = 100.0  # N at most in a joint (Ravens's)
 _STRETCH = 0.005  # m past its place the oracle pulls an end bead, out along the side, to draw the rope taut
@@ -76,13 +85,13 @@ class ManipulatingRope(RavensTask):
 
     name = "manipulating-rope"
     max_steps = 20
-    revision = 2  # 2: Ravens's colours, white ends on a red rope
+    revision = 3  # 2: Ravens's colours, white ends on a red rope; 3: Ravens's outline, pure green and 10 mm wide
 
     def build(self, bench: Workbench) -> list[Goal]:
         self._tow: tuple[np.ndarray, int, list[np.ndarray]] | None = None  # the oracle's plan, once an episode
         self._stage = 0  # the head's stops reached
         rng = bench.rng
-        marker = self.add_fixture(bench, SQUARE, COLORS["green"], collides=False)
+        marker = self.add_fixture(bench, SQUARE, RAVENS_GREEN, collides=False)
         if marker is None:
             raise NoRoom(f"{self.name}: no room for the square")
         square = planar_pose(bench, marker)

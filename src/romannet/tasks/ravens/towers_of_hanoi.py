@@ -39,7 +39,7 @@ _DISK_THICKNESS = 0.015  # m
 #: Outer radii (m, across flats), smallest disk first.
 DISK_RADII = (0.03, 0.035, 0.04)
 #: The disks' colours (``COLORS`` names), smallest disk first.
-DISK_COLORS = ("red", "yellow", "blue")
+DISK_COLORS = ("red", "yellow", "green")  # Ravens's disk0-2.urdf
 #: Picks stay this far (m) from every rod's axis and from the disk's centre: the whole cup comes down beside the rod
 #: now, and beside the next rod when the grid lands the disk there a few millimetres off. A thin suction tip (the
 #: Ravens workbench's) holds nearer the rod too, but where the rod stands more than the tip's length above the disk
@@ -67,7 +67,7 @@ class TowersOfHanoi(RavensTask):
 
     name = "towers-of-hanoi"
     max_steps = 14
-    revision = 2  # 2: the stand's three colours
+    revision = 3  # 2: the stand's three colours; 3: Ravens's brown rods and green largest disk
 
     def __init__(self) -> None:
         super().__init__()
@@ -81,7 +81,7 @@ class TowersOfHanoi(RavensTask):
         self.rods = [stand.compose(0.0, (k - 1) * _ROD_SPACING) for k in range(3)]
         for rod, color in zip(self.rods, SECTION_COLORS, strict=True):
             scene.add_fixture(SECTION, (rod.x, rod.y, 0.0), (0.0, 0.0, stand.yaw), color)
-            scene.add_fixture(ROD, (rod.x, rod.y, _BASE[2]), (0.0, 0.0, 0.0), COLORS["grey"])
+            scene.add_fixture(ROD, (rod.x, rod.y, _BASE[2]), (0.0, 0.0, 0.0), COLORS["brown"])  # Ravens's
         first = self.rods[0]
         disks = [scene.spawn(shape, (first.x, first.y, _BASE[2] + (len(DISKS) - 1 - k) * _DISK_THICKNESS),
                              (0.0, 0.0, stand.yaw), COLORS[color])

@@ -218,17 +218,19 @@ def test_demonstrations_of_another_revision_of_their_task_are_refused_in_one_lin
     DemoFolder.open(tmp_path / "d").check_revision(1)
 
 
-def test_train_demos_refuses_a_towers_of_hanoi_recording_of_the_one_colour_stand(tmp_path, capsys):
+def test_train_demos_refuses_a_towers_of_hanoi_recording_of_an_earlier_revision(tmp_path, capsys):
     from romannet.cli import main
     from romannet.tasks import TASKS
 
     data = tmp_path / "demos"
-    assert TASKS["towers-of-hanoi"].revision == 2
+    revision = TASKS["towers-of-hanoi"].revision
+    assert revision >= 2
     assert main(["demos", "--task", "towers-of-hanoi", "--episodes", "1", "--out", str(data)]) == 0
     index = json.loads((data / INDEX).read_text())
-    assert index["task_revision"] == 2
-    (data / INDEX).write_text(json.dumps({**index, "task_revision": 1}))
+    assert index["task_revision"] == revision
+    (data / INDEX).write_text(json.dumps({**index, "task_revision": 1}))  # the one-colour stand's
     code = main(["train-demos", "--task", "towers-of-hanoi", "--learner", "transporter", "--demos", "1", "--data",
                  str(data), "--iterations", "1", "--out", str(tmp_path / "run"), "--set", "transporter.channels=4"])
     assert code != 0 and not (tmp_path / "run").exists()
-    assert "recorded with revision 1 of 'towers-of-hanoi', this romannet draws revision 2" in capsys.readouterr().err
+    assert (f"recorded with revision 1 of 'towers-of-hanoi', this romannet draws revision {revision}"
+            in capsys.readouterr().err)

@@ -45,6 +45,13 @@ def test_a_suction_tip_wider_than_the_cup_is_refused():
         load_config("ravens-cpu", ["sim.suction_tip_radius=0.02"])
 
 
+def test_the_workspace_colour_is_the_workbench_s_and_checked():
+    assert load_config("ravens-cpu", []).sim.workspace.color == (0.2, 0.2, 0.2), "Ravens's dark grey"
+    assert load_config("cpu", []).sim.workspace.color == (0.55, 0.55, 0.57)
+    with pytest.raises(RomannetError, match=r"sim.workspace.color = \[2.0, 0.0, 0.0\]: three channels"):
+        load_config("cpu", ["sim.workspace.color=[2,0,0]"])
+
+
 def test_a_preset_file_with_an_unknown_key_is_refused(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_text("[sim.camera]\nwidht = 3\n")

@@ -146,3 +146,10 @@ def test_visible_cells_lie_on_the_top_of_an_uncovered_object(bench):
         x, y = bench.grid.cell_center(i, j)
         assert math.hypot(x - 0.5, y - 0.2) < 0.028
     assert len(visible_cells(bench, above)) > 0
+
+
+def test_the_ravens_workspace_looks_dark_grey(bench):
+    """Ravens's workspace (ur5/workspace.urdf) is 0.2 grey; the camera sees it so where nothing stands."""
+    bench.reset(0)
+    color = bench.observe().color
+    assert np.abs(np.median(color.reshape(-1, 3), axis=0) - 0.2 * 255).max() < 15

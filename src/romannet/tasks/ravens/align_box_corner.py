@@ -22,17 +22,15 @@ import math
 import numpy as np
 import pybullet
 
-from romannet.sim.shapes import COLORS, Part, Shape, box_shape
+from romannet.sim.shapes import Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import RAVENS_GREEN, Goal, NoRoom, PoseGoal, RavensTask, Target
+from romannet.tasks.ravens.base import RAVENS_GREEN, Goal, NoRoom, PoseGoal, RavensTask, Target, random_brown
 
 #: Box sides drawn uniformly in these ranges (m): x, y, z.
 BOX_SIZE = ((0.05, 0.15), (0.05, 0.15), (0.01, 0.06))
 _ARM_WIDTH = 0.005  # m: the marker's lines
 _ARM_LENGTH = 0.05  # m each arm runs along the box's edge from the corner (Ravens's: 55 mm with the corner square)
 _MARKER_THICKNESS = 0.001  # m: flat on the table, drawn only (it does not collide)
-#: The box's brown is the palette's times a shade drawn in this range, as Ravens's ``color_random_brown``.
-BOX_SHADES = (0.5, 1.5)
 
 
 def corner_marker(x: float, y: float) -> Shape:
@@ -75,9 +73,9 @@ class AlignBoxCorner(RavensTask):
 
     def build(self, bench: Workbench) -> list[Goal]:
         x, y, z = (float(bench.rng.uniform(low, high)) for low, high in BOX_SIZE)
-        shade = float(bench.rng.uniform(*BOX_SHADES))
+        brown = random_brown(bench.rng)
         corner = self.free_pose(bench, _reach(x, y))
-        box = self.add_object(bench, box_shape("box", x, y, z), tuple(shade * c for c in COLORS["brown"]))
+        box = self.add_object(bench, box_shape("box", x, y, z), brown)
         if corner is None or box is None:
             raise NoRoom(f"{self.name}: no room for the corner and the box")
         marker = bench.scene.add_fixture(corner_marker(x, y), (corner.x, corner.y, 0.0), (0.0, 0.0, corner.yaw),

@@ -43,7 +43,7 @@ from scipy.spatial import ConvexHull
 from romannet.errors import RomannetError
 from romannet.sim.config import RAVENS_WORKBENCH, WorkbenchConfig
 from romannet.sim.scene import SceneObject
-from romannet.sim.shapes import Shape
+from romannet.sim.shapes import COLORS, Shape
 from romannet.sim.workbench import Outcome, Workbench
 from romannet.tasks.base import Judgement, Snap, Task, WorldAction
 
@@ -56,6 +56,8 @@ _LAYOUT_TRIES = 10  # layouts drawn for an episode before its scene is called im
 #: Ravens's pure green, of its drawn markers (``corner-template.urdf``, ``square-template.urdf``): brighter than the
 #: palette's green.
 RAVENS_GREEN = (0.0, 1.0, 0.0)
+#: Ravens's ``color_random_brown``: the palette's brown times a shade drawn in this range.
+BROWN_SHADES = (0.5, 1.5)
 _SPAWN_GAP = 0.01  # m between the footprints of spawned things
 _VISIBLE_HEIGHT = 0.01  # m: a cell shows an object when the map is within this of the object's top
 _VISIBLE_MARGIN = 0.004  # m: picks stay this far inside the object's outline
@@ -78,6 +80,12 @@ class Target:
         """The pose (x, y, yaw) given in this pose's frame, in the world frame."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return Target(self.x + c * x - s * y, self.y + s * x + c * y, self.yaw + yaw)
+
+
+def random_brown(rng: np.random.Generator) -> tuple[float, float, float]:
+    """A brown (RGB in [0, 1]) at a shade drawn from ``rng``, as Ravens colours its boxes (``color_random_brown``)."""
+    shade = float(rng.uniform(*BROWN_SHADES))
+    return (shade * COLORS["brown"][0], shade * COLORS["brown"][1], shade * COLORS["brown"][2])
 
 
 def planar_pose(bench: Workbench, obj: SceneObject) -> Target:

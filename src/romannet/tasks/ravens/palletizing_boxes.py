@@ -40,6 +40,8 @@ PALLET_OFFSET, SUPPLY_OFFSET = (0.0, 0.25), (0.0, -0.25)
 _WAIT_FROM_EDGE, _WAIT_COLUMNS, _WAIT_ROWS = 0.07, 0.12, 0.11
 _FILLED = 0.02  # m in xy and in height: a box this near a place fills it (for the oracle)
 _BROWNS = ("brown", "orange", "yellow")
+#: Ravens's pallet (``pallet/pallet.urdf``): light wood.
+PALLET_COLOR = (0.8706, 0.7216, 0.5294)
 
 
 def stack_places(pallet: Target) -> list[tuple[Target, float]]:
@@ -65,14 +67,14 @@ class PalletizingBoxes(RavensTask):
 
     name = "palletizing-boxes"
     max_steps = 30
-    revision = 2  # 2: Ravens's fixed pallet and one box at a time
+    revision = 3  # 2: Ravens's fixed pallet and one box at a time; 3: Ravens's light-wood pallet
 
     def build(self, bench: Workbench) -> list[Goal]:
         workspace = bench.config.workspace
         cx, cy = workspace.center
         pallet = Target(cx + PALLET_OFFSET[0], cy + PALLET_OFFSET[1], 0.0)
         self.supply = Target(cx + SUPPLY_OFFSET[0], cy + SUPPLY_OFFSET[1])
-        bench.scene.add_fixture(PALLET, (pallet.x, pallet.y, 0.0), (0.0, 0.0, pallet.yaw), COLORS["grey"])
+        bench.scene.add_fixture(PALLET, (pallet.x, pallet.y, 0.0), (0.0, 0.0, pallet.yaw), PALLET_COLOR)
         rows = -(-BOXES // 2)
         spots = [(workspace.x[1] + _WAIT_FROM_EDGE + column * _WAIT_COLUMNS, cy + (row - (rows - 1) / 2) * _WAIT_ROWS)
                  for row in range(rows) for column in range(2)]

@@ -7,8 +7,8 @@ import pytest
 from benchmarks.diagnostics import hanoi_picks
 from romannet.cli import main
 from romannet.errors import RomannetError
-from romannet.sim.shapes import COLORS
-from romannet.tasks.ravens.towers_of_hanoi import DISK_COLORS, hanoi_moves
+from romannet.tasks.ravens.base import RAVENS_COLORS
+from romannet.tasks.ravens.towers_of_hanoi import BASE_TOP, DISK_COLORS, ROD_TOP, TOWER_TOP, hanoi_moves
 
 TINY = ["--set", "transporter.channels=4", "--set", "imitation.checkpoint_every=2", "--learner", "transporter"]
 
@@ -26,22 +26,22 @@ def run(tmp_path_factory):
 
 def test_cells_are_named_by_the_disk_colour_they_show_above_the_base():
     color = np.zeros((2, 3, 3), dtype=np.uint8)
-    color[:] = np.round(np.array(COLORS["grey"]) * 255)
-    height = np.full((2, 3), 0.025, dtype=np.float32)
-    color[0, 0] = np.round(np.array(COLORS["brown"]) * 255)  # a rod's top: near the red disk's colour
-    height[0, 0] = 0.065
-    color[0, 1] = np.round(np.array(COLORS["yellow"]) * 255)
-    color[1, 2] = np.round(np.array(COLORS["red"]) * 255 * 0.9)  # a shaded red
-    color[1, 0] = np.round(np.array(COLORS["green"]) * 255)
+    color[:] = np.round(np.array(RAVENS_COLORS["grey"]) * 255)
+    height = np.full((2, 3), BASE_TOP + 0.01, dtype=np.float32)
+    color[0, 0] = np.round(np.array(RAVENS_COLORS["brown"]) * 255)  # a rod's top: near the red disk's colour
+    height[0, 0] = ROD_TOP
+    color[0, 1] = np.round(np.array(RAVENS_COLORS["yellow"]) * 255)
+    color[1, 2] = np.round(np.array(RAVENS_COLORS["red"]) * 255 * 0.9)  # a shaded red
+    color[1, 0] = np.round(np.array(RAVENS_COLORS["green"]) * 255)
     height[1, 0] = 0.0  # on the table: not a disk
     assert hanoi_picks.disk_cells(color, height).tolist() == [[3, 1, 3], [3, 3, 0]]
 
 
 def test_the_rods_axes_are_the_centres_of_the_cells_above_the_full_tower():
-    height = np.full((6, 8), 0.025, dtype=np.float32)
-    height[1:3, 1:3] = 0.065  # a rod over four cells
-    height[4, 6] = 0.065  # one over one
-    height[4, 2] = 0.055  # the full tower's top
+    height = np.full((6, 8), BASE_TOP + 0.01, dtype=np.float32)
+    height[1:3, 1:3] = ROD_TOP  # a rod over four cells
+    height[4, 6] = ROD_TOP  # one over one
+    height[4, 2] = TOWER_TOP  # the full tower's top
     assert hanoi_picks.rod_axes(height).tolist() == [[1.5, 1.5], [4.0, 6.0]]
 
 

@@ -34,22 +34,22 @@ from benchmarks.diagnostics.heldout_loss import checkpoints, diagnostic_main, he
 from romannet.config import load_config
 from romannet.errors import RomannetError
 from romannet.learning.imitation import ImitationTrainer, demo_sample, greedy_cell
-from romannet.sim.shapes import COLORS
-from romannet.tasks.ravens.towers_of_hanoi import DISK_COLORS
+from romannet.tasks.ravens.base import RAVENS_COLORS
+from romannet.tasks.ravens.towers_of_hanoi import BASE_TOP, DISK_COLORS, ROD_TOP, TOWER_TOP
 
-#: A cell is a disk's when it lies above the stand's base (0.01 m; a disk's top is at 0.025 m or more) and below the
-#: rods' tops, and its colour (0-1 RGB) lies this close to the disk's, nearest first. The rods' brown lies within it
-#: of the red disk's, hence the height; the blurred edges lie beyond it, by a few cells' worth of mass.
+#: A cell is a disk's when it lies above the stand's base and below the rods' tops, and its colour (0-1 RGB) lies
+#: this close to the disk's, nearest first. The rods' brown lies within it of the red disk's, hence the height; the
+#: blurred edges lie beyond it, by a few cells' worth of mass.
 COLOR_TOLERANCE = 0.35
-DISK_LEVEL = 0.015  # m
+DISK_LEVEL = BASE_TOP + 0.005  # m: above the base, below the lowest disk's top
 NONE = "none"
-ROD_LEVEL = 0.06  # m: above the full tower's top (0.055 m), below the rods' tops (0.065 m)
+ROD_LEVEL = (TOWER_TOP + ROD_TOP) / 2  # m: above the full tower's top, below the rods' tops
 
 
 def disk_cells(color: np.ndarray, height: np.ndarray) -> np.ndarray:
     """(H, W) index into ``DISK_COLORS`` of each cell of the (H, W, 3) uint8 ``color`` and (H, W) ``height`` (m)
     maps, len(DISK_COLORS) for a cell of no disk."""
-    palette = np.array([COLORS[name] for name in DISK_COLORS])
+    palette = np.array([RAVENS_COLORS[name] for name in DISK_COLORS])
     distance = np.linalg.norm(color.astype(np.float64)[:, :, None, :] / 255.0 - palette, axis=-1)
     disk = (distance.min(-1) < COLOR_TOLERANCE) & (height > DISK_LEVEL) & (height < ROD_LEVEL)
     return np.where(disk, distance.argmin(-1), len(DISK_COLORS))

@@ -1,6 +1,8 @@
+import dataclasses
 import math
 
 import numpy as np
+import pybullet
 import pytest
 
 from romannet.errors import RomannetError
@@ -21,6 +23,21 @@ def test_pick_an_isolated_cube(bench):
     assert bench.held_object() is cube
     assert bench.objects_in_workspace() == []
     assert bench.observe().height.max() < 0.005, "the held block is out of the camera's view"
+
+
+def test_the_gripper_remembers_the_yaw_a_block_was_picked_at_after_parking_turned_it(cpu_sim):
+    with Workbench(dataclasses.replace(cpu_sim, gripper="suction")) as bench:
+        cube = bench.scene.spawn("cube", (0.05, 0.02, 0.0), (0.0, 0.0, 1.2))
+        bench.pick(0.05, 0.02, 1.0)
+        _, relative_yaw = bench.gripper.held_offset()
+        _, orientation = bench.scene.pose(cube)
+        parked_yaw = pybullet.getEulerFromQuaternion(orientation)[2]
+        assert relative_yaw == pytest.approx(0.2, abs=0.02)
+        assert parked_yaw == pytest.approx(relative_yaw, abs=0.02), "parked at yaw 0, the block turned back with it"
+        assert bench.gripper.gripped_yaw() == pytest.approx(1.2, abs=0.02)
+        bench.place(0.0, 0.0, 0.0)
+        with pytest.raises(ValueError, match="holds nothing"):
+            bench.gripper.gripped_yaw()
 
 
 def test_pick_on_the_empty_table_fails(bench):
@@ -118,8 +135,6 @@ def test_pixel_action_maps_to_the_cell_and_rotation(bench):
 
 
 def test_suction_cup_picks_and_places(cpu_sim):
-    import dataclasses
-
     with Workbench(dataclasses.replace(cpu_sim, gripper="suction")) as bench:
         bench.scene.spawn("cube", (0.05, 0.05, 0.0))
         bench.scene.spawn("cube", (-0.05, -0.05, 0.0))

@@ -47,6 +47,7 @@ class FloatingGripper:
         self.held: SceneObject | None = None
         self._lock: int | None = None
         self._held_offset: tuple | None = None  # pose of the held object in the gripper's body frame
+        self._gripped_yaw = 0.0  # rad: the held object's yaw when it was locked
         self._target = np.array(PARK_POSITION, float)
         self._yaw = 0.0
         self._drive = pybullet.createConstraint(
@@ -178,6 +179,7 @@ class FloatingGripper:
         )
         pybullet.changeConstraint(self._lock, maxForce=100.0, physicsClientId=c)
         self.held, self._held_offset = obj, offset
+        self._gripped_yaw = float(pybullet.getEulerFromQuaternion(obj_orientation)[2])
 
     def unlock(self) -> SceneObject | None:
         """Undo :meth:`lock`; returns the block that was held."""
@@ -195,6 +197,13 @@ class FloatingGripper:
         position, orientation = self._held_offset
         yaw = pybullet.getEulerFromQuaternion(orientation)[2]
         return np.array(position[:2]) - np.array(self.tool_offset[:2]), float(yaw)
+
+    def gripped_yaw(self) -> float:
+        """The held block's yaw (rad, world frame) as it was gripped, before parking turned the gripper back to
+        yaw 0 with it."""
+        if self._held_offset is None:
+            raise ValueError("the gripper holds nothing")
+        return self._gripped_yaw
 
     def held_drop(self) -> float:
         """How far (m) the held block reaches below the tool point (0 if it does not)."""

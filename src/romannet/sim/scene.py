@@ -414,5 +414,7 @@ class Scene:
                     indices=indices.tolist(),
                     physicsClientId=c,
                 )
+        if shape.ball_radius > 0:
+            visual = pybullet.createVisualShape(pybullet.GEOM_SPHERE, radius=shape.ball_radius, physicsClientId=c)
         self._shape_cache[shape.name] = (collision, visual)
         return collision, visual

@@ -95,6 +95,9 @@ class Shape:
     name: str
     size: tuple[float, float, float]
     parts: tuple[Part, ...]
+    #: Drawn as a ball of this radius (m) about the origin instead of its parts, which still collide (Ravens's
+    #: rope beads: a box to collide, a ball to see); 0: drawn as its parts.
+    ball_radius: float = 0.0
 
     @cached_property
     def points(self) -> np.ndarray:

@@ -18,6 +18,19 @@ def test_an_l_block_and_its_l_fixture(bench, episode):
     assert task.ideal_actions == 2 and task.max_steps == 3
 
 
+def test_the_fixture_walls_are_ravens_thin_and_tall_and_seen(bench, episode):
+    task = episode("block-insertion", 0)
+    (fixture,) = bench.scene.fixtures
+    assert fixture.shape.size[2] == 0.04, "Ravens's fixture.urdf: walls 4 cm tall"
+    assert all(min(part.half_extents[:2]) == pytest.approx(0.001) for part in fixture.shape.parts), "2 mm thick"
+    target = planar_pose(bench, fixture)
+    rim = fixture.shape.size[0] / 2
+    # the middle of the wall along the x bar's outer side, in the workspace frame
+    x, y = target.x + (rim - 0.001) * math.sin(target.yaw), target.y - (rim - 0.001) * math.cos(target.yaw)
+    assert bench.surface_height(x, y) == pytest.approx(0.04, abs=0.003), "the camera sees a 2 mm wall"
+    assert task.progress(bench) == 0.0
+
+
 def test_binary_credit_at_the_fixture_pose_only(bench, episode, teleport):
     task = episode("block-insertion", 1)
     (goal,) = task.goals

@@ -4,7 +4,7 @@ import numpy as np
 import pybullet
 import pytest
 
-from romannet.sim.shapes import COLORS
+from romannet.tasks.ravens.base import RAVENS_COLORS
 from romannet.tasks.ravens.manipulating_rope import BEADS, END_BEAD_COLOR, SIDE, SPACING, TOLERANCE, rope_points
 
 
@@ -25,6 +25,17 @@ def test_the_sizes_are_ravens():
     assert steps[0] @ steps[-1] == pytest.approx(-SPACING**2), "bent by half a turn: the end links run opposite"
 
 
+def test_the_camera_sees_ravens_balls_where_the_beads_collide_as_1_cm_cubes(bench, episode):
+    task = episode("manipulating-rope", 0)
+    seen = bench.observe().height
+    table = float(np.median(seen))
+    bead = task.goals[0].objects[BEADS // 2]
+    x, y, z = bench.scene.pose(bead)[0]
+    assert z == pytest.approx(0.005, abs=1e-3), "the cube rests on the table"
+    assert bench.surface_height(x, y) - table == pytest.approx(0.0125, abs=0.002), "a ball 1.5 cm across on top"
+    assert bead.shape.size == (0.01, 0.01, 0.01) and bead.shape.ball_radius == 0.0075
+
+
 def test_a_rope_of_20_beads_lies_bent_on_the_table_with_no_credit_beside_a_drawn_square(bench, episode):
     for seed in range(3):
         task = episode("manipulating-rope", seed)
@@ -35,7 +46,7 @@ def test_a_rope_of_20_beads_lies_bent_on_the_table_with_no_credit_beside_a_drawn
         beads = bead_positions(bench, task)
         assert len(beads) == BEADS and {bead.shape.size for bead in task.goals[0].objects} == {(0.01, 0.01, 0.01)}
         colors = [bead.color for bead in task.goals[0].objects]
-        assert colors[0] == colors[-1] == END_BEAD_COLOR and set(colors[1:-1]) == {COLORS["red"]}, "ends show"
+        assert colors[0] == colors[-1] == END_BEAD_COLOR and set(colors[1:-1]) == {RAVENS_COLORS["red"]}, "ends show"
         assert np.all(np.abs(beads[:, 2] - 0.005) < 1e-3), "every bead rests on the table"
         gaps = np.linalg.norm(np.diff(beads[:, :2], axis=0), axis=1)
         assert gaps == pytest.approx(np.full(BEADS - 1, SPACING), abs=1e-3)

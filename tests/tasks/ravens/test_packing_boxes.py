@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from romannet.tasks import make_task
-from romannet.tasks.ravens.base import planar_pose, yaw_difference
+from romannet.tasks.ravens.base import RAVENS_COLORS, planar_pose, yaw_difference
 from romannet.tasks.ravens.packing_boxes import INSIDE, kd_split
 
 
@@ -34,12 +34,30 @@ def test_a_container_and_its_boxes_turned_by_multiples_of_20_degrees(bench):
         (container,) = bench.scene.fixtures
         (goal,) = task.goals
         assert goal.objects == bench.scene.objects and len(goal.targets) == len(goal.objects)
-        inside = (container.shape.size[0] - 0.02, container.shape.size[1] - 0.02)
+        inside = (container.shape.size[0] - 0.004, container.shape.size[1] - 0.004)  # Ravens's 2 mm walls
         assert goal.size == pytest.approx(inside) and all(INSIDE[0] <= side <= INSIDE[1] for side in inside)
+        assert container.shape.size[2] == 0.05, "Ravens's walls: as tall as the boxes"
+        floor = container.shape.parts[0]
+        assert floor.half_extents == pytest.approx((inside[0] / 2, inside[1] / 2, 0.001)), "a 2 mm floor"
+        assert floor.offset[2] - floor.half_extents[2] == pytest.approx(-0.025), "on the table"
         for box, slot in zip(goal.objects, goal.targets, strict=True):
             turn = yaw_difference(planar_pose(bench, box).yaw, slot.yaw, math.radians(20))
             assert turn == pytest.approx(0.0, abs=1e-4) and box.shape.size[2] == 0.05
         assert task.max_steps == 20
+
+
+def test_the_camera_sees_the_container_floor_brown_and_2_mm_up(bench, episode):
+    episode("packing-boxes", 0)
+    (container,) = bench.scene.fixtures
+    centre = planar_pose(bench, container)
+    assert not any(math.dist((pose.x, pose.y), (centre.x, centre.y)) < 0.03
+                   for pose in (planar_pose(bench, box) for box in bench.scene.objects)), "the boxes start outside"
+    i, j = bench.grid.cell_of(centre.x, centre.y)
+    seen = bench.observe()
+    table = float(np.median(seen.height))  # the depth buffer's quantisation lifts the table a little
+    assert seen.height[i, j] - table == pytest.approx(0.002, abs=0.001)
+    brown = np.array(RAVENS_COLORS["brown"]) * 255
+    assert np.abs(seen.color[i, j].astype(float) - brown).max() < 60, "lit brown, not the dark grey workspace"
 
 
 def test_a_seed_whose_first_layout_has_no_room_for_its_boxes_is_drawn_again_the_same_way(bench):

@@ -1,9 +1,8 @@
 import pybullet
 import pytest
 
-from romannet.sim.shapes import COLORS
 from romannet.tasks import make_task
-from romannet.tasks.ravens.base import planar_pose
+from romannet.tasks.ravens.base import RAVENS_COLORS, planar_pose
 from romannet.tasks.ravens.place_red_in_green import DISTRACTORS
 
 
@@ -14,17 +13,17 @@ def test_episodes_have_1_to_3_green_bowls_as_many_red_blocks_at_most_and_distrac
         bench.reset(seed)
         assert task.reset(bench) == "place-red-in-green" and task.progress(bench) == 0.0
         (goal,) = task.goals
-        bowls = [f for f in bench.scene.fixtures if f.color == COLORS["green"]]
-        blocks = [o for o in bench.scene.objects if o.color == COLORS["red"]]
+        bowls = [f for f in bench.scene.fixtures if f.color == RAVENS_COLORS["green"]]
+        blocks = [o for o in bench.scene.objects if o.color == RAVENS_COLORS["red"]]
         assert goal.objects == blocks and 1 <= len(blocks) <= len(bowls) <= 3
         assert {obj.shape.name for obj in bench.scene.objects} == {"block"}
         assert all(obj.shape.size == (0.04, 0.04, 0.04) for obj in bench.scene.objects)
         distractors = len(bench.scene.objects) + len(bench.scene.fixtures) - len(bowls) - len(blocks)
         assert distractors <= DISTRACTORS
-        assert all(o in blocks or o.color != COLORS["red"] for o in bench.scene.objects), "no red distractor block"
-        assert all(f in bowls or f.color != COLORS["green"] for f in bench.scene.fixtures), "nor green bowl"
-        confusers += sum(o.color == COLORS["green"] for o in bench.scene.objects)
-        confusers += sum(f.color == COLORS["red"] for f in bench.scene.fixtures)
+        assert all(o in blocks or o.color != RAVENS_COLORS["red"] for o in bench.scene.objects), "no red distractor"
+        assert all(f in bowls or f.color != RAVENS_COLORS["green"] for f in bench.scene.fixtures), "nor green bowl"
+        confusers += sum(o.color == RAVENS_COLORS["green"] for o in bench.scene.objects)
+        confusers += sum(f.color == RAVENS_COLORS["red"] for f in bench.scene.fixtures)
         assert task.ideal_actions == 2 * len(blocks)
         counts.add((len(bowls), len(blocks)))
     assert len(counts) > 1
@@ -50,7 +49,7 @@ def test_a_red_block_counts_inside_a_green_bowl_whatever_its_yaw(bench):
 def test_bowls_are_fixtures_the_suction_cup_does_not_pick(bench):
     task = make_task("place-red-in-green")
     task.reset(bench)
-    bowl = next(f for f in bench.scene.fixtures if f.color == COLORS["green"])
+    bowl = next(f for f in bench.scene.fixtures if f.color == RAVENS_COLORS["green"])
     position, _ = bench.scene.pose(bowl)
     wall = (position[0] + 0.054, position[1])
     outcome = bench.pick(*wall, 0.0)

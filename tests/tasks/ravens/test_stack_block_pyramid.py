@@ -3,8 +3,8 @@ import math
 import pybullet
 import pytest
 
-from romannet.sim.shapes import COLORS
 from romannet.tasks import make_task
+from romannet.tasks.ravens.base import RAVENS_COLORS, STAND_BROWNS, planar_pose
 
 
 def put(bench, obj, target, z):
@@ -16,9 +16,15 @@ def put(bench, obj, target, z):
 def test_a_stand_and_six_rainbow_blocks_in_three_rows(bench):
     task = make_task("stack-block-pyramid")
     assert task.reset(bench) == "stack-block-pyramid" and task.progress(bench) == 0.0
-    assert [f.shape.name for f in bench.scene.fixtures] == ["stand"]
+    plates = bench.scene.fixtures
+    assert [f.shape.name for f in plates] == ["stand-plate"] * 3
+    assert [plate.color for plate in plates] == list(STAND_BROWNS), "Ravens's stand.urdf: light, mid, dark brown"
+    middle = task.goals[1].targets
+    for plate, y in zip(plates, (-0.05, 0.0, 0.05), strict=True):
+        where = middle[0].compose(0.0, 0.025 + y)  # the plates' centres, from the middle row's first place
+        assert math.dist((where.x, where.y), (planar_pose(bench, plate).x, planar_pose(bench, plate).y)) < 1e-6
     rows = [[obj.color for obj in goal.objects] for goal in task.goals]
-    names = {color: name for name, color in COLORS.items()}
+    names = {color: name for name, color in RAVENS_COLORS.items()}
     assert [[names[c] for c in row] for row in rows] == [["purple", "blue", "green"], ["yellow", "orange"], ["red"]]
     assert [goal.reward for goal in task.goals] == pytest.approx([1 / 2, 1 / 3, 1 / 6])
     assert task.ideal_actions == 12 and task.max_steps == 12

@@ -69,7 +69,8 @@ class AlignBoxCorner(RavensTask):
 
     name = "align-box-corner"
     max_steps = 3
-    revision = 3  # 2: half a turn of symmetry, Ravens's marker arms; 3: Ravens's marker green and box browns
+    revision = 4  # 2: half a turn of symmetry, Ravens's marker arms; 3: Ravens's marker green and box browns;
+    # 4: the oracle turns the box the lesser way round
 
     def build(self, bench: Workbench) -> list[Goal]:
         x, y, z = (float(bench.rng.uniform(low, high)) for low, high in BOX_SIZE)

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet
 
-from romannet.sim.shapes import COLORS, Part, Shape
+from romannet.sim.shapes import Part, Shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, planar_pose
+from romannet.tasks.ravens.base import RAVENS_COLORS, Goal, NoRoom, PoseGoal, RavensTask, planar_pose
 
 THICKNESS = 0.02  # m: the shapes
 BOARD_SIZE = (0.28, 0.2)  # m
@@ -31,7 +31,7 @@ _SLOT_THICKNESS = 0.002  # m: the drawn outlines
 #: Ravens's slots on the board (m, the board's frame): 3 along the back row, 2 along the front.
 SLOTS = ((-0.09, 0.045), (0.0, 0.045), (0.09, 0.045), (-0.045, -0.045), (0.045, -0.045))
 _SHAPE_COLORS = ("purple", "blue", "green", "yellow", "red")
-_BOARD_COLOR = COLORS["brown"]  # Ravens's kit.urdf
+_BOARD_COLOR = RAVENS_COLORS["brown"]  # Ravens's kit.urdf
 _SLOT_COLOR = (0.25, 0.25, 0.25)
 _STROKE = 0.016  # m: the width of the letters' and frames' strokes
 _W = _STROKE
@@ -114,7 +114,7 @@ class AssemblingKits(RavensTask):
 
     name = "assembling-kits"
     max_steps = 10
-    revision = 2  # 2: Ravens's brown board
+    revision = 3  # 2: Ravens's brown board; 3: Ravens's red
 
     def build(self, bench: Workbench) -> list[Goal]:
         rng = bench.rng
@@ -133,7 +133,7 @@ class AssemblingKits(RavensTask):
             # Drawn only: a shape rests on the board whatever part of the outline it covers.
             pybullet.setCollisionFilterGroupMask(marker.body, -1, 0, 0, physicsClientId=client)
             slots.append(slot)
-        pieces = [self.add_object(bench, kind.shape(THICKNESS), COLORS[color])
+        pieces = [self.add_object(bench, kind.shape(THICKNESS), RAVENS_COLORS[color])
                   for kind, color in zip(self.kinds, _SHAPE_COLORS, strict=True)]
         if None in pieces:
             raise NoRoom(f"{self.name}: no room for the shapes")

@@ -56,6 +56,12 @@ _LAYOUT_TRIES = 10  # layouts drawn for an episode before its scene is called im
 #: Ravens's pure green, of its drawn markers (``corner-template.urdf``, ``square-template.urdf``): brighter than the
 #: palette's green.
 RAVENS_GREEN = (0.0, 1.0, 0.0)
+#: Ravens's palette (its ``utils.COLORS``, read in the repository): the simulator's ten colours, but for a brighter
+#: red, 255 where the simulator's palette (Tableau's) has 225 in the red channel (Ravens's ell.urdf has it too).
+RAVENS_COLORS: dict[str, tuple[float, float, float]] = {**COLORS, "red": (1.0, 87 / 255, 89 / 255)}
+#: Ravens's stands' three browns, light, mid and dark, from the stand's -y end to its +y end (stacking/stand.urdf,
+#: hanoi/stand.urdf): they show which end is which.
+STAND_BROWNS = ((0.91764706, 0.68823529, 0.55882353), RAVENS_COLORS["brown"], (0.30588235, 0.22941176, 0.18627451))
 #: Ravens's ``color_random_brown``: the palette's brown times a shade drawn in this range.
 BROWN_SHADES = (0.5, 1.5)
 _SPAWN_GAP = 0.01  # m between the footprints of spawned things
@@ -85,7 +91,8 @@ class Target:
 def random_brown(rng: np.random.Generator) -> tuple[float, float, float]:
     """A brown (RGB in [0, 1]) at a shade drawn from ``rng``, as Ravens colours its boxes (``color_random_brown``)."""
     shade = float(rng.uniform(*BROWN_SHADES))
-    return (shade * COLORS["brown"][0], shade * COLORS["brown"][1], shade * COLORS["brown"][2])
+    brown = RAVENS_COLORS["brown"]
+    return (shade * brown[0], shade * brown[1], shade * brown[2])
 
 
 def planar_pose(bench: Workbench, obj: SceneObject) -> Target:
@@ -416,14 +423,17 @@ class RavensTask(Task):
     def place_action(self, bench: Workbench, target: Target, symmetry: float, snap: Snap) -> WorldAction:
         """The place that lands the held object at ``target`` (``symmetry``: its yaw symmetry, rad): of the
         action grid's rotations that turn it within 2 degrees of the best reachable yaw, the one whose snapped
-        cell lands it nearest the target. Of the yaws a symmetric object allows, the one nearest its own is the
-        goal (an object of any yaw, ``symmetry`` 0, is put down unturned)."""
+        cell lands it nearest the target. Of the yaws a symmetric object allows, the one nearest its yaw as it
+        was picked is the goal, so the object turns the lesser way round (one of any yaw, ``symmetry`` 0, is put
+        down unturned)."""
         offset, relative_yaw = bench.gripper.held_offset()
         # As Ravens's oracle keeps the target's yaw: were the symmetric yaws all goals, the choice between them,
         # and with it the place's cell (the cup grips off the object's centre), would follow which snapped cell
-        # lands nearest, sub-cell geometry that no map shows (towers-of-hanoi's places: see docs/findings.md)
-        held_yaw = planar_pose(bench, bench.held_object()).yaw
-        goal_yaw = held_yaw + (math.remainder(target.yaw - held_yaw, symmetry) if symmetry > 0 else 0.0)
+        # lands nearest, sub-cell geometry that no map shows (towers-of-hanoi's places: see docs/findings.md).
+        # The yaw as picked, not as held now: parking turns the gripper and the object back by the pick's yaw, and
+        # the nearest goal to that would turn the object up to three quarters of a turn (docs/findings.md).
+        picked_yaw = bench.gripper.gripped_yaw()
+        goal_yaw = picked_yaw + (math.remainder(target.yaw - picked_yaw, symmetry) if symmetry > 0 else 0.0)
         candidates = []
         for degrees in range(360):
             theta = snap(WorldAction("place", target.x, target.y, math.radians(degrees))).theta

@@ -1,5 +1,6 @@
 """block-insertion: an L-shaped block (a 0.08 x 0.03 bar and a 0.03 x 0.08 bar meeting at a right angle, 0.04 m
-tall) and its L-shaped fixture (walls 0.02 m tall around an L hole); put the block into the fixture.
+tall) and its L-shaped fixture (walls 0.002 m thick and 0.04 m tall around an L hole, as Ravens's fixture.urdf);
+put the block into the fixture.
 
 The block's origin is the centre of its bounding box, which is also the centre of the smallest disc about it
 (radius 0.057 m): a turn about the origin moves its ends least. The fixture's frame is that of the inserted block.
@@ -9,9 +10,9 @@ full turn). 3 pick-and-place pairs at most.
 
 from __future__ import annotations
 
-from romannet.sim.shapes import COLORS, Part, Shape
+from romannet.sim.shapes import Part, Shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, planar_pose
+from romannet.tasks.ravens.base import RAVENS_COLORS, Goal, NoRoom, PoseGoal, RavensTask, planar_pose
 
 _SIDE = 0.08  # m: each bar's length, the L's bounding box a side
 _BAR = 0.03  # m: each bar's width
@@ -20,8 +21,8 @@ _TALL = 0.04  # m
 #: 6.25 mm cells) lands the block up to 10 degrees and half a cell per axis off its place; the L's outline,
 #: turned and shifted that much, clears walls 12 mm out (10 mm take the turn alone).
 PLAY = 0.012
-_WALL = 0.01  # m thick
-_WALL_TALL = 0.02  # m
+_WALL = 0.002  # m thick, Ravens's fixture.urdf
+_WALL_TALL = 0.04  # m, Ravens's fixture.urdf
 
 
 def _box(x0: float, x1: float, y0: float, y1: float, height: float) -> Part:
@@ -67,11 +68,11 @@ class BlockInsertion(RavensTask):
 
     name = "block-insertion"
     max_steps = 3
-    revision = 2  # 2: Ravens's grey fixture
+    revision = 3  # 2: Ravens's grey fixture; 3: Ravens's thin, tall walls and Ravens's red
 
     def build(self, bench: Workbench) -> list[Goal]:
-        fixture = self.add_fixture(bench, FIXTURE, COLORS["grey"])  # Ravens's fixture.urdf grey
-        block = self.add_object(bench, ELL, COLORS["red"])
+        fixture = self.add_fixture(bench, FIXTURE, RAVENS_COLORS["grey"])  # Ravens's fixture.urdf grey
+        block = self.add_object(bench, ELL, RAVENS_COLORS["red"])
         if fixture is None or block is None:
             raise NoRoom(f"{self.name}: no room for the fixture and the block")
         return [PoseGoal([block], [planar_pose(bench, fixture)], reward=1.0)]

@@ -1,10 +1,11 @@
 """manipulating-rope: a rope of 20 beads lies on the table beside a three-sided square outline drawn on it; lay
 the rope along the square's missing side, from one corner to the other.
 
-Sizes (Ravens's): the beads are 1 cm cubes, each joined to the next by a point-to-point constraint half way
-between them; the square's side is 2 x 0.005 x 20 x sqrt(2) = 0.283 m and the beads lie a twentieth of it,
-0.0141 m, apart, so that the straight rope spans the open side; a bead's place is the middle of its twentieth of
-that side. The suction cup drags the rope by the bead it holds (see :mod:`romannet.sim.workbench`).
+Sizes (Ravens's): the beads are 1 cm cubes (drawn as balls 1.5 cm across), each joined to the next by a
+point-to-point constraint half way between them; the square's side is 2 x 0.005 x 20 x sqrt(2) = 0.283 m and the
+beads lie a twentieth of it, 0.0141 m, apart, so that the straight rope spans the open side; a bead's place is the
+middle of its twentieth of that side. The suction cup drags the rope by the bead it holds (see
+:mod:`romannet.sim.workbench`).
 
 Colours (Ravens's): the beads red but the two ends, which stay white (PyBullet's default colour, left unchanged
 in Ravens) and so show where the rope ends; the oracle always moves an end bead.
@@ -27,15 +28,17 @@ rope and buckle it).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
 import numpy as np
 
-from romannet.sim.shapes import COLORS, Part, Shape, box_shape
+from romannet.sim.shapes import Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
 from romannet.tasks.base import Snap, WorldAction
 from romannet.tasks.ravens.base import (
+    RAVENS_COLORS,
     RAVENS_GREEN,
     Goal,
     NoRoom,
@@ -47,7 +50,8 @@ from romannet.tasks.ravens.base import (
 )
 
 BEADS = 20
-BEAD = box_shape("bead", 0.01, 0.01, 0.01)
+#: A 1 cm cube to collide, drawn as a ball 1.5 cm across (Ravens's beads).
+BEAD = dataclasses.replace(box_shape("bead", 0.01, 0.01, 0.01), ball_radius=0.0075)
 END_BEAD_COLOR = (1.0, 1.0, 1.0)  # the two ends' (white); the others are red
 SIDE = 2 * 0.005 * BEADS * math.sqrt(2)  # m: the square's side
 SPACING = SIDE / BEADS  # m between neighbouring beads' centres
@@ -85,7 +89,8 @@ class ManipulatingRope(RavensTask):
 
     name = "manipulating-rope"
     max_steps = 20
-    revision = 3  # 2: Ravens's colours, white ends on a red rope; 3: Ravens's outline, pure green and 10 mm wide
+    revision = 4  # 2: Ravens's colours, white ends on a red rope; 3: Ravens's outline, pure green and 10 mm wide;
+    # 4: Ravens's red, beads drawn as Ravens's balls
 
     def build(self, bench: Workbench) -> list[Goal]:
         self._tow: tuple[np.ndarray, int, list[np.ndarray]] | None = None  # the oracle's plan, once an episode
@@ -104,7 +109,7 @@ class ManipulatingRope(RavensTask):
         beads = []
         for k, (x, y) in enumerate(points):
             where = pose.compose(float(x), float(y))
-            color = END_BEAD_COLOR if k in (0, BEADS - 1) else COLORS["red"]
+            color = END_BEAD_COLOR if k in (0, BEADS - 1) else RAVENS_COLORS["red"]
             beads.append(bench.scene.spawn(BEAD, (where.x, where.y, 0.0), (0.0, 0.0, pose.yaw), color))
         for a, b in itertools.pairwise(beads):
             middle = (bench.scene.pose(a)[0] + bench.scene.pose(b)[0]) / 2

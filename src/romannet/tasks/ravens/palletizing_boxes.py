@@ -16,10 +16,10 @@ from __future__ import annotations
 import math
 
 from romannet.sim.scene import SceneObject
-from romannet.sim.shapes import COLORS, box_shape
+from romannet.sim.shapes import box_shape
 from romannet.sim.workbench import Outcome, Workbench
 from romannet.tasks.base import Judgement
-from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, Target, ZoneGoal
+from romannet.tasks.ravens.base import Goal, PoseGoal, RavensTask, Target, ZoneGoal, random_brown
 
 PALLET_SIZE = (0.30, 0.25)  # m, x and y in the pallet's frame
 _PALLET_HEIGHT = 0.015  # m
@@ -39,7 +39,6 @@ PALLET_OFFSET, SUPPLY_OFFSET = (0.0, 0.25), (0.0, -0.25)
 #: table (which reaches 0.276 m beyond the edge).
 _WAIT_FROM_EDGE, _WAIT_COLUMNS, _WAIT_ROWS = 0.07, 0.12, 0.11
 _FILLED = 0.02  # m in xy and in height: a box this near a place fills it (for the oracle)
-_BROWNS = ("brown", "orange", "yellow")
 #: Ravens's pallet (``pallet/pallet.urdf``): light wood.
 PALLET_COLOR = (0.8706, 0.7216, 0.5294)
 
@@ -67,7 +66,8 @@ class PalletizingBoxes(RavensTask):
 
     name = "palletizing-boxes"
     max_steps = 30
-    revision = 3  # 2: Ravens's fixed pallet and one box at a time; 3: Ravens's light-wood pallet
+    revision = 4  # 2: Ravens's fixed pallet and one box at a time; 3: Ravens's light-wood pallet; 4: Ravens's
+    # boxes at random shades of brown
 
     def build(self, bench: Workbench) -> list[Goal]:
         workspace = bench.config.workspace
@@ -78,9 +78,8 @@ class PalletizingBoxes(RavensTask):
         rows = -(-BOXES // 2)
         spots = [(workspace.x[1] + _WAIT_FROM_EDGE + column * _WAIT_COLUMNS, cy + (row - (rows - 1) / 2) * _WAIT_ROWS)
                  for row in range(rows) for column in range(2)]
-        self.boxes: list[SceneObject] = [bench.scene.spawn(BOX, (x, y, 0.0), (0.0, 0.0, 0.0),
-                                                           COLORS[_BROWNS[k % len(_BROWNS)]])
-                                         for k, (x, y) in enumerate(spots[:BOXES])]
+        self.boxes: list[SceneObject] = [bench.scene.spawn(BOX, (x, y, 0.0), (0.0, 0.0, 0.0), random_brown(bench.rng))
+                                         for x, y in spots[:BOXES]]  # Ravens's color_random_brown
         self._waiting = list(self.boxes)
         self._supply_box(bench)
         self.places = stack_places(pallet)

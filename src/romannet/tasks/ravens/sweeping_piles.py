@@ -23,10 +23,19 @@ from dataclasses import replace
 import numpy as np
 
 from romannet.sim.config import RAVENS_WORKBENCH, SUCTION_CUP_RADIUS
-from romannet.sim.shapes import COLORS, box_shape
+from romannet.sim.shapes import box_shape
 from romannet.sim.workbench import PUSH_LENGTH, Workbench
 from romannet.tasks.base import Snap, WorldAction
-from romannet.tasks.ravens.base import Goal, NoRoom, RavensTask, Target, ZoneGoal, footprint_radius, planar_pose
+from romannet.tasks.ravens.base import (
+    RAVENS_COLORS,
+    Goal,
+    NoRoom,
+    RavensTask,
+    Target,
+    ZoneGoal,
+    footprint_radius,
+    planar_pose,
+)
 
 #: Ravens's small block: a 1 cm cube.
 SMALL_BLOCK = box_shape("small-block", 0.01, 0.01, 0.01)
@@ -58,7 +67,7 @@ class SweepingPiles(RavensTask):
         self.zone = Target(0.0, 0.0)
 
     def build(self, bench: Workbench) -> list[Goal]:
-        marker = self.add_fixture(bench, ZONE, COLORS["green"], collides=False)
+        marker = self.add_fixture(bench, ZONE, RAVENS_COLORS["green"], collides=False)
         if marker is None:
             raise NoRoom(f"{self.name}: no room for the zone")
         self.zone = planar_pose(bench, marker)
@@ -74,7 +83,8 @@ class SweepingPiles(RavensTask):
             dx, dy = rng.uniform(-_JITTER, _JITTER, 2)
             where = pile.compose(i * _PITCH - half + dx, j * _PITCH - half + dy)
             yaw = float(rng.uniform(0.0, math.pi / 2))
-            cubes.append(bench.scene.spawn(SMALL_BLOCK, (where.x, where.y, 0.0), (0.0, 0.0, yaw), COLORS["brown"]))
+            cubes.append(bench.scene.spawn(SMALL_BLOCK, (where.x, where.y, 0.0), (0.0, 0.0, yaw),
+                                           RAVENS_COLORS["brown"]))
         return [ZoneGoal(cubes, [self.zone], reward=1.0, symmetry=0.0, zone=self.zone, size=(ZONE_SIZE, ZONE_SIZE))]
 
     @property

@@ -1,6 +1,8 @@
-"""towers-of-hanoi: a stand (a 0.12 x 0.36 x 0.01 m base with 3 rods 0.12 m apart along it) and 3 disks (rings
-of outer radius 0.03, 0.035 and 0.04 m across flats, 0.015 m thick) stacked on the first rod, the largest at
-the bottom; move the tower to the third rod, never a disk onto a smaller one.
+"""towers-of-hanoi: a stand (a 0.12 x 0.36 x 0.01 m base with 3 rods 0.12 m apart along it, 0.05 m tall) and 3
+disks (rings of outer radius 0.03, 0.035 and 0.04 m across flats, 0.01 m thick, round a hole 0.014 m across flats:
+Ravens's hanoi/disk0-2.obj, round there, its hole an octagon 13.9 mm across flats to PyBullet's convex pieces)
+stacked on the first rod, the largest at the bottom; move the tower to the third rod, never a disk onto a smaller
+one.
 
 The base is three 0.12 m squares, one under each rod, light brown under the first, brown under the second and dark
 brown under the third (Ravens's stand). The stand's yaw is drawn over the whole turn, and a stand of one colour
@@ -10,7 +12,7 @@ smallest on the first, the two larger on the third), which call for different mo
 rods' order.
 
 Credit (Ravens's): the 7 moves of the optimal solution, one after the other, 1/7 each; a move counts once its
-disk's centre is within 0.01 m in xy of its rod (a disk around a rod always is: the hole leaves 7 mm of play).
+disk's centre is within 0.01 m in xy of its rod (a disk around a rod always is: the hole leaves 9 mm of play).
 14 pick-and-place pairs at most. The oracle makes the optimal moves, picking each disk beside its rod.
 """
 
@@ -22,23 +24,32 @@ import numpy as np
 
 from romannet.sim.grippers import SuctionCup
 from romannet.sim.scene import SceneObject
-from romannet.sim.shapes import COLORS, Part, Shape, box_shape
+from romannet.sim.shapes import Part, Shape, box_shape
 from romannet.sim.workbench import Workbench
-from romannet.tasks.ravens.base import Goal, NoRoom, PoseGoal, RavensTask, Target, planar_pose, visible_cells
+from romannet.tasks.ravens.base import (
+    RAVENS_COLORS,
+    STAND_BROWNS,
+    Goal,
+    NoRoom,
+    PoseGoal,
+    RavensTask,
+    Target,
+    planar_pose,
+    visible_cells,
+)
 from romannet.tasks.ravens.objects import ring_shape
 
 _BASE = (0.12, 0.36, 0.01)  # m: x, y, thickness (Ravens's stand)
-#: The base's squares' colours, under the first, second and third rod (Ravens's stand's light brown, brown and dark
-#: brown): the rods' order, seen (module docstring).
-SECTION_COLORS = ((0.92, 0.69, 0.56), COLORS["brown"], (0.31, 0.23, 0.19))
 _ROD_SPACING = 0.12  # m along the base's y axis
 _ROD_RADIUS = 0.005  # m
-_ROD_LENGTH = 0.055  # m above the base: 1 cm over the full tower
-_HOLE = 0.012  # m from a disk's centre to its hole's side (across flats)
-_DISK_THICKNESS = 0.015  # m
+_ROD_LENGTH = 0.05  # m above the base (Ravens's stand.urdf)
+_HOLE = 0.014  # m from a disk's centre to its hole's side (across flats; see the module docstring)
+_DISK_THICKNESS = 0.01  # m (Ravens's)
 #: Outer radii (m, across flats), smallest disk first.
 DISK_RADII = (0.03, 0.035, 0.04)
-#: The disks' colours (``COLORS`` names), smallest disk first.
+#: Heights (m) above the table: the base's top, the full tower's and the rods' tops.
+BASE_TOP, TOWER_TOP, ROD_TOP = _BASE[2], _BASE[2] + len(DISK_RADII) * _DISK_THICKNESS, _BASE[2] + _ROD_LENGTH
+#: The disks' colours (``RAVENS_COLORS`` names), smallest disk first.
 DISK_COLORS = ("red", "yellow", "green")  # Ravens's disk0-2.urdf
 #: Picks stay this far (m) from every rod's axis and from the disk's centre: the whole cup comes down beside the rod
 #: now, and beside the next rod when the grid lands the disk there a few millimetres off. A thin suction tip (the
@@ -67,7 +78,8 @@ class TowersOfHanoi(RavensTask):
 
     name = "towers-of-hanoi"
     max_steps = 14
-    revision = 3  # 2: the stand's three colours; 3: Ravens's brown rods and green largest disk
+    revision = 4  # 2: the stand's three colours; 3: Ravens's brown rods and green largest disk; 4: Ravens's red,
+    # Ravens's thinner disks with a wider hole, and shorter rods
 
     def __init__(self) -> None:
         super().__init__()
@@ -79,12 +91,12 @@ class TowersOfHanoi(RavensTask):
             raise NoRoom(f"{self.name}: no room for the stand")
         scene = bench.scene
         self.rods = [stand.compose(0.0, (k - 1) * _ROD_SPACING) for k in range(3)]
-        for rod, color in zip(self.rods, SECTION_COLORS, strict=True):
+        for rod, color in zip(self.rods, STAND_BROWNS, strict=True):  # the rods' order, seen
             scene.add_fixture(SECTION, (rod.x, rod.y, 0.0), (0.0, 0.0, stand.yaw), color)
-            scene.add_fixture(ROD, (rod.x, rod.y, _BASE[2]), (0.0, 0.0, 0.0), COLORS["brown"])  # Ravens's
+            scene.add_fixture(ROD, (rod.x, rod.y, _BASE[2]), (0.0, 0.0, 0.0), RAVENS_COLORS["brown"])  # Ravens's
         first = self.rods[0]
         disks = [scene.spawn(shape, (first.x, first.y, _BASE[2] + (len(DISKS) - 1 - k) * _DISK_THICKNESS),
-                             (0.0, 0.0, stand.yaw), COLORS[color])
+                             (0.0, 0.0, stand.yaw), RAVENS_COLORS[color])
                  for k, (shape, color) in enumerate(zip(DISKS, DISK_COLORS, strict=True))]
         moves = hanoi_moves(len(disks), 0, 1, 2)
         return [PoseGoal([disks[disk]], [self.rods[rod]], reward=1 / len(moves), symmetry=0.0) for disk, rod in moves]

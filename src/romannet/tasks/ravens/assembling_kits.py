@@ -114,7 +114,7 @@ class AssemblingKits(RavensTask):
 
     name = "assembling-kits"
     max_steps = 10
-    revision = 3  # 2: Ravens's brown board; 3: Ravens's red
+    revision = 3  # 2: Ravens's brown board; 3: Ravens's red, the oracle's lesser turn
 
     def build(self, bench: Workbench) -> list[Goal]:
         rng = bench.rng

@@ -68,7 +68,8 @@ class PackingBoxes(RavensTask):
 
     name = "packing-boxes"
     max_steps = 20
-    revision = 2  # 2: Ravens's container (thin walls 5 cm tall, a floor), box colours and red
+    revision = 2  # 2: Ravens's container (thin walls 5 cm tall, a floor), box colours and red; the oracle's
+    # lesser turn
 
     def build(self, bench: Workbench) -> list[Goal]:
         rng = bench.rng

@@ -67,7 +67,7 @@ class PalletizingBoxes(RavensTask):
     name = "palletizing-boxes"
     max_steps = 30
     revision = 4  # 2: Ravens's fixed pallet and one box at a time; 3: Ravens's light-wood pallet; 4: Ravens's
-    # boxes at random shades of brown
+    # boxes at random shades of brown, the oracle's lesser turn
 
     def build(self, bench: Workbench) -> list[Goal]:
         workspace = bench.config.workspace

@@ -34,7 +34,7 @@ class StackBlockPyramid(RavensTask):
 
     name = "stack-block-pyramid"
     max_steps = 12
-    revision = 2  # 2: Ravens's stand of three browns, Ravens's red
+    revision = 2  # 2: Ravens's stand of three browns, Ravens's red, the oracle's lesser turn
 
     def build(self, bench: Workbench) -> list[Goal]:
         base = self.free_pose(bench, math.hypot(_PLATE / 2, 3 * _PLATE / 2))

@@ -9,7 +9,7 @@ from romannet.sim.grippers import SuctionCup
 from romannet.sim.workbench import Outcome, Workbench
 from romannet.tasks import make_task
 from romannet.tasks.ravens.base import planar_pose
-from romannet.tasks.ravens.towers_of_hanoi import DISK_RADII, hanoi_moves
+from romannet.tasks.ravens.towers_of_hanoi import BASE_TOP, DISK_RADII, ROD_TOP, hanoi_moves
 
 
 def test_the_optimal_moves():
@@ -23,9 +23,15 @@ def test_three_disks_stacked_on_the_first_of_three_rods(bench, episode):
     assert sorted(f.shape.name for f in bench.scene.fixtures) == ["hanoi-base"] * 3 + ["rod"] * 3
     disks = bench.scene.objects
     assert [disk.shape.size[0] / 2 for disk in disks] == pytest.approx(DISK_RADII)
+    assert all(disk.shape.size[2] == 0.01 for disk in disks), "Ravens's disk meshes: 10 mm thick"
     first = task.rods[0]
     heights = [bench.scene.pose(disk)[0][2] for disk in disks]
     assert heights[0] > heights[1] > heights[2], "the smallest on top"
+    assert heights == pytest.approx([BASE_TOP + 0.025, BASE_TOP + 0.015, BASE_TOP + 0.005], abs=1e-3), "stacked"
+    rods = [f for f in bench.scene.fixtures if f.shape.name == "rod"]
+    assert all(rod.shape.size[2] == pytest.approx(ROD_TOP - BASE_TOP) == 0.05 for rod in rods), "5 cm above the base"
+    hole = min(math.hypot(*part.offset[:2]) - part.half_extents[0] for part in disks[0].shape.parts)
+    assert hole == pytest.approx(0.014), "a hole 14 mm across flats: Ravens's 15 mm circle as PyBullet's octagon"
     assert all(math.dist(bench.scene.pose(disk)[0][:2], (first.x, first.y)) < 0.002 for disk in disks)
     assert math.dist((task.rods[0].x, task.rods[0].y), (task.rods[2].x, task.rods[2].y)) == pytest.approx(0.24)
     assert len(task.goals) == 7 and all(goal.reward == pytest.approx(1 / 7) for goal in task.goals)

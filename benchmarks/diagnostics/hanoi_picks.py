@@ -58,8 +58,9 @@ def disk_cells(color: np.ndarray, height: np.ndarray) -> np.ndarray:
 def rod_axes(height: np.ndarray) -> np.ndarray:
     """(K, 2) the (row, col) centres of the groups of cells of the (H, W) ``height`` map (m) above ``ROD_LEVEL``:
     the rods' axes."""
-    groups, count = ndimage.label(height > ROD_LEVEL)
-    return np.array(ndimage.center_of_mass(height > ROD_LEVEL, groups, range(1, count + 1))).reshape(-1, 2)
+    rods = height > ROD_LEVEL
+    groups, count = ndimage.label(rods)
+    return np.array(ndimage.center_of_mass(rods, groups, range(1, count + 1))).reshape(-1, 2)
 
 
 def move_scores(trainer: ImitationTrainer, steps: list[tuple[int, int]], cell_m: float) -> list[dict[str, Any]]:

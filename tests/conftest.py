@@ -1,6 +1,9 @@
-"""Shared fixtures: small, fast workbench configurations; the ``cuda`` marker's skips, counted in the summary."""
+"""Shared fixtures: small, fast workbench configurations; the ``cuda`` marker's skips, counted in the summary;
+one core's threads for each of pytest-xdist's test processes."""
 
 from __future__ import annotations
+
+import os
 
 import pytest
 
@@ -9,6 +12,21 @@ from romannet.sim.config import WorkbenchConfig
 
 #: Why a test marked ``cuda`` is skipped.
 NO_CUDA = "needs a CUDA GPU; torch.cuda.is_available() is False here"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Under pytest-xdist (``pytest -n N``), give each test process and what it starts its share of the cores.
+    Torch and OpenMP otherwise start a thread per core in every process, N times the cores in all, and the
+    processes slow each other down."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+    if workers < 1:
+        return
+    import torch
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    threads = max(1, cores // workers)
+    os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = str(threads)  # the processes a test starts
+    torch.set_num_threads(threads)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -29,7 +29,7 @@ from benchmarks.common import write
 from romannet.config import default_preset, load_config
 from romannet.envs.policies import make_scripted_policy
 from romannet.evaluation.factory import make_env
-from romannet.learning.demos import split_seed
+from romannet.learning.demos import play, split_seed
 from romannet.learning.imitation import DemoSample, labels
 from romannet.models.transport import turned_windows
 from romannet.sim.actions import PRIMITIVES
@@ -41,20 +41,11 @@ def oracle_places(env: Any, seed: int) -> list[tuple[int, DemoSample, np.ndarray
     """(step, sample, height map after the place) of each pick followed by a place in the oracle's episode from
     ``seed`` (training split): the sample as the learners take it (the pre-pick maps and the two actions, each
     (rotation, row, column)), the map (H, W) in metres."""
-    oracle = make_scripted_policy("oracle", env)
-    observation, info = env.reset(seed=seed, options={"mode": "train"})
-    oracle.reset(seed)
-    actions, observations = [], [observation]
-    done = False
-    while not done:
-        action = np.asarray(oracle.act(observation, info), dtype=np.int64).reshape(-1)
-        observation, _, terminated, truncated, info = env.step(action)
-        actions.append(action)
-        observations.append(observation)
-        done = terminated or truncated
-    return [(t, DemoSample(observations[t]["color"], observations[t]["height"],
-                           (tuple(actions[t][1:]), tuple(actions[t + 1][1:]))), observations[t + 2]["height"])
-            for t in range(len(actions) - 1) if actions[t][0] == PICK and actions[t + 1][0] == PLACE]
+    steps = list(play(env, make_scripted_policy("oracle", env), seed, "train"))
+    return [(t, DemoSample(steps[t].observation["color"], steps[t].observation["height"],
+                           (tuple(steps[t].action[1:]), tuple(steps[t + 1].action[1:]))),
+             steps[t + 1].next_observation["height"])
+            for t in range(len(steps) - 1) if steps[t].action[0] == PICK and steps[t + 1].action[0] == PLACE]
 
 
 def place_turn(sample: DemoSample, after: np.ndarray, crop: int, rotations: int) -> dict[str, Any]:

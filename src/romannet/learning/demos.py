@@ -47,7 +47,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
-from itertools import count
+from itertools import count, pairwise
 from pathlib import Path
 from typing import Any
 
@@ -117,25 +117,41 @@ def episode_config(config: Mapping[str, Any]) -> dict[str, Any]:
     return {key: value for key, value in config.items() if key not in LEARNER_SECTIONS}
 
 
-def run_episode(env: gym.Env, policy: Policy, seed: int, split: str) -> Episode:
-    """One episode of ``policy`` from ``env.reset(seed=seed)`` (in the split's mode) to its end (terminated or
-    truncated)."""
+@dataclass(frozen=True)
+class Transition:
+    """One step of an episode: the observation and info its action was chosen from, the action (primitive,
+    rotation, row, column) and the observation and info the environment answered with."""
+
+    observation: dict[str, np.ndarray]
+    info: dict[str, Any]
+    action: np.ndarray  # (4,) int64
+    next_observation: dict[str, np.ndarray]
+    next_info: dict[str, Any]
+
+
+def play(env: gym.Env, policy: Policy, seed: int, split: str) -> Iterator[Transition]:
+    """The steps of one episode of ``policy`` from ``env.reset(seed=seed)`` (in the split's mode) to its end
+    (terminated or truncated), one at a time."""
     observation, info = env.reset(seed=seed, options={"mode": split})
     policy.reset(seed)
-    previous = total_reward(info)
-    steps: dict[str, list[Any]] = {name: [] for name in ARRAYS}
     terminated = truncated = False
     while not (terminated or truncated):
         action = np.asarray(policy.act(observation, info), dtype=np.int64).reshape(-1)
-        for name in ("color", "height"):
-            steps[name].append(observation[name])
-        steps["actions"].append(action)
-        observation, _, terminated, truncated, info = env.step(action)
-        total = total_reward(info)
-        steps["rewards"].append(total - previous)
-        previous = total
+        next_observation, _, terminated, truncated, next_info = env.step(action)
+        yield Transition(observation, info, action, next_observation, next_info)
+        observation, info = next_observation, next_info
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int, split: str) -> Episode:
+    """One episode of ``policy`` (see :func:`play`), as a demonstration keeps it."""
+    transitions = list(play(env, policy, seed, split))
+    totals = [total_reward(transitions[0].info)] + [total_reward(step.next_info) for step in transitions]
+    steps = {"color": [step.observation["color"] for step in transitions],
+             "height": [step.observation["height"] for step in transitions],
+             "actions": [step.action for step in transitions],
+             "rewards": [after - before for before, after in pairwise(totals)]}
     arrays = {name: np.ascontiguousarray(np.stack(values), dtype=ARRAYS[name]) for name, values in steps.items()}
-    return Episode(seed=seed, total=previous, **arrays)
+    return Episode(seed=seed, total=totals[-1], **arrays)
 
 
 class DemoFolder:

@@ -13,6 +13,7 @@ from romannet.learning.demos import (
     DemoFolder,
     action_rotations,
     episode_config,
+    play,
     record_demos,
     split_seed,
     total_reward,
@@ -34,6 +35,19 @@ def test_seeds_are_even_for_training_and_odd_for_test():
     assert [split_seed("test", k) for k in range(4)] == [1, 3, 5, 7]
     with pytest.raises(RomannetError, match="unknown split"):
         split_seed("val", 0)
+
+
+def test_play_yields_each_step_with_the_observation_before_and_after_it(synthetic):
+    make_env, oracle = synthetic
+    env = make_env()
+    transitions = list(play(env, oracle(env), 6, "train"))
+    first, _ = make_env().reset(seed=6)
+    assert env.mode == "train" and len(transitions) == 2, "a pick, then a place that ends the episode"
+    np.testing.assert_array_equal(transitions[0].observation["height"], first["height"])
+    assert transitions[0].next_observation is transitions[1].observation, "one step's result is the next's input"
+    assert transitions[0].next_observation["holding"] == 1, "the pick's result: the block held"
+    assert [int(step.action[0]) for step in transitions] == [1, 2], "pick, place"
+    assert transitions[-1].next_info["total_reward"] == 1.0
 
 
 def test_the_total_is_the_tasks_total_reward_else_its_progress():

@@ -203,3 +203,12 @@ def test_table_five_has_a_row_per_learner_with_each_cells_budget_and_draws_the_c
     assert ("| sweeping-piles | **romannet PAC-RoManNet, pick-centred place (ours), ravens-cpu** | - | 25.0 (5000 it., "
             "60-min cap; PAC-RoManNet's: a push task) | - | - |") in lines
     assert sum(line.startswith("- PAC-RoManNet") and "sweeping-piles" in line for line in lines) == 1, "once"
+
+
+@pytest.mark.parametrize("flag", ["--demo-workers", "--eval-workers"])
+def test_workers_without_ray_are_refused_in_one_line_before_any_cell_trains(flag, faked, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError, as where it is not installed
+    monkeypatch.setattr(sys, "argv", ["table5", "run", "--tasks", "block-insertion", "--demos", "10", flag, "2"])
+    with pytest.raises(SystemExit, match=rf"^{flag} 2 needs Ray: pip install 'romannet\[ray\]'$"):
+        table5.main()
+    assert faked == [], "nothing recorded, trained or evaluated"

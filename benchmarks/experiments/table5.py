@@ -26,7 +26,8 @@ T --policy runs/table5/L/T-demosN --checkpoint I --runs E --seed 1 --seed-step 2
 out/table5/L/T-demosN-itI --json --resume` (Ravens' test split: odd seeds, test variants): the last one, where the
 run stopped, on the first 100 odd seeds, the earlier ones on the first ``--curve-episodes`` (default 20), to bound
 the cost. The table reports the last checkpoint: none is chosen by its test reward, or by anything else. With
-``--eval-workers W`` > 1 the episodes run in W Ray workers (the same trials as in one process). Evaluations
+``--eval-workers W`` > 1 the episodes run in W Ray workers (the same trials as in one process; either
+workers option without Ray installed is refused before the first cell). Evaluations
 resume when interrupted, so a cell withdrawn after a change to the code needs its out/table5/L/T-demosN-it*
 folders deleted too.
 
@@ -52,6 +53,8 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.common import RESULTS, timed_training, write
+from romannet.distributed import require_ray
+from romannet.errors import RomannetError
 from romannet.files import whole_lines
 from romannet.learning.checkpoint import checkpoint_iteration
 from romannet.learning.config import PAC_ROMANNET_ONLY_IMITATION
@@ -273,6 +276,12 @@ def main() -> None:
                           ("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers)):
         if count < 1:
             sys.exit(f"{option} must be >= 1, got {count}")
+    for option, count in (("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers)):
+        if count > 1:
+            try:  # now, not after a cell's hour of training
+                require_ray(count, option)
+            except RomannetError as error:
+                sys.exit(str(error))
     budget = Budget(args.iterations, args.minutes, args.curve_episodes)
     failed = []
     for demos in sorted(args.demos):  # every task at few demonstrations first, as the issue asks

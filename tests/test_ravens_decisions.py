@@ -94,3 +94,51 @@ def test_failed_picks_count_their_distance_from_the_oracles_cells_and_their_repe
     assert 20 < low < 50 and quartiles == [low] * 3, "5 cm from the block's centre, a 4 cm block: 3 cm off its top"
     centre_low, *centre_quartiles = counts["failed_pick_mm_from_oracle_objects_min_and_quartiles"]
     assert 45 < centre_low < 55 and centre_quartiles == [centre_low] * 3, "5 cm, snapped to the action grid"
+
+
+
+class SlotPolicy(ScriptedPolicy):
+    """Picks a kit's first shape where the oracle may and puts it down ``shift_m`` (m, along x) beside a slot of its
+    kind, or of another kind (``other_kind``), every time."""
+
+    def __init__(self, env: ManipulationEnv, other_kind: bool, shift_m: float) -> None:
+        super().__init__(env)
+        self.other_kind, self.shift_m = other_kind, shift_m
+
+    def act(self, observation: dict[str, Any], info: dict[str, Any]) -> PixelAction:
+        env, grid = self.env, self.env.action_grid
+        task, bench = env.task, env.bench
+        goal = task.goals[0]
+        shape = planar_pose(bench, goal.objects[0])
+        if bench.held_object() is None:
+            i, j = task.pick_cells(bench, goal.objects[0])[0]
+            x, y = (float(v) for v in bench.grid.cell_center(i, j))
+            self.offset = (x - shape.x, y - shape.y)
+            return grid.nearest(grid.snap(WorldAction("pick", x, y, 0.0)))
+        slot = next(t for k, t in enumerate(goal.targets) if goal.allowed[0][k] != self.other_kind)
+        return grid.nearest(grid.snap(WorldAction("place", slot.x + self.shift_m + self.offset[0],
+                                                  slot.y + self.offset[1], 0.0)))
+
+
+def _kit_seed_with_two_kinds(env: ManipulationEnv) -> int:
+    """A seed whose kit's first shape has a slot of another kind beside its own."""
+    for seed in range(SEED, SEED + 20):
+        env.reset(seed=seed)
+        if not env.task.goals[0].allowed[0].all():
+            return seed
+    raise AssertionError("no kit of two kinds in 20 seeds")
+
+
+@pytest.mark.parametrize(("other_kind", "shift_m", "where"), [(True, 0.0, "at_other_target"),
+                                                             (False, 0.015, "near_allowed_target")])
+def test_a_missed_place_counts_where_it_left_the_shape(other_kind, shift_m, where):
+    kits = ManipulationEnv("assembling-kits", preset="ravens-cpu")
+    try:
+        seed = _kit_seed_with_two_kinds(kits)
+        trial = run_trial(kits, SlotPolicy(kits, other_kind, shift_m), None, 0, seed, "slot")
+        counts = replay_decisions(kits, [dataclasses.replace(trial, actions=trial.actions[:2])], "train")
+    finally:
+        kits.close()
+    assert counts["diverged"] == 0 and counts["picks"]["oracle_object"] == 1 and counts["places"]["missed"] == 1
+    assert counts["missed_where"] == {**dict.fromkeys(("near_allowed_target", "at_other_target", "elsewhere"), 0),
+                                      where: 1}

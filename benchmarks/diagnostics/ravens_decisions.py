@@ -18,7 +18,10 @@ a pick at the middle of the object, a towers-of-hanoi disk's hole with its rod),
 at the point of the failed pick just before it counts as ``repeated_failed_picks`` (a state that did not change gets
 the same decision). Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
 object matched to an allowed target without raising it, or missed: its distance (mm) to the nearest free allowed
-target is counted (``missed_mm_min_and_quartiles``: the least and the quartiles). Places of other objects count as
+target is counted (``missed_mm_min_and_quartiles``: the least and the quartiles), and where it left the object
+(``missed_where``): ``near_allowed_target``, within ``NEAR_TARGET_M`` of such a target (close, but off by more than the
+goal's tolerance or its yaw), ``at_other_target``, within it of a target the object may not take (a kit's slot of
+another kind: the place found a target but not the one that fits), or ``elsewhere``. Places of other objects count as
 ``other_object``. Pushes are counted only; ``mean_reward`` is the trials' mean final progress (the Ravens partial-
 credit total). Each trial is reset on the split its record names (``romannet evaluate --split``: a split draws its
 own scenes, assembling-kits' test shapes); ``--split`` gives it for records written before trials kept theirs.
@@ -29,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -40,10 +44,14 @@ from romannet.evaluation.factory import make_env
 from romannet.evaluation.harness import reset_trial
 from romannet.evaluation.metrics import mean_reward
 from romannet.evaluation.records import TrialRecord
-from romannet.tasks.ravens.base import RavensTask, planar_pose
+from romannet.sim.scene import SceneObject
+from romannet.tasks.ravens.base import Goal, RavensTask, planar_pose
 
 #: Progress read back differently from the record by more than this counts as a departure from it.
 PROGRESS_TOLERANCE = 1e-6
+#: A missed place that leaves its object this near a target (m) counts as at that target: twice the Ravens pose
+#: goals' 0.01 m, and well under the 0.09 m between a kit's slots.
+NEAR_TARGET_M = 0.02
 
 
 def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[str, Any]:
@@ -55,6 +63,7 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
     picks = {"failed": 0, "oracle_object": 0, "other_object": 0}
     places = {"raised": 0, "at_target": 0, "missed": 0, "other_object": 0}
     missed_mm: list[float] = []
+    missed_where = {"near_allowed_target": 0, "at_other_target": 0, "elsewhere": 0}
     failed_pick_mm: list[float] = []
     failed_pick_centre_mm: list[float] = []
     pushes = diverged = repeated = 0
@@ -103,15 +112,30 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
                     if left:
                         places["missed"] += 1
                         missed_mm.append(1000 * left[0])
+                        missed_where[_where_missed(goal, bench, held, left[0])] += 1
                     else:
                         places["at_target"] += 1
             progress = record.progress
     return {"trials": len(trials), "mean_reward": mean_reward(trials) if trials else None,
             "diverged": diverged, "picks": picks, "places": places,
-            "missed_mm_min_and_quartiles": _min_and_quartiles(missed_mm),
+            "missed_mm_min_and_quartiles": _min_and_quartiles(missed_mm), "missed_where": missed_where,
             "failed_pick_mm_from_oracle_cells_min_and_quartiles": _min_and_quartiles(failed_pick_mm),
             "failed_pick_mm_from_oracle_objects_min_and_quartiles": _min_and_quartiles(failed_pick_centre_mm),
             "repeated_failed_picks": int(repeated), "pushes": pushes}
+
+
+def _where_missed(goal: Goal, bench: Any, obj: SceneObject, allowed_m: float) -> str:
+    """Where a missed place left ``obj``, one of ``goal``'s objects, ``allowed_m`` (m) from the nearest free target
+    it may take: the ``missed_where`` key of the module docstring."""
+    if allowed_m <= NEAR_TARGET_M:
+        return "near_allowed_target"
+    if goal.allowed is not None:
+        i = next(k for k, other in enumerate(goal.objects) if other.body == obj.body)
+        pose = planar_pose(bench, obj)
+        if any(not goal.allowed[i][j] and math.hypot(target.x - pose.x, target.y - pose.y) <= NEAR_TARGET_M
+               for j, target in enumerate(goal.targets)):
+            return "at_other_target"
+    return "elsewhere"
 
 
 def _min_and_quartiles(values: list[float]) -> list[float] | None:

@@ -90,6 +90,8 @@ def test_failed_picks_count_their_distance_from_the_oracles_cells_and_their_repe
     counts = replay_decisions(env, [failed], "train")
     assert counts["diverged"] == 0 and counts["picks"]["failed"] == 3
     assert counts["repeated_failed_picks"] == 2, "the same point twice more"
+    red = env.task.goals[0].objects[0].shape.name
+    assert counts["failed_picks_nearest_shape"] == {red: 1}, "the first of the three, beside the red block"
     low, *quartiles = counts["failed_pick_mm_from_oracle_cells_min_and_quartiles"]
     assert 20 < low < 50 and quartiles == [low] * 3, "5 cm from the block's centre, a 4 cm block: 3 cm off its top"
     centre_low, *centre_quartiles = counts["failed_pick_mm_from_oracle_objects_min_and_quartiles"]

@@ -16,12 +16,14 @@ mm is a pick just off where the gripper holds, as a towers-of-hanoi pick whose c
 distance to the nearest of those objects' centres (``failed_pick_mm_from_oracle_objects_min_and_quartiles``: about 0 is
 a pick at the middle of the object, a towers-of-hanoi disk's hole with its rod), and a failed pick
 at the point of the failed pick just before it counts as ``repeated_failed_picks`` (a state that did not change gets
-the same decision). Each place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the
-object matched to an allowed target without raising it, or missed: its distance (mm) to the nearest free allowed
-target is counted (``missed_mm_min_and_quartiles``: the least and the quartiles), and where it left the object
-(``missed_where``): ``near_allowed_target``, within ``NEAR_TARGET_M`` of such a target (close, but off by more than the
-goal's tolerance or its yaw), ``at_other_target``, within it of a target the object may not take (a kit's slot of
-another kind: the place found a target but not the one that fits), or ``elsewhere``. Places of other objects count as
+the same decision); each failed pick that is not such a repeat counts the shape of the nearest of those objects
+(``failed_picks_nearest_shape``: which shapes the picks fail on, a kit's frame with a hole at its middle). Each
+place of an oracle object either ``raised`` the task's reward, or ``at_target`` left the object matched to an
+allowed target without raising it, or missed: its distance (mm) to the nearest free allowed target is counted
+(``missed_mm_min_and_quartiles``: the least and the quartiles), and where it left the object (``missed_where``):
+``near_allowed_target``, within ``NEAR_TARGET_M`` of such a target (close, but off by more than the goal's tolerance
+or its yaw), ``at_other_target``, within it of a target the object may not take (a kit's slot of another kind: the
+place found a target but not the one that fits), or ``elsewhere``. Places of other objects count as
 ``other_object``. Pushes are counted only; ``mean_reward`` is the trials' mean final progress (the Ravens partial-
 credit total). Each trial is reset on the split its record names (``romannet evaluate --split``: a split draws its
 own scenes, assembling-kits' test shapes); ``--split`` gives it for records written before trials kept theirs.
@@ -66,6 +68,7 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
     missed_where = {"near_allowed_target": 0, "at_other_target": 0, "elsewhere": 0}
     failed_pick_mm: list[float] = []
     failed_pick_centre_mm: list[float] = []
+    failed_shapes: dict[str, int] = {}
     pushes = diverged = repeated = 0
     for trial in trials:
         reset_trial(env, trial.case, trial.seed, trial.split or split)
@@ -99,8 +102,11 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
                         xs, ys = bench.grid.cell_center(cells[:, 0], cells[:, 1])
                         failed_pick_mm.append(1000 * float(np.hypot(xs - point[0], ys - point[1]).min()))
                     if centres:
-                        failed_pick_centre_mm.append(
-                            1000 * min(float(np.hypot(c.x - point[0], c.y - point[1])) for c in centres))
+                        distances = [float(np.hypot(c.x - point[0], c.y - point[1])) for c in centres]
+                        failed_pick_centre_mm.append(1000 * min(distances))
+                        if point != last_failed:
+                            name = pending[int(np.argmin(distances))].shape.name
+                            failed_shapes[name] = failed_shapes.get(name, 0) + 1
                 last_failed = point if taken is None else None
             elif held is not None:
                 if held.body not in wanted:
@@ -121,7 +127,8 @@ def replay_decisions(env: Any, trials: list[TrialRecord], split: str) -> dict[st
             "missed_mm_min_and_quartiles": _min_and_quartiles(missed_mm), "missed_where": missed_where,
             "failed_pick_mm_from_oracle_cells_min_and_quartiles": _min_and_quartiles(failed_pick_mm),
             "failed_pick_mm_from_oracle_objects_min_and_quartiles": _min_and_quartiles(failed_pick_centre_mm),
-            "repeated_failed_picks": int(repeated), "pushes": pushes}
+            "repeated_failed_picks": int(repeated),
+            "failed_picks_nearest_shape": dict(sorted(failed_shapes.items())), "pushes": pushes}
 
 
 def _where_missed(goal: Goal, bench: Any, obj: SceneObject, allowed_m: float) -> str:

@@ -98,7 +98,6 @@ def test_failed_picks_count_their_distance_from_the_oracles_cells_and_their_repe
     assert 45 < centre_low < 55 and centre_quartiles == [centre_low] * 3, "5 cm, snapped to the action grid"
 
 
-
 class SlotPolicy(ScriptedPolicy):
     """Picks a kit's first shape where the oracle may and puts it down ``shift_m`` (m, along x) beside a slot of its
     kind, or of another kind (``other_kind``), every time."""

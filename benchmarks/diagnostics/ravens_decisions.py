@@ -137,7 +137,7 @@ def _where_missed(goal: Goal, bench: Any, obj: SceneObject, allowed_m: float) ->
     if allowed_m <= NEAR_TARGET_M:
         return "near_allowed_target"
     if goal.allowed is not None:
-        i = next(k for k, other in enumerate(goal.objects) if other.body == obj.body)
+        i = goal.objects.index(obj)
         pose = planar_pose(bench, obj)
         if any(not goal.allowed[i][j] and math.hypot(target.x - pose.x, target.y - pose.y) <= NEAR_TARGET_M
                for j, target in enumerate(goal.targets)):

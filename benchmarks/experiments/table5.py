@@ -272,11 +272,11 @@ def main() -> None:
         return
     if not args.minutes > 0:
         sys.exit(f"--minutes must be > 0, got {args.minutes:g}")
-    for option, count in (("--iterations", args.iterations), ("--curve-episodes", args.curve_episodes),
-                          ("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers)):
+    workers = (("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers))
+    for option, count in (("--iterations", args.iterations), ("--curve-episodes", args.curve_episodes), *workers):
         if count < 1:
             sys.exit(f"{option} must be >= 1, got {count}")
-    for option, count in (("--demo-workers", args.demo_workers), ("--eval-workers", args.eval_workers)):
+    for option, count in workers:
         if count > 1:
             try:  # now, not after a cell's hour of training
                 require_ray(count, option)
